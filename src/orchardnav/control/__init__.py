@@ -1,1 +1,1 @@
-"""orchardnav.control"""
+"""Path-tracking controllers and the steering -> tracks mapping."""

@@ -1,1 +1,1 @@
-"""orchardnav.evaluation"""
+"""Trial statistics, aggregates with confidence intervals, paired comparisons."""

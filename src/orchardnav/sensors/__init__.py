@@ -1,1 +1,1 @@
-"""orchardnav.sensors"""
+"""Sensor models (simulated GNSS-RTK receiver, sprocket encoders) and measurement records."""

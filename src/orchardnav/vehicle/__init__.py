@@ -1,1 +1,19 @@
-"""orchardnav.vehicle"""
+"""Tracked (skid-steer) vehicle kinematics with slip."""
+
+from orchardnav.vehicle.kinematics import (
+    body_velocity,
+    jac_input,
+    jac_state,
+    process_noise,
+    step,
+)
+from orchardnav.vehicle.params import TrackedVehicleParams
+
+__all__ = [
+    "TrackedVehicleParams",
+    "body_velocity",
+    "jac_input",
+    "jac_state",
+    "process_noise",
+    "step",
+]

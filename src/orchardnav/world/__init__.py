@@ -1,1 +1,1 @@
-"""orchardnav.world"""
+"""The simulated truth: terrain and slip processes, actuators, the world state."""

@@ -1,0 +1,99 @@
+"""Batched (extended) Kalman filter primitives: pure functions on arrays.
+
+Shapes: state ``x`` (..., n), covariance ``P`` (..., n, n), measurement ``z`` (..., m),
+``H`` (..., m, n), ``R`` (..., m, m). Leading axes are batch axes (trials, models).
+
+Partial measurements use a boolean ``mask`` (..., m): a component that is False is
+dropped exactly (its innovation, its row of H and its cross-covariances are zeroed and
+its variance set to 1, so it adds nothing to the gain and a model-independent constant
+to the log-likelihood, which cancels in IMM mode probabilities).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orchardnav.geometry.angles import wrap_angle
+
+Array = NDArray[np.float64]
+LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+def symmetrize(P: Array) -> Array:
+    """(P + P^T) / 2 over the last two axes."""
+    return 0.5 * (P + np.swapaxes(P, -1, -2))
+
+
+def predict_covariance(P: Array, F: Array, Q: Array) -> Array:
+    """P+ = F P F^T + Q, kept symmetric."""
+    return symmetrize(F @ P @ np.swapaxes(F, -1, -2) + Q)
+
+
+def innovation(z: Array, z_pred: Array, angle_mask: Array | None) -> Array:
+    """z - z_pred with angle components wrapped."""
+    nu = z - z_pred
+    if angle_mask is not None and np.any(angle_mask):
+        nu = np.where(angle_mask, wrap_angle(nu), nu)
+    return nu
+
+
+class UpdateResult(NamedTuple):
+    """Posterior and diagnostics of a batched measurement update."""
+
+    x: Array  # (..., n)
+    P: Array  # (..., n, n)
+    nu: Array  # (..., m) innovation (masked components 0)
+    S: Array  # (..., m, m) innovation covariance (masked rows/cols identity)
+    nis: Array  # (...,) normalised innovation squared
+    loglik: Array  # (...,) log N(nu; 0, S)
+    dof: Array  # (...,) number of components used
+
+
+def apply_mask(nu: Array, H: Array, R: Array, mask: Array | None) -> tuple[Array, Array, Array]:
+    """Zero masked components so that they drop out of the update exactly."""
+    if mask is None:
+        return nu, H, R
+    m = mask.astype(float)
+    nu = nu * m
+    H = H * m[..., :, None]
+    outer = m[..., :, None] * m[..., None, :]
+    eye = np.eye(R.shape[-1])
+    R = R * outer + eye * (1.0 - m)[..., None, :]
+    return nu, H, R
+
+
+def update(
+    x: Array,
+    P: Array,
+    nu: Array,
+    H: Array,
+    R: Array,
+    mask: Array | None = None,
+    state_angle_mask: Array | None = None,
+) -> UpdateResult:
+    """EKF update with innovation ``nu`` = z - h(x); Joseph form keeps P SPD.
+
+    ``state_angle_mask`` (n,) marks state components to wrap after the update.
+    """
+    nu, H, R = apply_mask(nu, H, R, mask)
+    Ht = np.swapaxes(H, -1, -2)
+    S = symmetrize(H @ P @ Ht + R)
+    L = np.linalg.cholesky(S)
+    # K = P H^T S^-1  via solves with the Cholesky factor
+    PHt = P @ Ht
+    K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, -1, -2)), -1, -2)
+    x_new = x + np.einsum("...ij,...j->...i", K, nu)
+    if state_angle_mask is not None:
+        x_new = np.where(state_angle_mask, wrap_angle(x_new), x_new)
+    n = x.shape[-1]
+    IKH = np.eye(n) - K @ H
+    P_new = symmetrize(IKH @ P @ np.swapaxes(IKH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2))
+    w = np.linalg.solve(L, nu[..., None])[..., 0]
+    nis = np.sum(w * w, axis=-1)
+    logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    dof = np.full(nis.shape, nu.shape[-1], dtype=float) if mask is None else np.sum(mask, axis=-1)
+    loglik = -0.5 * (nis + logdet + nu.shape[-1] * LOG_2PI)
+    return UpdateResult(x_new, P_new, nu, S, nis, loglik, dof.astype(float))

@@ -1,0 +1,244 @@
+"""Tracked-vehicle motion models (slip hypotheses) and the pose estimators built on the IMM core.
+
+The baseline EKF is the same machinery with one model, nominal slip, fixed
+measurement noise and no gating; the IMM-EKF has r >= 3 slip hypotheses,
+fix-type-aware noise and chi-square gating. See docs/estimation.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orchardnav.estimation.gating import chi2_threshold, gate
+from orchardnav.estimation.imm import IMM, IMMState, LinearMeasurement, combine
+from orchardnav.sensors.fix import FixType
+from orchardnav.sensors.measurements import GnssBatch
+from orchardnav.vehicle import kinematics
+from orchardnav.vehicle.params import TrackedVehicleParams
+
+Array = NDArray[np.float64]
+ANGLE_MASK = np.array([False, False, True])
+
+
+@dataclass(frozen=True)
+class SlipHypothesis:
+    """One motion model: a slip hypothesis and its process noise.
+
+    Slip of the model given the sprocket input (nominal yaw rate w_n = r (w_r - w_l) / B,
+    nominal speed v_n):  i_l = slip - turn_slip * w_n,  i_r = slip + turn_slip * w_n
+    (the outer track slips more, the inner one skids), alpha = -turn_slip_angle * v_n * w_n.
+
+    Attributes:
+        name: label used in outputs.
+        slip: longitudinal slip ratio of both tracks [-].
+        turn_slip: differential slip per unit nominal yaw rate [s/rad].
+        turn_slip_angle: slip angle per unit lateral acceleration v*w [s^2/m].
+        sigma_u: sprocket-speed noise std [rad/s] (input noise).
+        q_add: additive position/yaw noise densities [m^2/s, m^2/s, rad^2/s].
+    """
+
+    name: str
+    slip: float = 0.03
+    turn_slip: float = 0.0
+    turn_slip_angle: float = 0.0
+    sigma_u: float = 0.15
+    q_add: tuple[float, float, float] = (2e-4, 2e-4, 1e-4)
+
+
+DEFAULT_HYPOTHESES: tuple[SlipHypothesis, ...] = (
+    SlipHypothesis("firm", slip=0.03, sigma_u=0.1, q_add=(1e-4, 1e-4, 5e-5)),
+    SlipHypothesis("soft", slip=0.15, sigma_u=0.3, q_add=(4e-4, 4e-4, 2e-4)),
+    SlipHypothesis(
+        "turn-skid", slip=0.05, turn_slip=0.15, turn_slip_angle=0.05, sigma_u=0.3,
+        q_add=(4e-4, 4e-4, 4e-4),
+    ),
+)
+
+
+class TrackedModelBank:
+    """r tracked-vehicle models, predicted together on (N, r, 3) states."""
+
+    def __init__(self, hypotheses: tuple[SlipHypothesis, ...], vehicle: TrackedVehicleParams):
+        self.hypotheses = hypotheses
+        self.vehicle = vehicle
+        self.n_models = len(hypotheses)
+        self._slip = np.array([h.slip for h in hypotheses])
+        self._turn = np.array([h.turn_slip for h in hypotheses])
+        self._turn_a = np.array([h.turn_slip_angle for h in hypotheses])
+        self._sigma_u = np.array([[h.sigma_u, h.sigma_u] for h in hypotheses])  # (r, 2)
+        self._q_add = np.array([h.q_add for h in hypotheses])  # (r, 3)
+
+    def eta(self, u: Array) -> Array:
+        """Slip of every model for inputs u (N, 2): (N, r, 3)."""
+        r, B = self.vehicle.sprocket_radius, self.vehicle.track_gauge
+        wn = r * (u[:, 1] - u[:, 0]) / B  # (N,)
+        vn = 0.5 * r * (u[:, 0] + u[:, 1])
+        eta = np.empty((u.shape[0], self.n_models, 3))
+        eta[..., 0] = self._slip - self._turn * wn[:, None]
+        eta[..., 1] = self._slip + self._turn * wn[:, None]
+        eta[..., 2] = -self._turn_a * (vn * wn)[:, None]
+        return eta
+
+    def predict_all(self, x: Array, u: Array, dt: float) -> tuple[Array, Array, Array]:
+        r, B = self.vehicle.sprocket_radius, self.vehicle.track_gauge
+        eta = self.eta(u)
+        uu = u[:, None, :]
+        xp = kinematics.step(x, uu, eta, dt, r, B)
+        F = kinematics.jac_state(x, uu, eta, dt, r, B)
+        G = kinematics.jac_input(x, uu, eta, dt, r, B)
+        Q = np.einsum("nrik,rk,nrjk->nrij", G, self._sigma_u**2, G)
+        Q = Q + self._q_add[None, :, :, None] * np.eye(3) * dt
+        return xp, F, Q
+
+
+@dataclass(frozen=True)
+class GnssNoise:
+    """How the estimator sets GNSS measurement noise.
+
+    ``fix_aware`` False: fixed sigmas (the paper's baseline). True: per-axis position
+    sigma = max(reported accuracy * inflation[fix], floor[fix]), heading sigma =
+    max(reported heading accuracy, heading floor[fix]). Lists are indexed by FixType.
+    """
+
+    fix_aware: bool = True
+    sigma_pos: float = 0.02  # [m] used when not fix_aware
+    sigma_heading: float = 0.005  # [rad] used when not fix_aware
+    floor_pos: tuple[float, ...] = (np.inf, 1.5, 0.4, 0.10, 0.01)
+    inflation: tuple[float, ...] = (1.0, 1.5, 1.5, 1.5, 1.0)
+    floor_heading: tuple[float, ...] = (np.inf, 0.05, 0.02, 0.01, 0.0035)
+
+    def sigmas(self, batch: GnssBatch) -> tuple[Array, Array]:
+        """Per-vehicle position and heading sigmas [m], [rad]."""
+        n = batch.fix.shape[0]
+        if not self.fix_aware:
+            return np.full(n, self.sigma_pos), np.full(n, self.sigma_heading)
+        fix = np.clip(batch.fix, 0, 4)
+        floor = np.asarray(self.floor_pos)[fix]
+        infl = np.asarray(self.inflation)[fix]
+        rep = np.where(np.isfinite(batch.h_acc), batch.h_acc, 0.0)
+        sp = np.maximum(rep * infl, floor)
+        hfl = np.asarray(self.floor_heading)[fix]
+        hrep = np.where(np.isfinite(batch.heading_acc), batch.heading_acc, 0.0)
+        sh = np.maximum(hrep, hfl)
+        return sp, sh
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Everything that defines a pose estimator.
+
+    Attributes:
+        hypotheses: the motion models (one model = plain EKF).
+        sojourn_s: mean dwell time of each model [s] (sets the transition matrix).
+        noise: GNSS measurement-noise policy.
+        gate_prob: chi-square gate probability, or None for no gating.
+        mu_floor: lower bound of every mode probability.
+        init_sigma: initial std of (x, y, theta) [m, m, rad].
+    """
+
+    hypotheses: tuple[SlipHypothesis, ...] = DEFAULT_HYPOTHESES
+    sojourn_s: tuple[float, ...] = (20.0, 10.0, 5.0)
+    noise: GnssNoise = field(default_factory=GnssNoise)
+    gate_prob: float | None = 0.9995
+    mu_floor: float = 1e-4
+    init_sigma: tuple[float, float, float] = (0.05, 0.05, 0.02)
+
+
+def transition_from_sojourn(sojourn_s: tuple[float, ...], dt: float) -> Array:
+    """Row-stochastic Pi[i, j] = P(i -> j) per step dt: stay with exp(-dt/tau_i), leave evenly."""
+    tau = np.asarray(sojourn_s, dtype=float)
+    r = tau.size
+    if r == 1:
+        return np.ones((1, 1))
+    stay = np.exp(-dt / tau)
+    Pi = np.repeat(((1.0 - stay) / (r - 1))[:, None], r, axis=1)
+    Pi[np.arange(r), np.arange(r)] = stay
+    return Pi
+
+
+class UpdateCounts(NamedTuple):
+    """Measurements rejected in one update, per vehicle."""
+
+    rejected_position: NDArray[np.bool_]  # failed the chi-square gate
+    rejected_heading: NDArray[np.bool_]
+    invalid: NDArray[np.bool_]  # NaN/inf values dropped
+    nis: Array
+
+
+class PoseEstimator:
+    """Batched tracked-vehicle pose estimator (EKF when one hypothesis, IMM-EKF otherwise).
+
+    Pure in use: every method takes a state and returns a new one.
+    """
+
+    def __init__(self, config: EstimatorConfig, vehicle: TrackedVehicleParams, dt: float):
+        if len(config.sojourn_s) != len(config.hypotheses):
+            raise ValueError("sojourn_s needs one entry per hypothesis")
+        self.config = config
+        self.vehicle = vehicle
+        self.bank = TrackedModelBank(config.hypotheses, vehicle)
+        self.imm = IMM(
+            self.bank, transition_from_sojourn(config.sojourn_s, dt), ANGLE_MASK, config.mu_floor
+        )
+        self.meas = LinearMeasurement(np.eye(3), ANGLE_MASK)
+        g = config.gate_prob
+        self._gate = None if g is None else (chi2_threshold(g, 2), chi2_threshold(g, 1))
+
+    @property
+    def model_names(self) -> list[str]:
+        return [h.name for h in self.config.hypotheses]
+
+    def init(self, x0: Array) -> IMMState:
+        """Start N filters at poses x0 (N, 3) with the configured initial covariance."""
+        P0 = np.diag(np.asarray(self.config.init_sigma) ** 2)
+        return self.imm.init(np.asarray(x0, dtype=float), P0)
+
+    def predict(self, state: IMMState, u: Array, dt: float) -> IMMState:
+        """Propagate with measured sprocket speeds u (N, 2) [rad/s] over dt [s]."""
+        u = np.where(np.isfinite(u), u, 0.0)
+        return self.imm.predict(state, u, dt)
+
+    def update(self, state: IMMState, batch: GnssBatch) -> tuple[IMMState, UpdateCounts]:
+        """GNSS update: partial where position or heading is missing, gated, fix-aware noise."""
+        z = batch.z
+        finite = np.isfinite(z)
+        pos = batch.position_present() & finite[:, 0] & finite[:, 1]
+        head = batch.heading_present()
+        invalid = batch.arrived & (batch.fix > 0) & ~(finite[:, 0] & finite[:, 1])
+        mask = np.stack([pos, pos, head], axis=-1)
+        zc = np.where(finite, z, 0.0)
+        sp, sh = self.config.noise.sigmas(batch)
+        sp = np.where(np.isfinite(sp), sp, 1.0)
+        sh = np.where(np.isfinite(sh), sh, 1.0)
+        n = z.shape[0]
+        R = np.zeros((n, 3, 3))
+        R[:, 0, 0] = R[:, 1, 1] = sp**2
+        R[:, 2, 2] = sh**2
+        rej_p = np.zeros(n, dtype=bool)
+        rej_h = np.zeros(n, dtype=bool)
+        if self._gate is not None:
+            from orchardnav.estimation.kalman import innovation
+
+            nu = innovation(zc[:, None, :], state.x, ANGLE_MASK)
+            S = state.P + R[:, None]
+            mask, rej = gate(nu, S, mask, ([0, 1], [2]), self._gate)
+            rej_p, rej_h = rej[:, 0], rej[:, 1]
+        new, info = self.imm.update(state, zc, R, self.meas, mask)
+        return new, UpdateCounts(rej_p, rej_h, invalid, info.nis)
+
+    def fused(self, state: IMMState) -> tuple[Array, Array]:
+        """Fused pose (N, 3) and covariance (N, 3, 3)."""
+        if self.imm.n_models == 1:
+            return state.x[:, 0], state.P[:, 0]
+        return combine(state, ANGLE_MASK)
+
+    def slip(self, state: IMMState, u: Array) -> Array:
+        """Mode-weighted slip estimate [i_l, i_r, alpha] (N, 3) for inputs u (N, 2)."""
+        return np.einsum("nr,nrk->nk", state.mu, self.bank.eta(u))
+
+
+FIX_NAMES = [f.key for f in FixType]

@@ -1,0 +1,327 @@
+"""u-blox UBX binary log reader (pyubx2) -> :class:`~orchardnav.io.record.GnssLog`.
+
+Messages used, grouped into epochs by their ``iTOW`` (GPS time of week, ms):
+
+* ``NAV-PVT`` position (``lat``, ``lon``, ``height`` = ellipsoidal), ``hAcc``, ``numSV``,
+  ground speed and ``headMot`` (course), UTC date/time, and the fix type:
+
+  ============================================  ==========
+  NAV-PVT                                       FixType
+  ============================================  ==========
+  ``gnssFixOk == 0`` or fixType 0/1/5           NONE (no fix, dead reckoning only, time only)
+  ``invalidLlh == 1``                           NONE (and lat/lon/height NaN)
+  fixType 2/3/4 and ``carrSoln == 2``           RTK_FIXED
+  fixType 2/3/4 and ``carrSoln == 1``           RTK_FLOAT
+  fixType 2/3/4 and ``diffSoln == 1``           DGPS
+  fixType 2/3/4 otherwise                       SINGLE (2-D fixes included)
+  ============================================  ==========
+
+* ``NAV-HPPOSLLH`` high-precision lat/lon/height and ``hAcc`` (0.1 mm); replaces the
+  NAV-PVT values of the same epoch unless its ``invalidLlh`` flag is set. An epoch with
+  HPPOSLLH but no NAV-PVT has no fix information and is recorded as SINGLE.
+* ``NAV-DOP`` ``hDOP``.
+* ``NAV-RELPOSNED`` (version 1, moving base): ``relPosHeading`` (azimuth of the
+  base -> rover antenna baseline, deg) -> ENU yaw via
+  :func:`~orchardnav.geometry.frames.azimuth_deg_to_yaw` (plus ``heading_offset``) and
+  ``accHeading`` -> ``heading_acc``. The heading is used only when ``gnssFixOK``,
+  ``relPosValid`` and ``relPosHeadingValid`` are set and ``carrSoln`` is 1 (float) or 2
+  (fixed) — only 2 with ``heading_fixed_only=True``. Version 0 (M8P) carries no heading.
+  An epoch with a valid heading but no position is kept (heading-only row, fix NONE).
+
+``h_acc`` is u-blox's ``hAcc`` as is (u-blox documents it only as the horizontal accuracy
+estimate; it is treated as the 1-sigma radial figure of :mod:`orchardnav.io.record`).
+
+Time: ``iTOW`` wrapping back by more than half a week starts the next GPS week. When an
+epoch has a NAV-PVT with ``validDate`` and ``validTime``, the offset UTC - GPS of the first
+such epoch converts every epoch to UTC Unix seconds (``time_base="unix"``); otherwise
+``t`` is GPS seconds from the start of the first week of the log (``time_base="gps_week"``).
+
+Framing is done here: bytes up to the next ``0xB5 0x62`` sync are garbage (counted as
+``skipped["garbage"]`` chunks and ``skipped["garbage_bytes"]``), a frame whose Fletcher
+checksum fails counts as ``checksum`` (and the scan resumes one byte after its sync, so
+a false sync inside garbage costs nothing), a frame cut by the end of the data as
+``truncated``; ``bad_lines`` is the number of such bad chunks and frames. Frames that are
+intact but cannot be decoded count as ``undecodable``; other messages as
+``unused:<identity>``. NMEA sentences interleaved in the stream are garbage here
+(read them with :func:`orchardnav.io.nmea.read_nmea`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from orchardnav.errors import UserError
+from orchardnav.io.record import GnssLog
+from orchardnav.sensors.fix import FixType
+
+SYNC = b"\xb5\x62"
+_WEEK_MS = 604_800_000
+
+
+def pvt_fix_type(fix_type: int, gnss_fix_ok: int, diff_soln: int, carr_soln: int) -> FixType:
+    """NAV-PVT ``fixType`` and flags -> :class:`FixType` (table in the module docstring)."""
+    if not gnss_fix_ok or fix_type not in (2, 3, 4):
+        return FixType.NONE
+    if carr_soln == 2:
+        return FixType.RTK_FIXED
+    if carr_soln == 1:
+        return FixType.RTK_FLOAT
+    if diff_soln:
+        return FixType.DGPS
+    return FixType.SINGLE
+
+
+@dataclass
+class _UEpoch:
+    gps_ms: int
+    pvt: Any = None
+    hp: Any = None
+    dop: Any = None
+    relpos: Any = None
+
+
+def _frames(data: bytes, skipped: Counter[str]):
+    """Yield the intact UBX frames of ``data``; classify the bytes between them.
+
+    A run of bytes between two intact frames (or before the first / after the last) is
+    one bad chunk: ``checksum`` if it is exactly one frame whose checksum fails,
+    ``truncated`` if it is a frame cut by the end of the data, else ``garbage``.
+    """
+    from pyubx2.ubxhelpers import calc_checksum
+
+    n = len(data)
+
+    def classify(a: int, b: int) -> None:
+        if b <= a:
+            return
+        if data[a : a + 2] == SYNC and a + 6 <= b:
+            end = a + 8 + (data[a + 4] | (data[a + 5] << 8))
+            if end == b:
+                skipped["checksum"] += 1
+                return
+            if end > b == n:
+                skipped["truncated"] += 1
+                return
+        elif data[a : a + 2] == SYNC and b == n:
+            skipped["truncated"] += 1
+            return
+        skipped["garbage"] += 1
+        skipped["garbage_bytes"] += b - a
+
+    last_end = 0
+    i = 0
+    while True:
+        j = data.find(SYNC, i)
+        if j < 0:
+            break
+        if j + 8 <= n:
+            end = j + 8 + (data[j + 4] | (data[j + 5] << 8))
+            if end <= n and calc_checksum(data[j + 2 : end - 2]) == data[end - 2 : end]:
+                classify(last_end, j)
+                yield data[j:end]
+                last_end = i = end
+                continue
+        i = j + 1
+    classify(last_end, n)
+
+
+def parse_ubx_bytes(
+    data: bytes,
+    *,
+    source: str = "<bytes>",
+    heading_offset: float = 0.0,
+    heading_fixed_only: bool = False,
+) -> GnssLog:
+    """Parse UBX binary content into a :class:`GnssLog` (see the module docstring)."""
+    import numpy as np
+    from pyubx2 import UBXReader
+
+    from orchardnav.geometry.frames import azimuth_deg_to_yaw
+
+    skipped: Counter[str] = Counter()
+    epochs: dict[int, _UEpoch] = {}
+    week = 0
+    last_itow: int | None = None
+    for frame in _frames(bytes(data), skipped):
+        try:
+            msg = UBXReader.parse(frame)
+            ident = msg.identity
+        except Exception:  # noqa: BLE001 - any pyubx2 failure on an intact frame: skip it
+            skipped["undecodable"] += 1
+            continue
+        slot = {
+            "NAV-PVT": "pvt",
+            "NAV-HPPOSLLH": "hp",
+            "NAV-DOP": "dop",
+            "NAV-RELPOSNED": "relpos",
+        }.get(ident)
+        if slot is None:
+            skipped[f"unused:{ident}"] += 1
+            continue
+        itow = int(getattr(msg, "iTOW", -1))
+        if not 0 <= itow < _WEEK_MS:
+            skipped["bad_itow"] += 1
+            continue
+        s_week = week
+        if last_itow is not None and itow < last_itow - _WEEK_MS // 2:
+            week += 1
+            s_week = week
+            last_itow = itow
+        elif last_itow is not None and itow > last_itow + _WEEK_MS // 2:
+            s_week = week - 1
+        else:
+            last_itow = itow
+        key = s_week * _WEEK_MS + itow
+        ep = epochs.setdefault(key, _UEpoch(key))
+        if getattr(ep, slot) is not None:
+            skipped[f"duplicate:{ident}"] += 1
+            continue
+        setattr(ep, slot, msg)
+
+    rows: list[dict[str, float]] = []
+    utc_offset: float | None = None
+    for key in sorted(epochs):
+        ep = epochs[key]
+        r = {
+            "gps": key / 1000.0,
+            "lat": math.nan,
+            "lon": math.nan,
+            "height": math.nan,
+            "fix": float(FixType.NONE),
+            "h_acc": math.nan,
+            "heading": math.nan,
+            "heading_acc": math.nan,
+            "n_sats": -1.0,
+            "hdop": math.nan,
+            "speed": math.nan,
+            "course": math.nan,
+        }
+        has_pos = False
+        if ep.pvt is not None:
+            p = ep.pvt
+            has_pos = True
+            fix = pvt_fix_type(
+                int(p.fixType), int(p.gnssFixOk), int(p.diffSoln), int(p.carrSoln)
+            )
+            if int(getattr(p, "invalidLlh", 0)):
+                fix = FixType.NONE
+            else:
+                r["lat"], r["lon"] = float(p.lat), float(p.lon)
+                r["height"] = float(p.height) / 1000.0
+                r["h_acc"] = float(p.hAcc) / 1000.0
+            r["fix"] = float(fix)
+            r["n_sats"] = float(p.numSV)
+            r["speed"] = float(p.gSpeed) / 1000.0
+            r["course"] = float(p.headMot)
+            if utc_offset is None and int(p.validDate) and int(p.validTime):
+                utc = _pvt_utc(p)
+                if utc is not None:
+                    utc_offset = utc - key / 1000.0
+        if ep.hp is not None and not int(getattr(ep.hp, "invalidLlh", 0)):
+            h = ep.hp
+            r["lat"], r["lon"] = float(h.lat), float(h.lon)
+            r["height"] = float(h.height) / 1000.0
+            r["h_acc"] = float(h.hAcc) / 1000.0
+            if ep.pvt is None:
+                r["fix"] = float(FixType.SINGLE)
+            has_pos = True
+        if ep.dop is not None:
+            r["hdop"] = float(ep.dop.hDOP)
+        has_heading = False
+        if ep.relpos is not None:
+            rp = ep.relpos
+            carr = int(getattr(rp, "carrSoln", 0))
+            ok = (
+                hasattr(rp, "relPosHeading")
+                and int(getattr(rp, "gnssFixOK", 0))
+                and int(getattr(rp, "relPosValid", 0))
+                and int(getattr(rp, "relPosHeadingValid", 0))
+                and (carr == 2 if heading_fixed_only else carr in (1, 2))
+            )
+            if ok:
+                r["heading"] = float(rp.relPosHeading)
+                r["heading_acc"] = math.radians(float(rp.accHeading))
+                has_heading = True
+            else:
+                skipped["invalid_heading"] += 1
+        if has_pos or has_heading:
+            rows.append(r)
+        else:
+            skipped["epoch_without_position"] += 1
+
+    def col(name: str) -> Any:
+        return np.array([r[name] for r in rows], dtype=float)
+
+    gps = col("gps")
+    if utc_offset is not None:
+        t, time_base = gps + utc_offset, "unix"
+    else:
+        t, time_base = gps, "gps_week"
+    speed = col("speed")
+    has_speed = bool(np.any(np.isfinite(speed)))
+    bad = sum(skipped[k] for k in ("garbage", "checksum", "truncated"))
+    return GnssLog(
+        t=t,
+        lat=col("lat"),
+        lon=col("lon"),
+        height=col("height"),
+        fix=col("fix").astype(np.int64),
+        h_acc=col("h_acc"),
+        heading=azimuth_deg_to_yaw(col("heading"), heading_offset),
+        heading_acc=col("heading_acc"),
+        n_sats=col("n_sats").astype(np.int64),
+        hdop=col("hdop"),
+        source=source,
+        bad_lines=bad,
+        skipped={k: v for k, v in skipped.items() if v},
+        time_base=time_base,
+        speed=speed if has_speed else None,
+        course=azimuth_deg_to_yaw(col("course")) if has_speed else None,
+    )
+
+
+def _pvt_utc(p: Any) -> float | None:
+    import calendar
+
+    try:
+        whole = calendar.timegm(
+            (int(p.year), int(p.month), int(p.day), int(p.hour), int(p.min), int(p.second))
+        )
+    except (ValueError, OverflowError, TypeError):
+        return None
+    if not 1980 <= int(p.year) <= 2200 or not 1 <= int(p.month) <= 12:
+        return None
+    return float(whole) + int(p.nano) * 1e-9
+
+
+def read_ubx(
+    source: str | os.PathLike[str] | bytes | bytearray,
+    *,
+    heading_offset: float = 0.0,
+    heading_fixed_only: bool = False,
+) -> GnssLog:
+    """Read a UBX binary log: a file path, or the raw content as bytes.
+
+    Never raises on bad content; raises :class:`UserError` when the file cannot be read.
+    """
+    opts = {"heading_offset": heading_offset, "heading_fixed_only": heading_fixed_only}
+    if isinstance(source, bytes | bytearray):
+        return parse_ubx_bytes(bytes(source), **opts)
+    path = Path(source)
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a directory, not a UBX log") from None
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    return parse_ubx_bytes(data, source=str(path), **opts)
+
+
+__all__ = ["SYNC", "parse_ubx_bytes", "pvt_fix_type", "read_ubx"]

@@ -1,0 +1,320 @@
+"""The closed loop: world at 100 Hz, encoders/prediction/control at 20 Hz, GNSS at 10 Hz.
+
+All methods and trials step together as one batch (index b = method * N + trial), so
+the world, the sensors and the path projections are computed once per step for all of
+them, while each method's estimator and controller act on its own slice. Trial n of
+every method draws from the same generator (seed + n): common random numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orchardnav.control.stanley import improved_stanley, stanley
+from orchardnav.control.tracks import limit_yaw_rate, sprocket_speeds, yaw_rate_from_steer
+from orchardnav.estimation.tracked import PoseEstimator
+from orchardnav.evaluation.stats import AbsErrorAccumulator
+from orchardnav.paths.path import Path
+from orchardnav.sensors import encoders as enc
+from orchardnav.sensors import gnss as gn
+from orchardnav.sensors.fix import FixType
+from orchardnav.sim.build import build_path
+from orchardnav.sim.methods import Method
+from orchardnav.sim.scenario import Scenario
+from orchardnav.world import truth
+from orchardnav.world.noise import TrialNoise
+
+Array = NDArray[np.float64]
+
+#: channels of a recorded time series, in order
+SERIES_CHANNELS = (
+    "t", "x", "y", "theta", "x_est", "y_est", "theta_est", "sigma_lat",
+    "s", "e_y", "e_theta", "e_y_est", "omega_cmd", "u_left", "u_right",
+    "slip_left", "slip_right", "slip_angle", "slip_left_est", "slip_right_est",
+    "slip_angle_est", "fix", "z_x", "z_y", "z_theta", "e_y_measured", "active",
+)
+
+
+@dataclass
+class TrialSeries:
+    """One trial's time series at the control rate (named arrays)."""
+
+    method: str
+    trial: int
+    seed: int
+    data: dict[str, Array]
+    mode_names: list[str]
+    mode_probs: Array  # (K, r)
+
+    def to_csv(self, path: str) -> None:
+        """Write every channel and the mode probabilities as one CSV file."""
+        cols = list(self.data) + [f"mu_{n}" for n in self.mode_names]
+        mat = np.column_stack([self.data[c] for c in self.data] + [self.mode_probs])
+        np.savetxt(path, mat, delimiter=",", header=",".join(cols), comments="", fmt="%.6g")
+
+
+@dataclass
+class MethodRun:
+    """Per-trial statistics and recorded series of one method."""
+
+    method: Method
+    trials: list[dict[str, Any]]
+    series: dict[int, TrialSeries] = field(default_factory=dict)
+
+
+@dataclass
+class LoopResult:
+    """Everything a closed-loop run produced."""
+
+    scenario: Scenario
+    path: Path
+    seeds: list[int]
+    runs: dict[str, MethodRun]
+    radius_violations: list[tuple[float, float, float]]
+
+
+def _left_normal_sigma(P: Array, heading: Array) -> Array:
+    nx, ny = -np.sin(heading), np.cos(heading)
+    var = nx * nx * P[:, 0, 0] + 2 * nx * ny * P[:, 0, 1] + ny * ny * P[:, 1, 1]
+    return np.sqrt(np.maximum(var, 0.0))
+
+
+def run_closed_loop(
+    scenario: Scenario,
+    methods: list[Method],
+    seeds: list[int],
+    record: set[int] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> LoopResult:
+    """Run every method on every seed; record time series for trial indices in ``record``."""
+    path = build_path(scenario.route, scenario.source_dir)
+    sim = scenario.sim
+    dt = 1.0 / sim.control_hz
+    n_sub = round(sim.world_hz / sim.control_hz)
+    gnss_every = round(sim.control_hz / scenario.gnss.rate_hz)
+    v_ref = scenario.speed
+    length = path.length
+    if sim.duration > 0:
+        t_end = sim.duration
+    else:
+        t_end = min(sim.max_time, 1.5 * length / v_ref + 30.0)
+    n_steps = int(round(t_end / dt))
+    M, N = len(methods), len(seeds)
+    B = M * N
+    record = set() if record is None else {i for i in record if 0 <= i < N}
+    veh, lim = scenario.vehicle, scenario.limits
+    terrain = truth.Terrain(scenario.terrain, scenario.canopy)
+
+    def tile(a: Array) -> Array:
+        return np.concatenate([a] * M, axis=0)
+
+    n_norm = truth.N_NORMAL + enc.N_NORMAL + gn.N_NORMAL
+    noise = TrialNoise(seeds, n_normal=n_norm, n_uniform=gn.N_UNIFORM)
+    init_n = noise.initial(3 + gn.N_INITIAL)
+    init_u = noise.initial_uniform(1 + terrain.n_patches)
+    ini = scenario.initial
+    x0, y0, h0, _ = path.sample(np.zeros(N))
+    lat = ini.lateral_offset + ini.sigma_lateral * init_n[:, 0]
+    pose0 = np.stack(
+        [x0 - lat * np.sin(h0), y0 + lat * np.cos(h0), h0 + ini.heading_offset + ini.sigma_heading * init_n[:, 1]],
+        axis=-1,
+    )
+    firm, patch = terrain.draw_trial(init_u)
+    world = truth.init_world(tile(pose0), tile(firm), tile(patch))
+    gstate = gn.init_state(scenario.gnss, tile(init_n[:, 3 : 3 + gn.N_INITIAL]))
+    lat_steps = int(round(scenario.gnss.latency / dt))
+    history = [world.pose.copy()] * (lat_steps + 1)
+
+    estimators = [PoseEstimator(m.estimator, veh, dt) for m in methods]
+    states: list[Any] = [None] * M
+    slices = [slice(i * N, (i + 1) * N) for i in range(M)]
+
+    s_true = np.zeros(B)
+    s_est = np.zeros(B)
+    omega_prev = np.zeros(B)
+    pending = np.zeros((B, 2))  # command issued last period (one period of latency)
+    u_cmd_last = np.zeros((B, 2))
+    active = np.ones(B, dtype=bool)
+    phi_prev = world.phi.copy()
+    acc = {k: AbsErrorAccumulator(B) for k in ("ey", "eth", "ey_m", "eth_m")}
+    counts = {k: np.zeros(B) for k in ("rejected_position", "rejected_heading", "invalid", "gnss_epochs", "outage_epochs")}
+    fix_counts = np.zeros((B, 5))
+    rec_idx = sorted(record)
+    rec_b = np.array([m * N + i for m in range(M) for i in rec_idx], dtype=int)
+    rec: dict[str, list[Array]] = {c: [] for c in SERIES_CHANNELS}
+    rec_mu: list[list[Array]] = [[] for _ in range(M)]
+    last_mu = [None] * M
+    x_hat = np.zeros((B, 3))
+    P_hat = np.zeros((B, 3, 3))
+    slip_hat = np.zeros((B, 3))
+    finished_at = np.full(B, np.nan)
+
+    for k in range(n_steps):
+        t = k * dt
+        normals, uniforms = noise.step()
+        normals = tile(normals)
+        uniforms = tile(uniforms)
+        nw = normals[:, : truth.N_NORMAL]
+        ne = normals[:, truth.N_NORMAL : truth.N_NORMAL + enc.N_NORMAL]
+        ng = normals[:, truth.N_NORMAL + enc.N_NORMAL :]
+
+        # --- sensors
+        u_enc = enc.encoder_speeds(world.phi, phi_prev, dt, ne, scenario.encoders)
+        phi_prev = world.phi.copy()
+        gnss_now = k % gnss_every == 0
+        batch = None
+        if gnss_now:
+            meas_pose = history[0]
+            dens = terrain.density(meas_pose[:, 0], meas_pose[:, 1])
+            gstate, batch = gn.gnss_epoch(gstate, meas_pose, dens, t, ng, uniforms, scenario.gnss)
+            counts["gnss_epochs"] += active
+            counts["outage_epochs"] += active & (batch.fix == FixType.NONE)
+            fix_counts[np.arange(B), np.clip(batch.fix, 0, 4)] += active
+
+        # --- estimation, per method
+        for i, (est, sl) in enumerate(zip(estimators, slices, strict=True)):
+            if states[i] is None:
+                z0 = batch.z[sl] if batch is not None else np.full((N, 3), np.nan)
+                xs, ys, hs, _ = path.sample(np.zeros(N))
+                start = np.stack([xs, ys, hs], axis=-1)
+                z0 = np.where(np.isfinite(z0), z0, start)
+                states[i] = est.init(z0)
+            else:
+                states[i] = est.predict(states[i], u_enc[sl], dt)
+                if batch is not None:
+                    sub = gn.GnssBatch(*(a[sl] for a in batch))
+                    states[i], cnt = est.update(states[i], sub)
+                    counts["rejected_position"][sl] += cnt.rejected_position & active[sl]
+                    counts["rejected_heading"][sl] += cnt.rejected_heading & active[sl]
+                    counts["invalid"][sl] += cnt.invalid & active[sl]
+            x_hat[sl], P_hat[sl] = est.fused(states[i])
+            last_mu[i] = states[i].mu
+            slip_hat[sl] = est.slip(states[i], u_cmd_last[sl])
+
+        # --- control on the estimate
+        pe = path.project(x_hat[:, 0], x_hat[:, 1], x_hat[:, 2], s_guess=s_est)
+        s_est = pe.s
+        sig_lat = _left_normal_sigma(P_hat, pe.heading_p)
+        v = np.where(active, v_ref, 0.0)
+        delta = np.zeros(B)
+        for i, (m, sl) in enumerate(zip(methods, slices, strict=True)):
+            if m.controller == "stanley":
+                delta[sl] = stanley(pe.e_y[sl], pe.e_theta[sl], v_ref, m.stanley)
+            else:
+                ka = path.curvature_ahead(pe.s[sl], m.improved.preview_time * v_ref)
+                delta[sl] = improved_stanley(
+                    pe.e_y[sl], pe.e_theta[sl], v_ref, ka, m.improved, veh.wheelbase_eq,
+                    sig_lat[sl],
+                )
+        delta = np.clip(delta, -lim.max_steer, lim.max_steer)
+        omega = limit_yaw_rate(yaw_rate_from_steer(delta, v, veh.wheelbase_eq), omega_prev, dt, lim)
+        omega = np.where(active, omega, 0.0)
+        omega_prev = omega
+        comp = np.zeros((B, 3))
+        for i, (m, sl) in enumerate(zip(methods, slices, strict=True)):
+            if m.slip_compensation:
+                comp[sl] = slip_hat[sl]
+        u_cmd = sprocket_speeds(v, omega, veh, comp, lim)
+        u_cmd = np.where(active[:, None], u_cmd, 0.0)
+        u_cmd_last = u_cmd
+
+        # --- errors against the truth (and against the GNSS fix, what a field test sees)
+        pt = path.project(world.pose[:, 0], world.pose[:, 1], world.pose[:, 2], s_guess=s_true)
+        s_true = pt.s
+        in_path = s_true < length - 1e-6
+        use = active & in_path
+        acc["ey"].add(pt.e_y, use)
+        acc["eth"].add(pt.e_theta, use)
+        ey_m = np.full(B, np.nan)
+        if batch is not None:
+            has = batch.position_present()
+            zx = np.where(has, batch.z[:, 0], world.pose[:, 0])
+            zy = np.where(has, batch.z[:, 1], world.pose[:, 1])
+            zt = np.where(np.isfinite(batch.z[:, 2]), batch.z[:, 2], world.pose[:, 2])
+            pm = path.project(zx, zy, zt, s_guess=s_true)
+            ey_m = np.where(has, pm.e_y, np.nan)
+            acc["ey_m"].add(ey_m, use & has)
+            acc["eth_m"].add(pm.e_theta, use & has & np.isfinite(batch.z[:, 2]))
+
+        if rec_b.size:
+            z = batch.z if batch is not None else np.full((B, 3), np.nan)
+            fx = batch.fix if batch is not None else np.full(B, -1)
+            row = dict(
+                t=np.full(B, t), x=world.pose[:, 0], y=world.pose[:, 1], theta=world.pose[:, 2],
+                x_est=x_hat[:, 0], y_est=x_hat[:, 1], theta_est=x_hat[:, 2], sigma_lat=sig_lat,
+                s=s_true, e_y=pt.e_y, e_theta=pt.e_theta, e_y_est=pe.e_y, omega_cmd=omega,
+                u_left=u_cmd[:, 0], u_right=u_cmd[:, 1],
+                slip_left=np.zeros(B), slip_right=np.zeros(B), slip_angle=np.zeros(B),
+                slip_left_est=slip_hat[:, 0], slip_right_est=slip_hat[:, 1],
+                slip_angle_est=slip_hat[:, 2], fix=fx.astype(float), z_x=z[:, 0], z_y=z[:, 1],
+                z_theta=z[:, 2], e_y_measured=ey_m, active=active.astype(float),
+            )
+            for c in SERIES_CHANNELS:
+                rec[c].append(np.asarray(row[c])[rec_b].copy())
+            for i in range(M):
+                rec_mu[i].append(last_mu[i][rec_idx].copy())
+
+        # --- end of the path: the estimate reached the end -> stop
+        done = active & (s_est >= length - 0.05)
+        finished_at = np.where(done, t, finished_at)
+        active = active & ~done
+
+        # --- world: apply last period's command, integrate one period
+        world, slip_true = truth.advance(world, pending, dt, n_sub, nw, terrain, veh)
+        pending = u_cmd
+        if rec_b.size:
+            rec["slip_left"][-1] = slip_true[rec_b, 0]
+            rec["slip_right"][-1] = slip_true[rec_b, 1]
+            rec["slip_angle"][-1] = slip_true[rec_b, 2]
+        history = history[1:] + [world.pose.copy()]
+        if progress is not None and k % 200 == 0:
+            progress(k / n_steps)
+        if not np.any(active):
+            break
+
+    runs: dict[str, MethodRun] = {}
+    for i, m in enumerate(methods):
+        trials = []
+        for n in range(N):
+            b = i * N + n
+            lat_s = acc["ey"].result(b)
+            head = acc["eth"].result(b)
+            trials.append(
+                dict(
+                    seed=int(seeds[n]),
+                    lateral=lat_s,
+                    heading={kk: head[kk] for kk in ("mean", "std", "max")},
+                    lateral_measured=acc["ey_m"].result(b),
+                    heading_measured={kk: acc["eth_m"].result(b)[kk] for kk in ("mean", "std", "max")},
+                    finished=bool(np.isfinite(finished_at[b])),
+                    time_s=float(finished_at[b]) if np.isfinite(finished_at[b]) else float(t),
+                    gnss=dict(
+                        epochs=int(counts["gnss_epochs"][b]),
+                        fix_types={FixType(f).key: int(fix_counts[b, f]) for f in range(5)},
+                    ),
+                    rejected=dict(
+                        position=int(counts["rejected_position"][b]),
+                        heading=int(counts["rejected_heading"][b]),
+                        invalid=int(counts["invalid"][b]),
+                    ),
+                )
+            )
+        run = MethodRun(m, trials)
+        if rec_b.size:
+            for j, n in enumerate(rec_idx):
+                col = i * len(rec_idx) + j
+                data = {c: np.array([r[col] for r in rec[c]]) for c in SERIES_CHANNELS}
+                mu = np.array([r[j] for r in rec_mu[i]])
+                run.series[n] = TrialSeries(
+                    m.name, n, int(seeds[n]), data, estimators[i].model_names, mu
+                )
+        runs[m.name] = run
+    if progress is not None:
+        progress(1.0)
+    viol = path.radius_violations(scenario.route.r_min) if scenario.route.kind in ("rows", "waypoints") else []
+    return LoopResult(scenario, path, list(seeds), runs, viol)

@@ -1,0 +1,174 @@
+"""Scenarios: a TOML file validated by pydantic into typed, frozen parameters.
+
+Built-ins live in ``orchardnav/sim/scenarios/*.toml``; ``orchardnav scenario show NAME``
+prints one to copy and edit. An unknown key, a wrong type or an impossible value fails
+with one line naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path as FsPath
+from typing import Annotated, Any, Literal
+
+from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, model_validator
+from pydantic.dataclasses import dataclass
+
+from orchardnav.control.tracks import CommandLimits
+from orchardnav.errors import UserError
+from orchardnav.sensors.encoders import EncoderParams
+from orchardnav.sensors.gnss import GnssParams
+from orchardnav.vehicle.params import TrackedVehicleParams
+from orchardnav.world.params import CanopyParams, TerrainParams
+
+STRICT = ConfigDict(extra="forbid", frozen=True)
+Pos = Annotated[float, Field(gt=0)]
+NonNeg = Annotated[float, Field(ge=0)]
+
+
+@dataclass(config=STRICT)
+class RouteSpec:
+    """The reference path. ``rows``: the row route generator; ``straight``; ``circle``
+    (counter-clockwise, ``laps`` laps); ``waypoints``: a CSV with x,y columns (ENU m),
+    fitted with the cubic B-spline (path relative to the scenario file)."""
+
+    kind: Literal["rows", "straight", "circle", "waypoints"] = "rows"
+    n_rows: Annotated[int, Field(ge=1, le=200)] = 4
+    row_length: Pos = 100.0
+    spacing: Pos = 3.75
+    r_min: Pos = 2.5
+    headland: NonNeg = 5.0
+    lead_in: NonNeg = 5.0
+    lead_out: NonNeg = 5.0
+    first_turn: Literal["left", "right"] = "left"
+    length: Pos = 130.0
+    radius: Pos = 10.0
+    laps: Pos = 2.0
+    file: str | None = None
+
+    @model_validator(mode="after")
+    def _file(self) -> RouteSpec:
+        if self.kind == "waypoints" and not self.file:
+            raise ValueError("kind = 'waypoints' needs a 'file'")
+        return self
+
+
+@dataclass(config=STRICT)
+class InitialSpec:
+    """Initial pose relative to the start of the path: fixed offsets plus a per-trial
+    Gaussian spread (the paper's field trials: within 0.03 m and 1.5 deg)."""
+
+    lateral_offset: float = 0.0
+    heading_offset: float = 0.0
+    sigma_lateral: NonNeg = 0.01
+    sigma_heading: NonNeg = 0.0087
+
+
+@dataclass(config=STRICT)
+class SimSpec:
+    """Rates [Hz] and duration [s] (0: until the end of the path, at most ``max_time``)."""
+
+    world_hz: Annotated[float, Field(gt=0, le=2000)] = 100.0
+    control_hz: Annotated[float, Field(gt=0, le=200)] = 20.0
+    duration: NonNeg = 0.0
+    max_time: Pos = 1200.0
+
+    @model_validator(mode="after")
+    def _rates(self) -> SimSpec:
+        ratio = self.world_hz / self.control_hz
+        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+            raise ValueError("world_hz must be a whole multiple of control_hz")
+        return self
+
+
+@dataclass(config=STRICT)
+class Scenario:
+    """A complete closed-loop experiment definition."""
+
+    name: str = "custom"
+    description: str = ""
+    speed: Annotated[float, Field(gt=0, le=5)] = 1.0
+    route: RouteSpec = RouteSpec()
+    initial: InitialSpec = InitialSpec()
+    vehicle: TrackedVehicleParams = TrackedVehicleParams()
+    limits: CommandLimits = CommandLimits()
+    terrain: TerrainParams = TerrainParams()
+    canopy: CanopyParams = CanopyParams()
+    gnss: GnssParams = GnssParams()
+    encoders: EncoderParams = EncoderParams()
+    sim: SimSpec = SimSpec()
+    source_dir: str = "."
+
+    @model_validator(mode="after")
+    def _gnss_rate(self) -> Scenario:
+        ratio = self.sim.control_hz / self.gnss.rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+            raise ValueError("gnss.rate_hz must divide sim.control_hz")
+        return self
+
+
+_ADAPTER = TypeAdapter(Scenario)
+_BUILTIN_PKG = "orchardnav.sim.scenarios"
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios."""
+    files = resources.files(_BUILTIN_PKG).iterdir()
+    return sorted(f.name[:-5] for f in files if f.name.endswith(".toml"))
+
+
+def builtin_text(name: str) -> str:
+    """The TOML text of a built-in scenario."""
+    if name not in builtin_names():
+        raise UserError(f"unknown scenario '{name}' (built-ins: {', '.join(builtin_names())})")
+    return resources.files(_BUILTIN_PKG).joinpath(f"{name}.toml").read_text(encoding="utf-8")
+
+
+def _format_error(source: str, err: ValidationError) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(p) for p in e["loc"])
+    msg = e["msg"]
+    if e["type"] in ("unexpected_keyword_argument", "extra_forbidden"):
+        msg = "unknown key"
+    return f"{source}: {loc or '<top>'}: {msg}" + (f" (got {e['input']!r})" if _short(e) else "")
+
+
+def _short(e: dict[str, Any]) -> bool:
+    inp = e.get("input")
+    return isinstance(inp, int | float | str | bool) and len(repr(inp)) < 40
+
+
+def parse_scenario(data: dict[str, Any], source: str, source_dir: str = ".") -> Scenario:
+    """Validate a scenario mapping; errors name ``source`` and the field."""
+    data = dict(data)
+    data.setdefault("source_dir", source_dir)
+    try:
+        return _ADAPTER.validate_python(data)
+    except ValidationError as err:
+        raise UserError(_format_error(source, err)) from None
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """A built-in by name, or a TOML file by path."""
+    if name_or_path in builtin_names():
+        text, source, sdir = builtin_text(name_or_path), f"<built-in {name_or_path}>", "."
+    else:
+        p = FsPath(name_or_path)
+        if not p.exists():
+            raise UserError(
+                f"{name_or_path}: no such scenario file or built-in "
+                f"(built-ins: {', '.join(builtin_names())})"
+            )
+        if p.is_dir():
+            raise UserError(f"{name_or_path}: is a directory, not a scenario TOML file")
+        try:
+            text = p.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise UserError(f"{name_or_path}: cannot read: {exc}") from None
+        source, sdir = str(p), str(p.resolve().parent)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{source}: invalid TOML: {exc}") from None
+    return parse_scenario(data, source, sdir)

@@ -1,0 +1,100 @@
+"""Tracked-vehicle kinematics with slip (SPEC section 2), pure and batched.
+
+State x = [x, y, theta] (ENU m, m, rad), input u = [omega_l, omega_r] (sprocket
+angular velocities, rad/s), slip eta = [i_l, i_r, alpha] (longitudinal slip ratios,
+slip angle rad). Every function broadcasts over leading axes: ``x`` (..., 3),
+``u`` (..., 2), ``eta`` (..., 3).
+
+    v_l = r w_l (1 - i_l)     v_r = r w_r (1 - i_r)
+    v = (v_l + v_r) / 2       w = (v_r - v_l) / B
+    x+ = x + T v (cos th - sin th tan a)
+    y+ = y + T v (sin th + cos th tan a)
+    th+ = th + T w
+
+The Jacobians carry the time step T that the paper's (7)-(8) omit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orchardnav.geometry.angles import wrap_angle
+
+Array = NDArray[np.float64]
+
+
+def body_velocity(u: Array, eta: Array, r: float, B: float) -> tuple[Array, Array]:
+    """Forward speed v [m/s] and yaw rate omega [rad/s] of the chassis."""
+    vl = r * u[..., 0] * (1.0 - eta[..., 0])
+    vr = r * u[..., 1] * (1.0 - eta[..., 1])
+    return 0.5 * (vl + vr), (vr - vl) / B
+
+
+def _direction(theta: Array, alpha: Array) -> tuple[Array, Array]:
+    ta = np.tan(alpha)
+    c, s = np.cos(theta), np.sin(theta)
+    return c - s * ta, s + c * ta
+
+
+def step(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> Array:
+    """One Euler step of length T [s]; theta wrapped to (-pi, pi]."""
+    v, w = body_velocity(u, eta, r, B)
+    cx, cy = _direction(x[..., 2], eta[..., 2])
+    out = np.empty(np.broadcast_shapes(x.shape, v.shape + (3,)))
+    out[..., 0] = x[..., 0] + T * v * cx
+    out[..., 1] = x[..., 1] + T * v * cy
+    out[..., 2] = wrap_angle(x[..., 2] + T * w)
+    return out
+
+
+def jac_state(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> Array:
+    """A = df/dx (..., 3, 3): identity with A[0,2], A[1,2] (SPEC section 2)."""
+    v, _ = body_velocity(u, eta, r, B)
+    cx, cy = _direction(x[..., 2], eta[..., 2])
+    shape = np.broadcast_shapes(x.shape[:-1], v.shape)
+    A = np.zeros(shape + (3, 3))
+    A[..., 0, 0] = A[..., 1, 1] = A[..., 2, 2] = 1.0
+    A[..., 0, 2] = -T * v * cy
+    A[..., 1, 2] = T * v * cx
+    return A
+
+
+def jac_input(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> Array:
+    """G = df/du (..., 3, 2) at fixed slip."""
+    cx, cy = _direction(x[..., 2], eta[..., 2])
+    kl = r * (1.0 - eta[..., 0])
+    kr = r * (1.0 - eta[..., 1])
+    shape = np.broadcast_shapes(cx.shape, kl.shape, u.shape[:-1])
+    G = np.empty(shape + (3, 2))
+    G[..., 0, 0] = 0.5 * T * kl * cx
+    G[..., 0, 1] = 0.5 * T * kr * cx
+    G[..., 1, 0] = 0.5 * T * kl * cy
+    G[..., 1, 1] = 0.5 * T * kr * cy
+    G[..., 2, 0] = -T * kl / B
+    G[..., 2, 1] = T * kr / B
+    return G
+
+
+def process_noise(
+    x: Array,
+    u: Array,
+    eta: Array,
+    T: float,
+    r: float,
+    B: float,
+    sigma_u: Array,
+    q_add: Array,
+) -> Array:
+    """Dimensionally consistent process noise (..., 3, 3).
+
+    Q = G diag(sigma_u^2) G^T + diag(q_add) T, where ``sigma_u`` [rad/s] is the std of
+    the sprocket speed (input) noise and ``q_add`` [m^2/s, m^2/s, rad^2/s] the spectral
+    density of unmodelled position and yaw disturbances. This replaces the paper's (9),
+    which puts input variances on the state diagonal.
+    """
+    G = jac_input(x, u, eta, T, r, B)
+    su2 = np.asarray(sigma_u, dtype=float) ** 2
+    Q = np.einsum("...ik,k,...jk->...ij", G, su2, G)
+    Q = Q + np.eye(3) * (np.asarray(q_add, dtype=float) * T)
+    return Q

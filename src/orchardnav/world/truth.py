@@ -1,0 +1,149 @@
+"""The simulated truth: a tracked vehicle on slipping ground with a lagging drive.
+
+Between two control instants the world integrates the kinematics at the world rate
+(100 Hz by default) with the actuator lag, rate limit and saturation; the slow random
+processes (Ornstein-Uhlenbeck slip and slip-angle variation, yaw disturbance) and the
+soil lookup are sampled once per control period (exact OU discretisation), since their
+time constants (>= 0.5 s) are much longer than the 50 ms period.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orchardnav.geometry.angles import wrap_angle
+from orchardnav.vehicle import kinematics
+from orchardnav.vehicle.params import TrackedVehicleParams
+from orchardnav.world.params import CanopyParams, TerrainParams
+
+Array = NDArray[np.float64]
+
+#: Normals one control period of the world consumes: OU slip l, r, slip angle, yaw.
+N_NORMAL = 4
+
+
+class WorldState(NamedTuple):
+    """Truth of B vehicles."""
+
+    pose: Array  # (B, 3) [m, m, rad]
+    omega: Array  # (B, 2) actual sprocket speeds [rad/s]
+    phi: Array  # (B, 2) sprocket angles [rad] (for the encoders)
+    ou: Array  # (B, 4) OU states: slip l, slip r, slip angle, yaw disturbance
+    firm_slip: Array  # (B,) this trial's firm-ground slip
+    patch_slip: Array  # (B, K) this trial's slip of each patch
+
+
+class Terrain:
+    """Vectorised lookups in the terrain and canopy maps."""
+
+    def __init__(self, terrain: TerrainParams, canopy: CanopyParams):
+        self.params = terrain
+        self.canopy = canopy
+        self._patch_box = np.array([[*p.x, *p.y] for p in terrain.patches]).reshape(-1, 4)
+        self._patch_range = np.array([p.slip for p in terrain.patches]).reshape(-1, 2)
+        self._zone_box = np.array([[*z.x, *z.y] for z in canopy.zones]).reshape(-1, 4)
+        self._zone_density = np.array([z.density for z in canopy.zones])
+        self.slope = np.radians(terrain.side_slope_deg)
+        self.downhill = np.radians(terrain.downhill_yaw_deg)
+
+    @property
+    def n_patches(self) -> int:
+        return self._patch_box.shape[0]
+
+    @staticmethod
+    def _inside(x: Array, y: Array, box: Array) -> Array:
+        return (
+            (x[:, None] >= box[:, 0])
+            & (x[:, None] <= box[:, 1])
+            & (y[:, None] >= box[:, 2])
+            & (y[:, None] <= box[:, 3])
+        )
+
+    def draw_trial(self, uniforms: Array) -> tuple[Array, Array]:
+        """Per-trial firm slip (B,) and patch slips (B, K) from uniforms (B, 1 + K)."""
+        lo, hi = self.params.firm_slip
+        firm = lo + (hi - lo) * uniforms[:, 0]
+        r = self._patch_range
+        patch = r[:, 0] + (r[:, 1] - r[:, 0]) * uniforms[:, 1 : 1 + self.n_patches]
+        return firm, patch
+
+    def base_slip(self, x: Array, y: Array, firm: Array, patch: Array) -> Array:
+        """Base slip ratio at positions (B,): the firm value, or the largest patch slip."""
+        if self.n_patches == 0:
+            return firm
+        inside = self._inside(x, y, self._patch_box)
+        val = np.where(inside, patch, -np.inf).max(axis=-1)
+        return np.where(np.isfinite(val), val, firm)
+
+    def density(self, x: Array, y: Array) -> Array:
+        """Canopy density (B,) at positions."""
+        base = np.full(x.shape, self.canopy.open_density)
+        if self._zone_box.shape[0] == 0:
+            return base
+        inside = self._inside(x, y, self._zone_box)
+        val = np.where(inside, self._zone_density, -np.inf).max(axis=-1)
+        return np.maximum(base, np.where(np.isfinite(val), val, 0.0))
+
+
+def init_world(pose0: Array, firm: Array, patch: Array) -> WorldState:
+    b = pose0.shape[0]
+    return WorldState(pose0.copy(), np.zeros((b, 2)), np.zeros((b, 2)), np.zeros((b, 4)), firm, patch)
+
+
+def _ou(x: Array, n: Array, sigma: float, tau: float, dt: float) -> Array:
+    a = np.exp(-dt / tau)
+    return a * x + sigma * np.sqrt(1.0 - a * a) * n
+
+
+def advance(
+    world: WorldState,
+    target: Array,
+    dt_control: float,
+    n_sub: int,
+    normals: Array,
+    terrain: Terrain,
+    vehicle: TrackedVehicleParams,
+) -> tuple[WorldState, Array]:
+    """Integrate one control period with sprocket targets (B, 2); returns the world and
+    the mean true slip [i_l, i_r, alpha] (B, 3) over the period (for plots)."""
+    tp = terrain.params
+    ou = world.ou.copy()
+    ou[:, 0] = _ou(ou[:, 0], normals[:, 0], tp.ou_slip_sigma, tp.ou_slip_tau, dt_control)
+    ou[:, 1] = _ou(ou[:, 1], normals[:, 1], tp.ou_slip_sigma, tp.ou_slip_tau, dt_control)
+    ou[:, 2] = _ou(ou[:, 2], normals[:, 2], tp.ou_alpha_sigma, tp.ou_alpha_tau, dt_control)
+    ou[:, 3] = _ou(
+        ou[:, 3], normals[:, 3], tp.yaw_disturbance_sigma, tp.yaw_disturbance_tau, dt_control
+    )
+    pose = world.pose.copy()
+    base = terrain.base_slip(pose[:, 0], pose[:, 1], world.firm_slip, world.patch_slip)
+    lat = terrain.slope * np.sin(terrain.downhill - pose[:, 2])  # lateral slope, + downhill left
+    base = base + tp.slope_slip_gain * np.abs(lat)
+    alpha0 = tp.slope_slip_angle_gain * lat + ou[:, 2]
+
+    r, B = vehicle.sprocket_radius, vehicle.track_gauge
+    dt = dt_control / n_sub
+    a_max = vehicle.max_sprocket_accel * dt
+    lag = 1.0 - np.exp(-dt / vehicle.actuator_tau)
+    w_max = vehicle.max_sprocket_speed
+    target = np.clip(target, -w_max, w_max)
+    omega, phi = world.omega.copy(), world.phi.copy()
+    slip_sum = np.zeros((pose.shape[0], 3))
+    for _ in range(n_sub):
+        omega = np.clip(omega + np.clip(lag * (target - omega), -a_max, a_max), -w_max, w_max)
+        wn = r * (omega[:, 1] - omega[:, 0]) / B
+        vn = 0.5 * r * (omega[:, 0] + omega[:, 1])
+        il = np.clip(base + ou[:, 0] - tp.turn_slip_gain * wn, -0.5, 0.95)
+        ir = np.clip(base + ou[:, 1] + tp.turn_slip_gain * wn, -0.5, 0.95)
+        alpha = alpha0 - tp.turn_slip_angle_gain * vn * wn
+        eta = np.stack([il, ir, alpha], axis=-1)
+        pose = kinematics.step(pose, omega, eta, dt, r, B)
+        pose[:, 2] = wrap_angle(pose[:, 2] + dt * ou[:, 3])
+        phi = phi + dt * omega
+        slip_sum[:, 0] += il
+        slip_sum[:, 1] += ir
+        slip_sum[:, 2] += alpha
+    new = WorldState(pose, omega, phi, ou, world.firm_slip, world.patch_slip)
+    return new, slip_sum / n_sub
