@@ -42,13 +42,39 @@ def _register() -> None:
 _register()
 
 
-def main() -> None:
-    """Console-script entry point: user errors become one line and exit code 2."""
+def _usage_error_types() -> tuple[type[BaseException], ...]:
+    """Exception base classes of the CLI parser (typer vendors click in newer releases)."""
+    types: list[type[BaseException]] = [typer.TyperException] if hasattr(typer, "TyperException") else []
     try:
-        app()
+        import click
+
+        types.append(click.ClickException)
+    except ImportError:
+        pass
+    return tuple(types)
+
+
+def main() -> None:
+    """Console-script entry point: user and usage errors become one line and exit code 2."""
+    errors = _usage_error_types()
+    try:
+        rv = app(standalone_mode=False)
     except UserError as exc:
         typer.echo(f"error: {exc}", err=True)
         sys.exit(2)
-
-
-__all__ = ["Annotated", "app", "fail", "main"]
+    except errors as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            ctx = getattr(exc, "ctx", None)
+            typer.echo(ctx.get_help() if ctx is not None else str(exc))
+            sys.exit(0)
+        if type(exc).__name__ in ("Abort",):
+            typer.echo("error: aborted", err=True)
+            sys.exit(130)
+        fmt = getattr(exc, "format_message", None)
+        msg = fmt() if callable(fmt) else str(exc)
+        typer.echo(f"error: {' '.join(str(msg).split())}", err=True)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        typer.echo("error: interrupted", err=True)
+        sys.exit(130)
+    sys.exit(rv if isinstance(rv, int) else 0)

@@ -1,9 +1,194 @@
-"""Simulation commands: run, scenarios, scenario show."""
+"""Simulation commands: ``run``, ``scenarios``, ``scenario show``."""
 
 from __future__ import annotations
 
+import json
+import sys
+import time
+from pathlib import Path as FsPath
+from typing import Annotated, Any
+
 import typer
+
+from orchardnav.errors import UserError
+
+scenario_app = typer.Typer(help="Inspect built-in scenarios.", no_args_is_help=True)
+
+
+class _Progress:
+    """A rich progress bar on stderr that appears only once a run has taken over a second."""
+
+    def __init__(self, label: str, enabled: bool = True):
+        self.label, self.enabled = label, enabled
+        self.t0 = time.perf_counter()
+        self.bar: Any = None
+        self.task: Any = None
+
+    def __call__(self, frac: float) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            if time.perf_counter() - self.t0 < 1.0:
+                return
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.bar = Progress(
+                TextColumn(self.label), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                TimeRemainingColumn(), console=Console(stderr=True), transient=True,
+            )
+            self.bar.start()
+            self.task = self.bar.add_task(self.label, total=1.0)
+        self.bar.update(self.task, completed=frac)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def _fmt(v: float, nd: int = 4) -> str:
+    return "nan" if v != v else f"{v:.{nd}f}"
+
+
+def print_tables(summary: dict[str, Any]) -> None:
+    """The paper's Table 1 per method, the aggregate and the RMSE reduction."""
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    con.print(
+        f"[bold]{summary['scenario']}[/bold]: {summary['description']}  "
+        f"(path {summary['path']['length_m']:.1f} m, {summary['trials']} trials, "
+        f"seeds {summary['seeds'][0]}..{summary['seeds'][-1]})"
+    )
+    for name, m in summary["methods"].items():
+        t = Table(title=f"{name}: |e_y| [m] against the true pose; |e_theta| [rad]", title_justify="left")
+        for c in ("trial", "seed", "max", "min", "mean", "std", "RMSE", "|e_θ| mean", "|e_θ| max",
+                  "RMSE (GNSS)", "rejected"):
+            t.add_column(c, justify="right")
+        for i, tr in enumerate(m["trials"]):
+            la, he = tr["lateral"], tr["heading"]
+            rej = tr["rejected"]["position"] + tr["rejected"]["heading"]
+            t.add_row(str(i + 1), str(tr["seed"]), _fmt(la["max"]), _fmt(la["min"], 6), _fmt(la["mean"]),
+                      _fmt(la["std"]), _fmt(la["rmse"]), _fmt(he["mean"]), _fmt(he["max"]),
+                      _fmt(tr["lateral_measured"]["rmse"]), str(rej))
+        a = m["aggregate"]["lateral"]
+        h = m["aggregate"]["heading"]
+        ci = a["mean_ci95"]
+        t.add_section()
+        t.add_row("all", "", _fmt(a["max_mean"]), _fmt(a["min_mean"], 6), _fmt(a["mean"]),
+                  _fmt(a["std"]), _fmt(a["rmse"]), _fmt(h["mean"]), _fmt(h["max_mean"]),
+                  _fmt(m["aggregate"]["lateral_measured"]["rmse"]), str(m["rejected_measurements"]))
+        con.print(t)
+        con.print(
+            f"  mean |e_y| {_fmt(a['mean'])} m (sd of trial means {_fmt(a['std'])}, 95 % CI "
+            f"{_fmt(ci[0])}-{_fmt(ci[1])}); RMSE per trial {_fmt(a['rmse_range'][0])}-"
+            f"{_fmt(a['rmse_range'][1])}, mean {_fmt(a['rmse'])}; mean max {_fmt(a['max_mean'])}; "
+            f"mean |e_θ| {_fmt(h['mean'])} rad (sd {_fmt(h['std'])})"
+        )
+    comp = summary.get("comparison", {})
+    ref = comp.get("reference")
+    for name, c in comp.items():
+        if not isinstance(c, dict):
+            continue
+        ci = c["per_trial_ci95_pct"]
+        con.print(
+            f"[bold]{name} vs {ref}[/bold]: lateral RMSE reduction {c['pct']:.1f} % "
+            f"(per-trial mean {c['per_trial_mean_pct']:.1f} %, 95 % CI {ci[0]:.1f} to {ci[1]:.1f} %; "
+            f"better in {c['wins']}/{c['trials']} trials)"
+        )
+
+
+def write_outputs(res: Any, summary: dict[str, Any], out: FsPath, plots: bool = True) -> list[FsPath]:
+    """summary.json, per-trial CSV series and PNG plots into ``out``."""
+    from orchardnav.report import plots as pl
+
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "series").mkdir(exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot create directory: {exc.strerror}") from None
+    written = [out / "summary.json"]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True), encoding="utf-8")
+    for name, run in res.runs.items():
+        for n, ser in run.series.items():
+            p = out / "series" / f"{name.replace('+', '_')}_trial{n}.csv"
+            ser.to_csv(str(p))
+            written.append(p)
+    if plots:
+        trials = sorted({n for run in res.runs.values() for n in run.series})
+        if trials:
+            t0 = trials[0]
+            written.append(pl.plot_path(res, t0, out))
+            written.append(pl.plot_errors(res, t0, out))
+            for run in res.runs.values():
+                if t0 in run.series:
+                    p = pl.plot_modes(run.series[t0], out)
+                    if p is not None:
+                        written.append(p)
+    return written
+
+
+def run(
+    scenario: Annotated[str, typer.Argument(help="built-in name (see `orchardnav scenarios`) or a TOML file")] = "vineyard",
+    trials: Annotated[int, typer.Option("--trials", "-n", min=1, max=100000, help="number of trials")] = 6,
+    seed: Annotated[int, typer.Option("--seed", "-s", min=0, help="first seed; trials use seed..seed+N-1")] = 0,
+    methods: Annotated[str, typer.Option("--methods", "-m", help="comma-separated method names")] = "proposed,baseline",
+    out: Annotated[FsPath, typer.Option("--out", "-o", help="output directory")] = FsPath("orchardnav-out"),
+    json_out: Annotated[bool, typer.Option("--json", help="print the summary JSON to stdout instead of tables")] = False,
+    series: Annotated[int | None, typer.Option("--series", min=0, help="write time series for the first K trials (default: all, at most 20)")] = None,
+    plots: Annotated[bool, typer.Option("--plots/--no-plots", help="write PNG plots")] = True,
+) -> None:
+    """Run the closed loop: every method on the same seeds, Table-1 statistics, outputs in --out."""
+    from orchardnav.evaluation.summary import build_summary
+    from orchardnav.sim.loop import run_closed_loop
+    from orchardnav.sim.methods import get_methods
+    from orchardnav.sim.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    names = [m.strip() for m in methods.split(",") if m.strip()]
+    if not names:
+        raise UserError("--methods: give at least one method")
+    meths = get_methods(names)
+    seeds = list(range(seed, seed + trials))
+    k = min(trials, 20) if series is None else min(series, trials)
+    prog = _Progress(f"{sc.name}: {trials} trials x {len(meths)} methods", enabled=sys.stderr.isatty())
+    t0 = time.perf_counter()
+    try:
+        res = run_closed_loop(sc, meths, seeds, record=set(range(k)), progress=prog)
+    finally:
+        prog.close()
+    wall = time.perf_counter() - t0
+    summary = build_summary(res, seed)
+    summary["wall_time_s"] = wall
+    summary["outputs"] = str(out)
+    write_outputs(res, summary, out, plots=plots)
+    if json_out:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        print_tables(summary)
+        typer.echo(f"wrote {out}/summary.json, {out}/series/*.csv" + (", PNG plots" if plots else "")
+                   + f"  ({wall:.1f} s)")
+
+
+def scenarios() -> None:
+    """List the built-in scenarios."""
+    from orchardnav.sim.scenario import builtin_names, load_scenario
+
+    for n in builtin_names():
+        typer.echo(f"{n:16s} {load_scenario(n).description}")
+
+
+@scenario_app.command("show")
+def scenario_show(name: Annotated[str, typer.Argument(help="built-in scenario name")]) -> None:
+    """Print a built-in scenario's TOML (copy it, edit it, pass the file to `run`)."""
+    from orchardnav.sim.scenario import builtin_text
+
+    typer.echo(builtin_text(name), nl=False)
 
 
 def register(app: typer.Typer) -> None:
     """Add the simulation commands to ``app``."""
+    app.command("run")(run)
+    app.command("scenarios")(scenarios)
+    app.add_typer(scenario_app, name="scenario")

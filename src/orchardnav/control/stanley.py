@@ -60,7 +60,8 @@ class ImprovedStanleyGains:
 
 
 def _finite(a: Array) -> Array:
-    return np.nan_to_num(np.asarray(a, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
+    a = np.asarray(a, dtype=float)
+    return np.where(np.isfinite(a), a, 0.0)
 
 
 def stanley(e_y: Array, e_theta: Array, v: Array, gains: StanleyGains) -> Array:

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from orchardnav.estimation.gating import chi2_threshold, gate
 from orchardnav.estimation.imm import IMM, IMMState, LinearMeasurement, combine
+from orchardnav.estimation.kalman import innovation
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.vehicle import kinematics
@@ -138,6 +139,12 @@ class EstimatorConfig:
         gate_prob: chi-square gate probability, or None for no gating.
         mu_floor: lower bound of every mode probability.
         init_sigma: initial std of (x, y, theta) [m, m, rad].
+        reacquire_after: after this many consecutive gated-out epochs of a block, accept
+            the measurement again with the covariance inflated by the innovation (a
+            persistent offset, e.g. after a long outage, is re-acquired, not rejected
+            forever); None disables it.
+        inflate_on_fix_upgrade: when the fix type improves (e.g. float -> fixed), add the
+            old fix's position variance to P: the estimate was built on biased fixes.
     """
 
     hypotheses: tuple[SlipHypothesis, ...] = DEFAULT_HYPOTHESES
@@ -146,6 +153,8 @@ class EstimatorConfig:
     gate_prob: float | None = 0.9995
     mu_floor: float = 1e-4
     init_sigma: tuple[float, float, float] = (0.05, 0.05, 0.02)
+    reacquire_after: int | None = 10
+    inflate_on_fix_upgrade: bool = True
 
 
 def transition_from_sojourn(sojourn_s: tuple[float, ...], dt: float) -> Array:
@@ -158,6 +167,18 @@ def transition_from_sojourn(sojourn_s: tuple[float, ...], dt: float) -> Array:
     Pi = np.repeat(((1.0 - stay) / (r - 1))[:, None], r, axis=1)
     Pi[np.arange(r), np.arange(r)] = stay
     return Pi
+
+
+class EstimatorState(NamedTuple):
+    """State of N estimators: the IMM posteriors plus gating bookkeeping."""
+
+    imm: IMMState
+    reject_run: NDArray[np.int64]  # (N, 2) consecutive gated-out epochs (position, heading)
+    last_fix: NDArray[np.int64]  # (N,) fix type of the last position used
+
+    @property
+    def mu(self) -> Array:
+        return self.imm.mu
 
 
 class UpdateCounts(NamedTuple):
@@ -192,18 +213,23 @@ class PoseEstimator:
     def model_names(self) -> list[str]:
         return [h.name for h in self.config.hypotheses]
 
-    def init(self, x0: Array) -> IMMState:
+    def init(self, x0: Array, fix: Array | None = None) -> EstimatorState:
         """Start N filters at poses x0 (N, 3) with the configured initial covariance."""
+        x0 = np.asarray(x0, dtype=float)
+        n = x0.shape[0]
         P0 = np.diag(np.asarray(self.config.init_sigma) ** 2)
-        return self.imm.init(np.asarray(x0, dtype=float), P0)
+        last = np.full(n, FixType.RTK_FIXED.value) if fix is None else np.asarray(fix).copy()
+        return EstimatorState(self.imm.init(x0, P0), np.zeros((n, 2), dtype=np.int64), last)
 
-    def predict(self, state: IMMState, u: Array, dt: float) -> IMMState:
+    def predict(self, state: EstimatorState, u: Array, dt: float) -> EstimatorState:
         """Propagate with measured sprocket speeds u (N, 2) [rad/s] over dt [s]."""
         u = np.where(np.isfinite(u), u, 0.0)
-        return self.imm.predict(state, u, dt)
+        return state._replace(imm=self.imm.predict(state.imm, u, dt))
 
-    def update(self, state: IMMState, batch: GnssBatch) -> tuple[IMMState, UpdateCounts]:
+    def update(self, state: EstimatorState, batch: GnssBatch) -> tuple[EstimatorState, UpdateCounts]:
         """GNSS update: partial where position or heading is missing, gated, fix-aware noise."""
+        cfg = self.config
+        imm = state.imm
         z = batch.z
         finite = np.isfinite(z)
         pos = batch.position_present() & finite[:, 0] & finite[:, 1]
@@ -218,27 +244,56 @@ class PoseEstimator:
         R = np.zeros((n, 3, 3))
         R[:, 0, 0] = R[:, 1, 1] = sp**2
         R[:, 2, 2] = sh**2
+        last_fix = state.last_fix
+        P = imm.P
+        if cfg.inflate_on_fix_upgrade and cfg.noise.fix_aware:
+            upgrade = pos & (batch.fix > last_fix) & (last_fix < FixType.RTK_FIXED)
+            if np.any(upgrade):
+                old = np.asarray(cfg.noise.floor_pos)[np.clip(last_fix, 1, 4)]
+                add = np.where(upgrade, old**2, 0.0)
+                P = P.copy()
+                P[:, :, 0, 0] += add[:, None]
+                P[:, :, 1, 1] += add[:, None]
         rej_p = np.zeros(n, dtype=bool)
         rej_h = np.zeros(n, dtype=bool)
+        run = state.reject_run
         if self._gate is not None:
-            from orchardnav.estimation.kalman import innovation
-
-            nu = innovation(zc[:, None, :], state.x, ANGLE_MASK)
-            S = state.P + R[:, None]
-            mask, rej = gate(nu, S, mask, ([0, 1], [2]), self._gate)
+            nu = innovation(zc[:, None, :], imm.x, ANGLE_MASK)  # (N, r, 3); H = I
+            S = P + R[:, None]
+            gated, rej = gate(nu, S, mask, ([0, 1], [2]), self._gate)
+            run = np.where(rej, run + 1, np.where(mask[:, [0, 2]], 0, run))
+            if cfg.reacquire_after is not None:
+                # persistent rejection: accept again, covariance inflated by the innovation
+                re = rej & (run >= cfg.reacquire_after)
+                if np.any(re):
+                    d = np.einsum("nr,nrk->nk", imm.mu, nu)  # fused innovation
+                    P = P.copy()
+                    dp = np.where(re[:, 0, None, None], d[:, :2, None] * d[:, None, :2], 0.0)
+                    P[:, :, :2, :2] += dp[:, None]
+                    P[:, :, 2, 2] += np.where(re[:, 1], d[:, 2] ** 2, 0.0)[:, None]
+                    rej = rej & ~re
+                    run = np.where(re, 0, run)
+                    gated = gated | (np.stack([re[:, 0], re[:, 0], re[:, 1]], axis=-1) & mask)
+            mask = gated
             rej_p, rej_h = rej[:, 0], rej[:, 1]
-        new, info = self.imm.update(state, zc, R, self.meas, mask)
-        return new, UpdateCounts(rej_p, rej_h, invalid, info.nis)
+        new, info = self.imm.update(imm._replace(P=P), zc, R, self.meas, mask)
+        used_pos = mask[:, 0]
+        last_fix = np.where(used_pos, batch.fix, last_fix)
+        return (
+            EstimatorState(new, run, last_fix),
+            UpdateCounts(rej_p, rej_h, invalid, info.nis),
+        )
 
-    def fused(self, state: IMMState) -> tuple[Array, Array]:
+    def fused(self, state: EstimatorState) -> tuple[Array, Array]:
         """Fused pose (N, 3) and covariance (N, 3, 3)."""
+        imm = state.imm
         if self.imm.n_models == 1:
-            return state.x[:, 0], state.P[:, 0]
-        return combine(state, ANGLE_MASK)
+            return imm.x[:, 0], imm.P[:, 0]
+        return combine(imm, ANGLE_MASK)
 
-    def slip(self, state: IMMState, u: Array) -> Array:
+    def slip(self, state: EstimatorState, u: Array) -> Array:
         """Mode-weighted slip estimate [i_l, i_r, alpha] (N, 3) for inputs u (N, 2)."""
-        return np.einsum("nr,nrk->nk", state.mu, self.bank.eta(u))
+        return np.einsum("nr,nrk->nk", state.imm.mu, self.bank.eta(u))
 
 
 FIX_NAMES = [f.key for f in FixType]

@@ -13,9 +13,8 @@ TWO_PI = 2.0 * np.pi
 
 def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
     """Wrap angle(s) [rad] to (-pi, pi]. Works element-wise on any shape."""
-    a = np.asarray(a, dtype=float)
-    w = np.mod(a + np.pi, TWO_PI) - np.pi  # in [-pi, pi)
-    return np.where(w == -np.pi, np.pi, w)
+    # mod gives [0, 2 pi), so pi - mod(pi - a) lies in (-pi, pi]
+    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), TWO_PI)
 
 
 def angle_diff(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:

@@ -1,1 +1,1 @@
-"""orchardnav.report"""
+"""Tables (rich) and plots (matplotlib, Agg) of results."""

@@ -19,7 +19,7 @@ from orchardnav.control.stanley import improved_stanley, stanley
 from orchardnav.control.tracks import limit_yaw_rate, sprocket_speeds, yaw_rate_from_steer
 from orchardnav.estimation.tracked import PoseEstimator
 from orchardnav.evaluation.stats import AbsErrorAccumulator
-from orchardnav.paths.path import Path
+from orchardnav.paths.path import Path, Projection
 from orchardnav.sensors import encoders as enc
 from orchardnav.sensors import gnss as gn
 from orchardnav.sensors.fix import FixType
@@ -130,9 +130,17 @@ def run_closed_loop(
     lat_steps = int(round(scenario.gnss.latency / dt))
     history = [world.pose.copy()] * (lat_steps + 1)
 
-    estimators = [PoseEstimator(m.estimator, veh, dt) for m in methods]
-    states: list[Any] = [None] * M
     slices = [slice(i * N, (i + 1) * N) for i in range(M)]
+    # consecutive methods with the same estimator share one batched estimator
+    groups: list[tuple[PoseEstimator, slice, list[int]]] = []
+    for i, m in enumerate(methods):
+        if groups and methods[groups[-1][2][-1]].estimator == m.estimator:
+            est, sl, idx = groups[-1]
+            groups[-1] = (est, slice(sl.start, slices[i].stop), [*idx, i])
+        else:
+            groups.append((PoseEstimator(m.estimator, veh, dt), slices[i], [i]))
+    states: list[Any] = [None] * len(groups)
+    est_of = {i: g[0] for g in groups for i in g[2]}
 
     s_true = np.zeros(B)
     s_est = np.zeros(B)
@@ -148,7 +156,8 @@ def run_closed_loop(
     rec_b = np.array([m * N + i for m in range(M) for i in rec_idx], dtype=int)
     rec: dict[str, list[Array]] = {c: [] for c in SERIES_CHANNELS}
     rec_mu: list[list[Array]] = [[] for _ in range(M)]
-    last_mu = [None] * M
+    r_max = max(g[0].imm.n_models for g in groups)
+    mu_all = np.zeros((B, r_max))
     x_hat = np.zeros((B, 3))
     P_hat = np.zeros((B, 3, 3))
     slip_hat = np.zeros((B, 3))
@@ -177,27 +186,37 @@ def run_closed_loop(
             fix_counts[np.arange(B), np.clip(batch.fix, 0, 4)] += active
 
         # --- estimation, per method
-        for i, (est, sl) in enumerate(zip(estimators, slices, strict=True)):
-            if states[i] is None:
-                z0 = batch.z[sl] if batch is not None else np.full((N, 3), np.nan)
-                xs, ys, hs, _ = path.sample(np.zeros(N))
+        for g, (est, sl, _) in enumerate(groups):
+            n_g = sl.stop - sl.start
+            if states[g] is None:
+                z0 = batch.z[sl] if batch is not None else np.full((n_g, 3), np.nan)
+                xs, ys, hs, _ = path.sample(np.zeros(n_g))
                 start = np.stack([xs, ys, hs], axis=-1)
                 z0 = np.where(np.isfinite(z0), z0, start)
-                states[i] = est.init(z0)
+                states[g] = est.init(z0, batch.fix[sl] if batch is not None else None)
             else:
-                states[i] = est.predict(states[i], u_enc[sl], dt)
+                states[g] = est.predict(states[g], u_enc[sl], dt)
                 if batch is not None:
                     sub = gn.GnssBatch(*(a[sl] for a in batch))
-                    states[i], cnt = est.update(states[i], sub)
+                    states[g], cnt = est.update(states[g], sub)
                     counts["rejected_position"][sl] += cnt.rejected_position & active[sl]
                     counts["rejected_heading"][sl] += cnt.rejected_heading & active[sl]
                     counts["invalid"][sl] += cnt.invalid & active[sl]
-            x_hat[sl], P_hat[sl] = est.fused(states[i])
-            last_mu[i] = states[i].mu
-            slip_hat[sl] = est.slip(states[i], u_cmd_last[sl])
+            x_hat[sl], P_hat[sl] = est.fused(states[g])
+            mu_all[sl, : est.imm.n_models] = states[g].mu
+            slip_hat[sl] = est.slip(states[g], u_cmd_last[sl])
 
-        # --- control on the estimate
-        pe = path.project(x_hat[:, 0], x_hat[:, 1], x_hat[:, 2], s_guess=s_est)
+        # --- one projection call for the estimate, the truth and (at epochs) the fix
+        qs = [x_hat, world.pose]
+        if batch is not None:
+            has = batch.position_present()
+            zq = np.where(np.isfinite(batch.z), batch.z, world.pose)
+            qs.append(zq)
+        q = np.concatenate(qs, axis=0)
+        sg = np.concatenate([s_est, s_true] + ([s_true] if batch is not None else []))
+        pr = path.project(q[:, 0], q[:, 1], q[:, 2], s_guess=sg)
+        pe = Projection(*(a[:B] for a in pr))
+        pt = Projection(*(a[B : 2 * B] for a in pr))
         s_est = pe.s
         sig_lat = _left_normal_sigma(P_hat, pe.heading_p)
         v = np.where(active, v_ref, 0.0)
@@ -224,7 +243,6 @@ def run_closed_loop(
         u_cmd_last = u_cmd
 
         # --- errors against the truth (and against the GNSS fix, what a field test sees)
-        pt = path.project(world.pose[:, 0], world.pose[:, 1], world.pose[:, 2], s_guess=s_true)
         s_true = pt.s
         in_path = s_true < length - 1e-6
         use = active & in_path
@@ -232,11 +250,7 @@ def run_closed_loop(
         acc["eth"].add(pt.e_theta, use)
         ey_m = np.full(B, np.nan)
         if batch is not None:
-            has = batch.position_present()
-            zx = np.where(has, batch.z[:, 0], world.pose[:, 0])
-            zy = np.where(has, batch.z[:, 1], world.pose[:, 1])
-            zt = np.where(np.isfinite(batch.z[:, 2]), batch.z[:, 2], world.pose[:, 2])
-            pm = path.project(zx, zy, zt, s_guess=s_true)
+            pm = Projection(*(a[2 * B :] for a in pr))
             ey_m = np.where(has, pm.e_y, np.nan)
             acc["ey_m"].add(ey_m, use & has)
             acc["eth_m"].add(pm.e_theta, use & has & np.isfinite(batch.z[:, 2]))
@@ -257,7 +271,8 @@ def run_closed_loop(
             for c in SERIES_CHANNELS:
                 rec[c].append(np.asarray(row[c])[rec_b].copy())
             for i in range(M):
-                rec_mu[i].append(last_mu[i][rec_idx].copy())
+                r_i = est_of[i].imm.n_models
+                rec_mu[i].append(mu_all[slices[i]][rec_idx, :r_i].copy())
 
         # --- end of the path: the estimate reached the end -> stop
         done = active & (s_est >= length - 0.05)
@@ -311,7 +326,7 @@ def run_closed_loop(
                 data = {c: np.array([r[col] for r in rec[c]]) for c in SERIES_CHANNELS}
                 mu = np.array([r[j] for r in rec_mu[i]])
                 run.series[n] = TrialSeries(
-                    m.name, n, int(seeds[n]), data, estimators[i].model_names, mu
+                    m.name, n, int(seeds[n]), data, est_of[i].model_names, mu
                 )
         runs[m.name] = run
     if progress is not None:

@@ -98,3 +98,23 @@ def process_noise(
     Q = np.einsum("...ik,k,...jk->...ij", G, su2, G)
     Q = Q + np.eye(3) * (np.asarray(q_add, dtype=float) * T)
     return Q
+
+
+def integrate(
+    x: Array, u_seq: Array, eta_seq: Array, T: float, r: float, B: float, yaw_rate_extra: Array
+) -> Array:
+    """K Euler steps at once: x (N, 3), u_seq (N, K, 2), eta_seq (N, K, 3) -> final pose (N, 3).
+
+    Equal to K calls of :func:`step` (each with heading at the start of its step), with an
+    extra yaw rate ``yaw_rate_extra`` (N,) [rad/s] (a disturbance) added to every step.
+    """
+    v, w = body_velocity(u_seq, eta_seq, r, B)  # (N, K)
+    w = w + yaw_rate_extra[:, None]
+    dth = T * w
+    th_start = x[:, 2:3] + np.cumsum(dth, axis=1) - dth  # heading at the start of each step
+    cx, cy = _direction(th_start, eta_seq[..., 2])
+    out = np.empty_like(x)
+    out[:, 0] = x[:, 0] + T * np.sum(v * cx, axis=1)
+    out[:, 1] = x[:, 1] + T * np.sum(v * cy, axis=1)
+    out[:, 2] = wrap_angle(x[:, 2] + np.sum(dth, axis=1))
+    return out

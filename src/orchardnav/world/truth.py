@@ -93,7 +93,8 @@ def init_world(pose0: Array, firm: Array, patch: Array) -> WorldState:
     return WorldState(pose0.copy(), np.zeros((b, 2)), np.zeros((b, 2)), np.zeros((b, 4)), firm, patch)
 
 
-def _ou(x: Array, n: Array, sigma: float, tau: float, dt: float) -> Array:
+def _ou(x: Array, n: Array, sigma: Array, tau: Array, dt: float) -> Array:
+    """Exact discretisation of an Ornstein-Uhlenbeck process of stationary std sigma."""
     a = np.exp(-dt / tau)
     return a * x + sigma * np.sqrt(1.0 - a * a) * n
 
@@ -110,14 +111,10 @@ def advance(
     """Integrate one control period with sprocket targets (B, 2); returns the world and
     the mean true slip [i_l, i_r, alpha] (B, 3) over the period (for plots)."""
     tp = terrain.params
-    ou = world.ou.copy()
-    ou[:, 0] = _ou(ou[:, 0], normals[:, 0], tp.ou_slip_sigma, tp.ou_slip_tau, dt_control)
-    ou[:, 1] = _ou(ou[:, 1], normals[:, 1], tp.ou_slip_sigma, tp.ou_slip_tau, dt_control)
-    ou[:, 2] = _ou(ou[:, 2], normals[:, 2], tp.ou_alpha_sigma, tp.ou_alpha_tau, dt_control)
-    ou[:, 3] = _ou(
-        ou[:, 3], normals[:, 3], tp.yaw_disturbance_sigma, tp.yaw_disturbance_tau, dt_control
-    )
-    pose = world.pose.copy()
+    sigma = np.array([tp.ou_slip_sigma, tp.ou_slip_sigma, tp.ou_alpha_sigma, tp.yaw_disturbance_sigma])
+    tau = np.array([tp.ou_slip_tau, tp.ou_slip_tau, tp.ou_alpha_tau, tp.yaw_disturbance_tau])
+    ou = _ou(world.ou, normals, sigma, tau, dt_control)
+    pose = world.pose
     base = terrain.base_slip(pose[:, 0], pose[:, 1], world.firm_slip, world.patch_slip)
     lat = terrain.slope * np.sin(terrain.downhill - pose[:, 2])  # lateral slope, + downhill left
     base = base + tp.slope_slip_gain * np.abs(lat)
@@ -129,21 +126,26 @@ def advance(
     lag = 1.0 - np.exp(-dt / vehicle.actuator_tau)
     w_max = vehicle.max_sprocket_speed
     target = np.clip(target, -w_max, w_max)
-    omega, phi = world.omega.copy(), world.phi.copy()
-    slip_sum = np.zeros((pose.shape[0], 3))
-    for _ in range(n_sub):
-        omega = np.clip(omega + np.clip(lag * (target - omega), -a_max, a_max), -w_max, w_max)
-        wn = r * (omega[:, 1] - omega[:, 0]) / B
-        vn = 0.5 * r * (omega[:, 0] + omega[:, 1])
-        il = np.clip(base + ou[:, 0] - tp.turn_slip_gain * wn, -0.5, 0.95)
-        ir = np.clip(base + ou[:, 1] + tp.turn_slip_gain * wn, -0.5, 0.95)
-        alpha = alpha0 - tp.turn_slip_angle_gain * vn * wn
-        eta = np.stack([il, ir, alpha], axis=-1)
-        pose = kinematics.step(pose, omega, eta, dt, r, B)
-        pose[:, 2] = wrap_angle(pose[:, 2] + dt * ou[:, 3])
-        phi = phi + dt * omega
-        slip_sum[:, 0] += il
-        slip_sum[:, 1] += ir
-        slip_sum[:, 2] += alpha
+    omega0 = world.omega
+    k = np.arange(1, n_sub + 1)
+    if np.all(lag * np.abs(target - omega0) <= a_max):
+        # the rate limit does not bind: closed-form first-order response at every substep
+        decay = (1.0 - lag) ** k  # (K,)
+        omega_seq = target[:, None, :] + (omega0 - target)[:, None, :] * decay[None, :, None]
+    else:
+        omega_seq = np.empty((pose.shape[0], n_sub, 2))
+        om = omega0
+        for j in range(n_sub):
+            om = np.minimum(np.maximum(om + np.clip(lag * (target - om), -a_max, a_max), -w_max), w_max)
+            omega_seq[:, j] = om
+    wn = r * (omega_seq[..., 1] - omega_seq[..., 0]) / B  # (B, K) nominal yaw rate
+    vn = 0.5 * r * (omega_seq[..., 0] + omega_seq[..., 1])
+    eta = np.empty(omega_seq.shape[:2] + (3,))
+    eta[..., 0] = np.clip((base + ou[:, 0])[:, None] - tp.turn_slip_gain * wn, -0.5, 0.95)
+    eta[..., 1] = np.clip((base + ou[:, 1])[:, None] + tp.turn_slip_gain * wn, -0.5, 0.95)
+    eta[..., 2] = alpha0[:, None] - tp.turn_slip_angle_gain * vn * wn
+    pose = kinematics.integrate(pose, omega_seq, eta, dt, r, B, ou[:, 3])
+    phi = world.phi + dt * omega_seq.sum(axis=1)
+    omega = omega_seq[:, -1]
     new = WorldState(pose, omega, phi, ou, world.firm_slip, world.patch_slip)
-    return new, slip_sum / n_sub
+    return new, eta.mean(axis=1)
