@@ -118,7 +118,7 @@ def register(app: typer.Typer) -> None:
         except UserError as exc:
             _fail(str(exc))
             return
-        except Exception as exc:  # noqa: BLE001 - the CLI promises one line, never a traceback
+        except Exception as exc:  # the CLI promises one line, never a traceback
             _fail(f"{log}: cannot inspect ({type(exc).__name__}: {exc})")
             return
         if as_json:

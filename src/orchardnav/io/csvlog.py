@@ -39,7 +39,10 @@ from orchardnav.io.record import ARRAY_FIELDS, TIME_BASES, GnssLog
 from orchardnav.sensors.fix import GGA_QUALITY_TO_FIX, FixType
 
 _NAN_TOKENS = {"", "nan", "na", "n/a", "none", "null", "-"}
-_FIX_NAMES = {ft.key: ft for ft in FixType} | {"fixed": FixType.RTK_FIXED, "float": FixType.RTK_FLOAT}
+_FIX_NAMES = {ft.key: ft for ft in FixType} | {
+    "fixed": FixType.RTK_FIXED,
+    "float": FixType.RTK_FLOAT,
+}
 
 
 def _parse_fix(cell: str, codes: str) -> int:

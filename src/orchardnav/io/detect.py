@@ -108,9 +108,10 @@ def read_log(path: str | os.PathLike[str], *, fmt: str | None = None, **options:
     read, signature_of = _reader(fmt)
     opts = {k: v for k, v in options.items() if v is not None}
     params = inspect.signature(signature_of).parameters
-    accepted = {
-        n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY
-    } - {"gnss", "encoders"}
+    accepted = {n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY} - {
+        "gnss",
+        "encoders",
+    }
     bad = sorted(set(opts) - accepted)
     if bad:
         raise UserError(

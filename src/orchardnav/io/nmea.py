@@ -273,9 +273,10 @@ def _psti036(d: list[str]) -> _Obs:
 
 def _ptnlavr(d: list[str]) -> _Obs:
     # Trimble: $PTNL,AVR,hhmmss.ss,yaw,Yaw,tilt,Tilt,roll,Roll,range,quality,pdop,nsat*hh
-    az = _float(_field(d, 1))
-    ok = _int(_field(d, 8), 0) in (2, 3) and math.isfinite(az)
-    return _Obs("PTNLAVR", _tod(_field(d, 0)), heading_deg=az if ok else None)
+    # (d[0] is 'AVR')
+    az = _float(_field(d, 2))
+    ok = _int(_field(d, 9), 0) in (2, 3) and math.isfinite(az)
+    return _Obs("PTNLAVR", _tod(_field(d, 1)), heading_deg=az if ok else None)
 
 
 _TALKER = {

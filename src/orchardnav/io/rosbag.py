@@ -147,7 +147,7 @@ def _open_reader(path: Path):
         reader.open()
     except UserError:
         raise
-    except Exception as exc:  # noqa: BLE001 - rosbags raises many types for bad bags
+    except Exception as exc:  # rosbags raises many types for bad bags
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UserError(f"{path}: not a readable ROS bag ({msg})") from None
     return reader
@@ -195,7 +195,7 @@ def read_bag(
         for conn, bag_ns, raw in reader.messages(connections=conns) if conns else ():
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
-            except Exception:  # noqa: BLE001 - one broken message is skipped, not fatal
+            except Exception:  # one broken message is skipped, not fatal
                 (enc_skipped if conn.topic == j_topic else skipped)["undecodable"] += 1
                 continue
             if conn.topic == f_topic:

@@ -151,7 +151,7 @@ def parse_ubx_bytes(
         try:
             msg = UBXReader.parse(frame)
             ident = msg.identity
-        except Exception:  # noqa: BLE001 - any pyubx2 failure on an intact frame: skip it
+        except Exception:  # any pyubx2 failure on an intact frame: skip it
             skipped["undecodable"] += 1
             continue
         slot = {
@@ -205,9 +205,7 @@ def parse_ubx_bytes(
         if ep.pvt is not None:
             p = ep.pvt
             has_pos = True
-            fix = pvt_fix_type(
-                int(p.fixType), int(p.gnssFixOk), int(p.diffSoln), int(p.carrSoln)
-            )
+            fix = pvt_fix_type(int(p.fixType), int(p.gnssFixOk), int(p.diffSoln), int(p.carrSoln))
             if int(getattr(p, "invalidLlh", 0)):
                 fix = FixType.NONE
             else:
