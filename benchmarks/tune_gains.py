@@ -28,20 +28,28 @@ from orchardnav.sim.scenario import load_scenario
 
 def score(scenario, variants: list[Method], seeds: list[int]) -> list[float]:
     res = run_closed_loop(scenario, variants, seeds)
-    return [float(np.mean([t["lateral"]["rmse"] for t in res.runs[v.name].trials])) for v in variants]
+    return [
+        float(np.mean([t["lateral"]["rmse"] for t in res.runs[v.name].trials])) for v in variants
+    ]
 
 
 def tune_baseline(sc, seeds):
     base = METHODS["baseline"]
     grid1 = list(itertools.product([0.5, 1.0, 2.0, 3.0, 5.0], [0.3, 0.5, 1.0]))
-    v1 = [replace(base, name=f"b1_{k}_{ks}", stanley=replace(base.stanley, k=k, k_soft=ks)) for k, ks in grid1]
+    v1 = [
+        replace(base, name=f"b1_{k}_{ks}", stanley=replace(base.stanley, k=k, k_soft=ks))
+        for k, ks in grid1
+    ]
     s1 = score(sc, v1, seeds)
     best1 = v1[int(np.argmin(s1))]
     grid2 = list(itertools.product([0.01, 0.03, 0.1], [0.5, 1.0, 2.0]))
     v2 = []
     for sp, qs in grid2:
         e = base.estimator
-        hyp = tuple(replace(h, sigma_u=h.sigma_u * qs, q_add=tuple(q * qs for q in h.q_add)) for h in e.hypotheses)
+        hyp = tuple(
+            replace(h, sigma_u=h.sigma_u * qs, q_add=tuple(q * qs for q in h.q_add))
+            for h in e.hypotheses
+        )
         est = replace(e, hypotheses=hyp, noise=replace(e.noise, sigma_pos=sp))
         v2.append(replace(best1, name=f"b2_{sp}_{qs}", estimator=est))
     s2 = score(sc, v2, seeds)
@@ -51,14 +59,20 @@ def tune_baseline(sc, seeds):
 def tune_proposed(sc, seeds):
     base = METHODS["proposed"]
     grid1 = list(itertools.product([0.5, 1.0, 1.5, 2.5, 4.0], [0.7, 1.0, 1.5]))
-    v1 = [replace(base, name=f"p1_{ke}_{kt}", improved=replace(base.improved, k_e=ke, k_theta=kt)) for ke, kt in grid1]
+    v1 = [
+        replace(base, name=f"p1_{ke}_{kt}", improved=replace(base.improved, k_e=ke, k_theta=kt))
+        for ke, kt in grid1
+    ]
     s1 = score(sc, v1, seeds)
     best1 = v1[int(np.argmin(s1))]
     grid2 = list(itertools.product([1.0, 1.5, 3.0], [0.5, 1.0, 2.0]))
     v2 = []
     for infl, qs in grid2:
         e = base.estimator
-        hyp = tuple(replace(h, sigma_u=h.sigma_u * qs, q_add=tuple(q * qs for q in h.q_add)) for h in e.hypotheses)
+        hyp = tuple(
+            replace(h, sigma_u=h.sigma_u * qs, q_add=tuple(q * qs for q in h.q_add))
+            for h in e.hypotheses
+        )
         inflation = (1.0, infl, infl, infl, 1.0)
         est = replace(e, hypotheses=hyp, noise=replace(e.noise, inflation=inflation))
         v2.append(replace(best1, name=f"p2_{infl}_{qs}", estimator=est))

@@ -7,7 +7,6 @@ Heavy imports (numpy, matplotlib, ...) happen inside the commands so that
 from __future__ import annotations
 
 import sys
-from typing import Annotated
 
 import typer
 
@@ -44,7 +43,9 @@ _register()
 
 def _usage_error_types() -> tuple[type[BaseException], ...]:
     """Exception base classes of the CLI parser (typer vendors click in newer releases)."""
-    types: list[type[BaseException]] = [typer.TyperException] if hasattr(typer, "TyperException") else []
+    types: list[type[BaseException]] = (
+        [typer.TyperException] if hasattr(typer, "TyperException") else []
+    )
     try:
         import click
 

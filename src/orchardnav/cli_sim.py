@@ -34,8 +34,12 @@ class _Progress:
             from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
             self.bar = Progress(
-                TextColumn(self.label), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                TimeRemainingColumn(), console=Console(stderr=True), transient=True,
+                TextColumn(self.label),
+                BarColumn(),
+                TextColumn("{task.percentage:>3.0f}%"),
+                TimeRemainingColumn(),
+                console=Console(stderr=True),
+                transient=True,
             )
             self.bar.start()
             self.task = self.bar.add_task(self.label, total=1.0)
@@ -62,23 +66,56 @@ def print_tables(summary: dict[str, Any]) -> None:
         f"seeds {summary['seeds'][0]}..{summary['seeds'][-1]})"
     )
     for name, m in summary["methods"].items():
-        t = Table(title=f"{name}: |e_y| [m] against the true pose; |e_theta| [rad]", title_justify="left")
-        for c in ("trial", "seed", "max", "min", "mean", "std", "RMSE", "|e_θ| mean", "|e_θ| max",
-                  "RMSE (GNSS)", "rejected"):
+        t = Table(
+            title=f"{name}: |e_y| [m] against the true pose; |e_theta| [rad]", title_justify="left"
+        )
+        for c in (
+            "trial",
+            "seed",
+            "max",
+            "min",
+            "mean",
+            "std",
+            "RMSE",
+            "|e_θ| mean",
+            "|e_θ| max",
+            "RMSE (GNSS)",
+            "rejected",
+        ):
             t.add_column(c, justify="right")
         for i, tr in enumerate(m["trials"]):
             la, he = tr["lateral"], tr["heading"]
             rej = tr["rejected"]["position"] + tr["rejected"]["heading"]
-            t.add_row(str(i + 1), str(tr["seed"]), _fmt(la["max"]), _fmt(la["min"], 6), _fmt(la["mean"]),
-                      _fmt(la["std"]), _fmt(la["rmse"]), _fmt(he["mean"]), _fmt(he["max"]),
-                      _fmt(tr["lateral_measured"]["rmse"]), str(rej))
+            t.add_row(
+                str(i + 1),
+                str(tr["seed"]),
+                _fmt(la["max"]),
+                _fmt(la["min"], 6),
+                _fmt(la["mean"]),
+                _fmt(la["std"]),
+                _fmt(la["rmse"]),
+                _fmt(he["mean"]),
+                _fmt(he["max"]),
+                _fmt(tr["lateral_measured"]["rmse"]),
+                str(rej),
+            )
         a = m["aggregate"]["lateral"]
         h = m["aggregate"]["heading"]
         ci = a["mean_ci95"]
         t.add_section()
-        t.add_row("all", "", _fmt(a["max_mean"]), _fmt(a["min_mean"], 6), _fmt(a["mean"]),
-                  _fmt(a["std"]), _fmt(a["rmse"]), _fmt(h["mean"]), _fmt(h["max_mean"]),
-                  _fmt(m["aggregate"]["lateral_measured"]["rmse"]), str(m["rejected_measurements"]))
+        t.add_row(
+            "all",
+            "",
+            _fmt(a["max_mean"]),
+            _fmt(a["min_mean"], 6),
+            _fmt(a["mean"]),
+            _fmt(a["std"]),
+            _fmt(a["rmse"]),
+            _fmt(h["mean"]),
+            _fmt(h["max_mean"]),
+            _fmt(m["aggregate"]["lateral_measured"]["rmse"]),
+            str(m["rejected_measurements"]),
+        )
         con.print(t)
         con.print(
             f"  mean |e_y| {_fmt(a['mean'])} m (sd of trial means {_fmt(a['std'])}, 95 % CI "
@@ -94,12 +131,15 @@ def print_tables(summary: dict[str, Any]) -> None:
         ci = c["per_trial_ci95_pct"]
         con.print(
             f"[bold]{name} vs {ref}[/bold]: lateral RMSE reduction {c['pct']:.1f} % "
-            f"(per-trial mean {c['per_trial_mean_pct']:.1f} %, 95 % CI {ci[0]:.1f} to {ci[1]:.1f} %; "
+            f"(per-trial mean {c['per_trial_mean_pct']:.1f} %, "
+            f"95 % CI {ci[0]:.1f} to {ci[1]:.1f} %; "
             f"better in {c['wins']}/{c['trials']} trials)"
         )
 
 
-def write_outputs(res: Any, summary: dict[str, Any], out: FsPath, plots: bool = True) -> list[FsPath]:
+def write_outputs(
+    res: Any, summary: dict[str, Any], out: FsPath, plots: bool = True
+) -> list[FsPath]:
     """summary.json, per-trial CSV series and PNG plots into ``out``."""
     from orchardnav.report import plots as pl
 
@@ -109,7 +149,9 @@ def write_outputs(res: Any, summary: dict[str, Any], out: FsPath, plots: bool = 
     except OSError as exc:
         raise UserError(f"--out {out}: cannot create directory: {exc.strerror}") from None
     written = [out / "summary.json"]
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True), encoding="utf-8")
+    (out / "summary.json").write_text(
+        json.dumps(summary, indent=2, allow_nan=True), encoding="utf-8"
+    )
     for name, run in res.runs.items():
         for n, ser in run.series.items():
             p = out / "series" / f"{name.replace('+', '_')}_trial{n}.csv"
@@ -130,13 +172,32 @@ def write_outputs(res: Any, summary: dict[str, Any], out: FsPath, plots: bool = 
 
 
 def run(
-    scenario: Annotated[str, typer.Argument(help="built-in name (see `orchardnav scenarios`) or a TOML file")] = "vineyard",
-    trials: Annotated[int, typer.Option("--trials", "-n", min=1, max=100000, help="number of trials")] = 6,
-    seed: Annotated[int, typer.Option("--seed", "-s", min=0, help="first seed; trials use seed..seed+N-1")] = 0,
-    methods: Annotated[str, typer.Option("--methods", "-m", help="comma-separated method names")] = "proposed,baseline",
-    out: Annotated[FsPath, typer.Option("--out", "-o", help="output directory")] = FsPath("orchardnav-out"),
-    json_out: Annotated[bool, typer.Option("--json", help="print the summary JSON to stdout instead of tables")] = False,
-    series: Annotated[int | None, typer.Option("--series", min=0, help="write time series for the first K trials (default: all, at most 20)")] = None,
+    scenario: Annotated[
+        str, typer.Argument(help="built-in name (see `orchardnav scenarios`) or a TOML file")
+    ] = "vineyard",
+    trials: Annotated[
+        int, typer.Option("--trials", "-n", min=1, max=100000, help="number of trials")
+    ] = 6,
+    seed: Annotated[
+        int, typer.Option("--seed", "-s", min=0, help="first seed; trials use seed..seed+N-1")
+    ] = 0,
+    methods: Annotated[
+        str, typer.Option("--methods", "-m", help="comma-separated method names")
+    ] = "proposed,baseline",
+    out: Annotated[FsPath, typer.Option("--out", "-o", help="output directory")] = FsPath(
+        "orchardnav-out"
+    ),
+    json_out: Annotated[
+        bool, typer.Option("--json", help="print the summary JSON to stdout instead of tables")
+    ] = False,
+    series: Annotated[
+        int | None,
+        typer.Option(
+            "--series",
+            min=0,
+            help="write time series for the first K trials (default: all, at most 20)",
+        ),
+    ] = None,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="write PNG plots")] = True,
 ) -> None:
     """Run the closed loop: every method on the same seeds, Table-1 statistics, outputs in --out."""
@@ -152,7 +213,9 @@ def run(
     meths = get_methods(names)
     seeds = list(range(seed, seed + trials))
     k = min(trials, 20) if series is None else min(series, trials)
-    prog = _Progress(f"{sc.name}: {trials} trials x {len(meths)} methods", enabled=sys.stderr.isatty())
+    prog = _Progress(
+        f"{sc.name}: {trials} trials x {len(meths)} methods", enabled=sys.stderr.isatty()
+    )
     t0 = time.perf_counter()
     try:
         res = run_closed_loop(sc, meths, seeds, record=set(range(k)), progress=prog)
@@ -167,8 +230,11 @@ def run(
         typer.echo(json.dumps(summary, indent=2))
     else:
         print_tables(summary)
-        typer.echo(f"wrote {out}/summary.json, {out}/series/*.csv" + (", PNG plots" if plots else "")
-                   + f"  ({wall:.1f} s)")
+        typer.echo(
+            f"wrote {out}/summary.json, {out}/series/*.csv"
+            + (", PNG plots" if plots else "")
+            + f"  ({wall:.1f} s)"
+        )
 
 
 def scenarios() -> None:

@@ -11,7 +11,6 @@ from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
-
 from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
@@ -45,9 +44,7 @@ def yaw_rate_from_steer(delta: Array, v: Array, wheelbase_eq: float) -> Array:
     return v * np.tan(delta) / wheelbase_eq
 
 
-def limit_yaw_rate(
-    omega: Array, omega_prev: Array, dt: float, limits: CommandLimits
-) -> Array:
+def limit_yaw_rate(omega: Array, omega_prev: Array, dt: float, limits: CommandLimits) -> Array:
     """Saturate |omega| and its rate of change over the control period dt [s]."""
     step = limits.max_yaw_accel * dt
     omega = np.clip(omega, omega_prev - step, omega_prev + step)

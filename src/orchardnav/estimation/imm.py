@@ -103,9 +103,7 @@ def _wrap_state(x: Array, angle_mask: Array | None) -> Array:
     return np.where(angle_mask, wrap_angle(x), x)
 
 
-def mix(
-    state: IMMState, Pi: Array, angle_mask: Array | None = None
-) -> tuple[Array, Array, Array]:
+def mix(state: IMMState, Pi: Array, angle_mask: Array | None = None) -> tuple[Array, Array, Array]:
     """IMM interaction: mixed initial conditions (N, r, n), (N, r, n, n) and c_j (N, r)."""
     x, P, mu = state
     c = mu @ Pi  # c_j = sum_i Pi[i, j] mu_i

@@ -54,7 +54,11 @@ DEFAULT_HYPOTHESES: tuple[SlipHypothesis, ...] = (
     SlipHypothesis("firm", slip=0.03, sigma_u=0.1, q_add=(1e-4, 1e-4, 5e-5)),
     SlipHypothesis("soft", slip=0.15, sigma_u=0.3, q_add=(4e-4, 4e-4, 2e-4)),
     SlipHypothesis(
-        "turn-skid", slip=0.05, turn_slip=0.15, turn_slip_angle=0.05, sigma_u=0.3,
+        "turn-skid",
+        slip=0.05,
+        turn_slip=0.15,
+        turn_slip_angle=0.05,
+        sigma_u=0.3,
         q_add=(4e-4, 4e-4, 4e-4),
     ),
 )
@@ -226,7 +230,9 @@ class PoseEstimator:
         u = np.where(np.isfinite(u), u, 0.0)
         return state._replace(imm=self.imm.predict(state.imm, u, dt))
 
-    def update(self, state: EstimatorState, batch: GnssBatch) -> tuple[EstimatorState, UpdateCounts]:
+    def update(
+        self, state: EstimatorState, batch: GnssBatch
+    ) -> tuple[EstimatorState, UpdateCounts]:
         """GNSS update: partial where position or heading is missing, gated, fix-aware noise."""
         cfg = self.config
         imm = state.imm
@@ -264,7 +270,7 @@ class PoseEstimator:
             run = np.where(rej, run + 1, np.where(mask[:, [0, 2]], 0, run))
             if cfg.reacquire_after is not None:
                 # persistent rejection: accept again, covariance inflated by the innovation
-                re = rej & (run >= cfg.reacquire_after)
+                re = rej & (run > cfg.reacquire_after)
                 if np.any(re):
                     d = np.einsum("nr,nrk->nk", imm.mu, nu)  # fused innovation
                     P = P.copy()

@@ -49,12 +49,17 @@ def _finalize(n: float, s1: float, s2: float, ss: float, mx: float, mn: float) -
         nan = float("nan")
         return dict(max=nan, min=nan, mean=nan, std=nan, rmse=nan, signed_mean=nan, n=0)
     # clamps only absorb floating-point rounding: min <= mean <= rmse <= max holds exactly
-    rmse = min(float(np.sqrt(s2 / n)), float(mx))
-    mean = float(np.clip(s1 / n, mn, rmse))
+    mean = float(np.clip(s1 / n, mn, mx))
+    rmse = float(np.clip(np.sqrt(s2 / n), mean, mx))
     std = float(np.sqrt(max(s2 / n - mean * mean, 0.0)))
     return dict(
-        max=float(mx), min=float(mn), mean=mean, std=std, rmse=rmse,
-        signed_mean=float(ss / n), n=int(n),
+        max=float(mx),
+        min=float(mn),
+        mean=mean,
+        std=std,
+        rmse=rmse,
+        signed_mean=float(ss / n),
+        n=int(n),
     )
 
 

@@ -35,8 +35,10 @@ def build_summary(res: LoopResult, seed: int, reference: str = "baseline") -> di
             "trials": run.trials,
             "aggregate": aggregate(run.trials),
             "rejected_measurements": int(
-                sum(t["rejected"]["position"] + t["rejected"]["heading"] + t["rejected"]["invalid"]
-                    for t in run.trials)
+                sum(
+                    t["rejected"]["position"] + t["rejected"]["heading"] + t["rejected"]["invalid"]
+                    for t in run.trials
+                )
             ),
         }
     comp: dict[str, Any] = {}

@@ -16,7 +16,9 @@ def azimuth_deg_to_yaw(azimuth_deg: ArrayLike, mounting_offset: float = 0.0) -> 
 
     theta = wrap(pi/2 - radians(azimuth) + mounting_offset)  (SPEC section 1).
     """
-    return wrap_angle(np.pi / 2 - np.radians(np.asarray(azimuth_deg, dtype=float)) + mounting_offset)
+    return wrap_angle(
+        np.pi / 2 - np.radians(np.asarray(azimuth_deg, dtype=float)) + mounting_offset
+    )
 
 
 def yaw_to_azimuth_deg(yaw: ArrayLike, mounting_offset: float = 0.0) -> NDArray[np.float64]:
@@ -30,8 +32,12 @@ def geodetic_to_enu(lat_deg, lon_deg, h, lat0_deg: float, lon0_deg: float, h0: f
     import pymap3d
 
     e, n, u = pymap3d.geodetic2enu(
-        np.asarray(lat_deg, float), np.asarray(lon_deg, float), np.asarray(h, float),
-        lat0_deg, lon0_deg, h0,
+        np.asarray(lat_deg, float),
+        np.asarray(lon_deg, float),
+        np.asarray(h, float),
+        lat0_deg,
+        lon0_deg,
+        h0,
     )
     return np.asarray(e), np.asarray(n), np.asarray(u)
 
@@ -41,6 +47,11 @@ def enu_to_geodetic(e, n, u, lat0_deg: float, lon0_deg: float, h0: float = 0.0):
     import pymap3d
 
     lat, lon, h = pymap3d.enu2geodetic(
-        np.asarray(e, float), np.asarray(n, float), np.asarray(u, float), lat0_deg, lon0_deg, h0,
+        np.asarray(e, float),
+        np.asarray(n, float),
+        np.asarray(u, float),
+        lat0_deg,
+        lon0_deg,
+        h0,
     )
     return np.asarray(lat), np.asarray(lon), np.asarray(h)

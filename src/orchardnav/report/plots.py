@@ -44,7 +44,9 @@ def plot_path(res: LoopResult, trial: int, out: FsPath) -> FsPath:
             for f, c in FIX_COLOURS.items():
                 m = fx == f
                 if np.any(m):
-                    ax.scatter(d["z_x"][m], d["z_y"][m], s=2, color=c, label=f"GNSS {f.key}", zorder=2)
+                    ax.scatter(
+                        d["z_x"][m], d["z_y"][m], s=2, color=c, label=f"GNSS {f.key}", zorder=2
+                    )
             first = False
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("east x [m]")

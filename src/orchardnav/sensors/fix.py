@@ -16,7 +16,7 @@ class FixType(IntEnum):
 
     @property
     def key(self) -> str:
-        """Name used in JSON outputs: ``rtk_fixed``, ``rtk_float``, ``dgps``, ``single``, ``none``."""
+        """JSON name: ``rtk_fixed``, ``rtk_float``, ``dgps``, ``single`` or ``none``."""
         return self.name.lower()
 
 

@@ -137,7 +137,8 @@ def step_fix_chain(fix: Array, u: Array, c: Array, dt: float, p: GnssParams) -> 
         total = rates.sum(axis=-1)
         p_leave = 1.0 - np.exp(-total * dt)
         # partition [0, p_leave) proportionally to the rates
-        edges = np.cumsum(rates, axis=-1) / total[:, None] * p_leave[:, None]
+        safe = np.where(total > 0, total, 1.0)
+        edges = np.cumsum(rates, axis=-1) / safe[:, None] * p_leave[:, None]
         dest_idx = np.sum(u[:, None] >= edges, axis=-1)  # k means "stay"
         dests = np.array([d.value for d, _ in outs] + [src.value])
         new = np.where(sel, dests[dest_idx], new)
@@ -185,7 +186,9 @@ def gnss_epoch(
     is_fixed = fix == FixType.RTK_FIXED
     is_float = fix == FixType.RTK_FLOAT
     is_dgps = fix == FixType.DGPS
-    sig = np.select([is_fixed, is_float, is_dgps], [p.sigma_fixed, p.sigma_float, p.sigma_dgps], 1.0)
+    sig = np.select(
+        [is_fixed, is_float, is_dgps], [p.sigma_fixed, p.sigma_float, p.sigma_dgps], 1.0
+    )
     bias = np.where(is_float[:, None], bf, np.where(is_dgps[:, None], bd, 0.0))
     mp_prob = np.clip(p.multipath_prob[0] + p.multipath_prob[1] * c, 0.0, 1.0)
     jump = uniforms[:, 2] < mp_prob

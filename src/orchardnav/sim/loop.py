@@ -33,10 +33,33 @@ Array = NDArray[np.float64]
 
 #: channels of a recorded time series, in order
 SERIES_CHANNELS = (
-    "t", "x", "y", "theta", "x_est", "y_est", "theta_est", "sigma_lat",
-    "s", "e_y", "e_theta", "e_y_est", "omega_cmd", "u_left", "u_right",
-    "slip_left", "slip_right", "slip_angle", "slip_left_est", "slip_right_est",
-    "slip_angle_est", "fix", "z_x", "z_y", "z_theta", "e_y_measured", "active",
+    "t",
+    "x",
+    "y",
+    "theta",
+    "x_est",
+    "y_est",
+    "theta_est",
+    "sigma_lat",
+    "s",
+    "e_y",
+    "e_theta",
+    "e_y_est",
+    "omega_cmd",
+    "u_left",
+    "u_right",
+    "slip_left",
+    "slip_right",
+    "slip_angle",
+    "slip_left_est",
+    "slip_right_est",
+    "slip_angle_est",
+    "fix",
+    "z_x",
+    "z_y",
+    "z_theta",
+    "e_y_measured",
+    "active",
 )
 
 
@@ -103,7 +126,7 @@ def run_closed_loop(
         t_end = sim.duration
     else:
         t_end = min(sim.max_time, 1.5 * length / v_ref + 30.0)
-    n_steps = int(round(t_end / dt))
+    n_steps = round(t_end / dt)
     M, N = len(methods), len(seeds)
     B = M * N
     record = set() if record is None else {i for i in record if 0 <= i < N}
@@ -121,13 +144,17 @@ def run_closed_loop(
     x0, y0, h0, _ = path.sample(np.zeros(N))
     lat = ini.lateral_offset + ini.sigma_lateral * init_n[:, 0]
     pose0 = np.stack(
-        [x0 - lat * np.sin(h0), y0 + lat * np.cos(h0), h0 + ini.heading_offset + ini.sigma_heading * init_n[:, 1]],
+        [
+            x0 - lat * np.sin(h0),
+            y0 + lat * np.cos(h0),
+            h0 + ini.heading_offset + ini.sigma_heading * init_n[:, 1],
+        ],
         axis=-1,
     )
     firm, patch = terrain.draw_trial(init_u)
     world = truth.init_world(tile(pose0), tile(firm), tile(patch))
     gstate = gn.init_state(scenario.gnss, tile(init_n[:, 3 : 3 + gn.N_INITIAL]))
-    lat_steps = int(round(scenario.gnss.latency / dt))
+    lat_steps = round(scenario.gnss.latency / dt)
     history = [world.pose.copy()] * (lat_steps + 1)
 
     slices = [slice(i * N, (i + 1) * N) for i in range(M)]
@@ -150,7 +177,16 @@ def run_closed_loop(
     active = np.ones(B, dtype=bool)
     phi_prev = world.phi.copy()
     acc = {k: AbsErrorAccumulator(B) for k in ("ey", "eth", "ey_m", "eth_m")}
-    counts = {k: np.zeros(B) for k in ("rejected_position", "rejected_heading", "invalid", "gnss_epochs", "outage_epochs")}
+    counts = {
+        k: np.zeros(B)
+        for k in (
+            "rejected_position",
+            "rejected_heading",
+            "invalid",
+            "gnss_epochs",
+            "outage_epochs",
+        )
+    }
     fix_counts = np.zeros((B, 5))
     rec_idx = sorted(record)
     rec_b = np.array([m * N + i for m in range(M) for i in rec_idx], dtype=int)
@@ -221,13 +257,18 @@ def run_closed_loop(
         sig_lat = _left_normal_sigma(P_hat, pe.heading_p)
         v = np.where(active, v_ref, 0.0)
         delta = np.zeros(B)
-        for i, (m, sl) in enumerate(zip(methods, slices, strict=True)):
+        for m, sl in zip(methods, slices, strict=True):
             if m.controller == "stanley":
                 delta[sl] = stanley(pe.e_y[sl], pe.e_theta[sl], v_ref, m.stanley)
             else:
                 ka = path.curvature_ahead(pe.s[sl], m.improved.preview_time * v_ref)
                 delta[sl] = improved_stanley(
-                    pe.e_y[sl], pe.e_theta[sl], v_ref, ka, m.improved, veh.wheelbase_eq,
+                    pe.e_y[sl],
+                    pe.e_theta[sl],
+                    v_ref,
+                    ka,
+                    m.improved,
+                    veh.wheelbase_eq,
                     sig_lat[sl],
                 )
         delta = np.clip(delta, -lim.max_steer, lim.max_steer)
@@ -235,7 +276,7 @@ def run_closed_loop(
         omega = np.where(active, omega, 0.0)
         omega_prev = omega
         comp = np.zeros((B, 3))
-        for i, (m, sl) in enumerate(zip(methods, slices, strict=True)):
+        for m, sl in zip(methods, slices, strict=True):
             if m.slip_compensation:
                 comp[sl] = slip_hat[sl]
         u_cmd = sprocket_speeds(v, omega, veh, comp, lim)
@@ -259,14 +300,33 @@ def run_closed_loop(
             z = batch.z if batch is not None else np.full((B, 3), np.nan)
             fx = batch.fix if batch is not None else np.full(B, -1)
             row = dict(
-                t=np.full(B, t), x=world.pose[:, 0], y=world.pose[:, 1], theta=world.pose[:, 2],
-                x_est=x_hat[:, 0], y_est=x_hat[:, 1], theta_est=x_hat[:, 2], sigma_lat=sig_lat,
-                s=s_true, e_y=pt.e_y, e_theta=pt.e_theta, e_y_est=pe.e_y, omega_cmd=omega,
-                u_left=u_cmd[:, 0], u_right=u_cmd[:, 1],
-                slip_left=np.zeros(B), slip_right=np.zeros(B), slip_angle=np.zeros(B),
-                slip_left_est=slip_hat[:, 0], slip_right_est=slip_hat[:, 1],
-                slip_angle_est=slip_hat[:, 2], fix=fx.astype(float), z_x=z[:, 0], z_y=z[:, 1],
-                z_theta=z[:, 2], e_y_measured=ey_m, active=active.astype(float),
+                t=np.full(B, t),
+                x=world.pose[:, 0],
+                y=world.pose[:, 1],
+                theta=world.pose[:, 2],
+                x_est=x_hat[:, 0],
+                y_est=x_hat[:, 1],
+                theta_est=x_hat[:, 2],
+                sigma_lat=sig_lat,
+                s=s_true,
+                e_y=pt.e_y,
+                e_theta=pt.e_theta,
+                e_y_est=pe.e_y,
+                omega_cmd=omega,
+                u_left=u_cmd[:, 0],
+                u_right=u_cmd[:, 1],
+                slip_left=np.zeros(B),
+                slip_right=np.zeros(B),
+                slip_angle=np.zeros(B),
+                slip_left_est=slip_hat[:, 0],
+                slip_right_est=slip_hat[:, 1],
+                slip_angle_est=slip_hat[:, 2],
+                fix=fx.astype(float),
+                z_x=z[:, 0],
+                z_y=z[:, 1],
+                z_theta=z[:, 2],
+                e_y_measured=ey_m,
+                active=active.astype(float),
             )
             for c in SERIES_CHANNELS:
                 rec[c].append(np.asarray(row[c])[rec_b].copy())
@@ -286,7 +346,7 @@ def run_closed_loop(
             rec["slip_left"][-1] = slip_true[rec_b, 0]
             rec["slip_right"][-1] = slip_true[rec_b, 1]
             rec["slip_angle"][-1] = slip_true[rec_b, 2]
-        history = history[1:] + [world.pose.copy()]
+        history = [*history[1:], world.pose.copy()]
         if progress is not None and k % 200 == 0:
             progress(k / n_steps)
         if not np.any(active):
@@ -305,7 +365,9 @@ def run_closed_loop(
                     lateral=lat_s,
                     heading={kk: head[kk] for kk in ("mean", "std", "max")},
                     lateral_measured=acc["ey_m"].result(b),
-                    heading_measured={kk: acc["eth_m"].result(b)[kk] for kk in ("mean", "std", "max")},
+                    heading_measured={
+                        kk: acc["eth_m"].result(b)[kk] for kk in ("mean", "std", "max")
+                    },
                     finished=bool(np.isfinite(finished_at[b])),
                     time_s=float(finished_at[b]) if np.isfinite(finished_at[b]) else float(t),
                     gnss=dict(
@@ -331,5 +393,9 @@ def run_closed_loop(
         runs[m.name] = run
     if progress is not None:
         progress(1.0)
-    viol = path.radius_violations(scenario.route.r_min) if scenario.route.kind in ("rows", "waypoints") else []
+    viol = (
+        path.radius_violations(scenario.route.r_min)
+        if scenario.route.kind in ("rows", "waypoints")
+        else []
+    )
     return LoopResult(scenario, path, list(seeds), runs, viol)

@@ -49,20 +49,33 @@ PROPOSED_STANLEY = ImprovedStanleyGains()
 def _registry() -> dict[str, Method]:
     return {
         "proposed": Method(
-            "proposed", PROPOSED_IMM, "improved", improved=PROPOSED_STANLEY,
+            "proposed",
+            PROPOSED_IMM,
+            "improved",
+            improved=PROPOSED_STANLEY,
             slip_compensation=True,
-            description="IMM-EKF + improved Stanley (feed-forward, dynamic gains) + slip compensation",
+            description="IMM-EKF + improved Stanley (feed-forward, dynamic gains)"
+            " + slip compensation",
         ),
         "baseline": Method(
-            "baseline", BASELINE_EKF, "stanley", stanley=BASELINE_STANLEY,
+            "baseline",
+            BASELINE_EKF,
+            "stanley",
+            stanley=BASELINE_STANLEY,
             description="single-model EKF + original Stanley (the paper's baseline)",
         ),
         "imm+stanley": Method(
-            "imm+stanley", PROPOSED_IMM, "stanley", stanley=BASELINE_STANLEY,
+            "imm+stanley",
+            PROPOSED_IMM,
+            "stanley",
+            stanley=BASELINE_STANLEY,
             description="ablation: IMM-EKF + original Stanley",
         ),
         "ekf+improved": Method(
-            "ekf+improved", BASELINE_EKF, "improved", improved=PROPOSED_STANLEY,
+            "ekf+improved",
+            BASELINE_EKF,
+            "improved",
+            improved=PROPOSED_STANLEY,
             slip_compensation=False,
             description="ablation: single EKF + improved Stanley",
         ),

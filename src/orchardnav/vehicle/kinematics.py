@@ -41,7 +41,7 @@ def step(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> Array:
     """One Euler step of length T [s]; theta wrapped to (-pi, pi]."""
     v, w = body_velocity(u, eta, r, B)
     cx, cy = _direction(x[..., 2], eta[..., 2])
-    out = np.empty(np.broadcast_shapes(x.shape, v.shape + (3,)))
+    out = np.empty(np.broadcast_shapes(x.shape, (*v.shape, 3)))
     out[..., 0] = x[..., 0] + T * v * cx
     out[..., 1] = x[..., 1] + T * v * cy
     out[..., 2] = wrap_angle(x[..., 2] + T * w)
@@ -53,7 +53,7 @@ def jac_state(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> A
     v, _ = body_velocity(u, eta, r, B)
     cx, cy = _direction(x[..., 2], eta[..., 2])
     shape = np.broadcast_shapes(x.shape[:-1], v.shape)
-    A = np.zeros(shape + (3, 3))
+    A = np.zeros((*shape, 3, 3))
     A[..., 0, 0] = A[..., 1, 1] = A[..., 2, 2] = 1.0
     A[..., 0, 2] = -T * v * cy
     A[..., 1, 2] = T * v * cx
@@ -66,7 +66,7 @@ def jac_input(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> A
     kl = r * (1.0 - eta[..., 0])
     kr = r * (1.0 - eta[..., 1])
     shape = np.broadcast_shapes(cx.shape, kl.shape, u.shape[:-1])
-    G = np.empty(shape + (3, 2))
+    G = np.empty((*shape, 3, 2))
     G[..., 0, 0] = 0.5 * T * kl * cx
     G[..., 0, 1] = 0.5 * T * kr * cx
     G[..., 1, 0] = 0.5 * T * kl * cy

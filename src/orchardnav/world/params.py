@@ -59,7 +59,9 @@ class TerrainParams:
         side_slope_deg: cross slope [deg]; downhill_yaw_deg: ENU direction of downhill [deg].
         slope_slip_angle_gain: slip angle per rad of lateral slope [-].
         slope_slip_gain: extra longitudinal slip per rad of lateral slope [-].
-        ou_slip_sigma / ou_slip_tau: Ornstein-Uhlenbeck variation of each track's slip [-], [s].
+        ou_slip_sigma / ou_slip_tau: Ornstein-Uhlenbeck variation of the slip common to both
+            tracks (the same soil lies under both) [-], [s].
+        ou_slip_diff_sigma: OU variation of each track's own slip (left/right differ) [-].
         ou_alpha_sigma / ou_alpha_tau: OU variation of the slip angle [rad], [s].
         yaw_disturbance_sigma / yaw_disturbance_tau: OU yaw-rate disturbance [rad/s], [s].
     """
@@ -74,6 +76,7 @@ class TerrainParams:
     slope_slip_gain: NonNeg = 0.2
     ou_slip_sigma: NonNeg = 0.01
     ou_slip_tau: Pos = 5.0
+    ou_slip_diff_sigma: NonNeg = 0.003
     ou_alpha_sigma: NonNeg = 0.004
     ou_alpha_tau: Pos = 3.0
     yaw_disturbance_sigma: NonNeg = 0.01

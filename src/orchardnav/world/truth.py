@@ -14,15 +14,15 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from orchardnav.geometry.angles import wrap_angle
 from orchardnav.vehicle import kinematics
 from orchardnav.vehicle.params import TrackedVehicleParams
 from orchardnav.world.params import CanopyParams, TerrainParams
 
 Array = NDArray[np.float64]
 
-#: Normals one control period of the world consumes: OU slip l, r, slip angle, yaw.
-N_NORMAL = 4
+#: Normals one control period of the world consumes: OU common slip, slip l, slip r,
+#: slip angle, yaw disturbance.
+N_NORMAL = 5
 
 
 class WorldState(NamedTuple):
@@ -31,7 +31,7 @@ class WorldState(NamedTuple):
     pose: Array  # (B, 3) [m, m, rad]
     omega: Array  # (B, 2) actual sprocket speeds [rad/s]
     phi: Array  # (B, 2) sprocket angles [rad] (for the encoders)
-    ou: Array  # (B, 4) OU states: slip l, slip r, slip angle, yaw disturbance
+    ou: Array  # (B, 5) OU states: common slip, slip l, slip r, slip angle, yaw disturbance
     firm_slip: Array  # (B,) this trial's firm-ground slip
     patch_slip: Array  # (B, K) this trial's slip of each patch
 
@@ -90,7 +90,9 @@ class Terrain:
 
 def init_world(pose0: Array, firm: Array, patch: Array) -> WorldState:
     b = pose0.shape[0]
-    return WorldState(pose0.copy(), np.zeros((b, 2)), np.zeros((b, 2)), np.zeros((b, 4)), firm, patch)
+    return WorldState(
+        pose0.copy(), np.zeros((b, 2)), np.zeros((b, 2)), np.zeros((b, 5)), firm, patch
+    )
 
 
 def _ou(x: Array, n: Array, sigma: Array, tau: Array, dt: float) -> Array:
@@ -111,14 +113,15 @@ def advance(
     """Integrate one control period with sprocket targets (B, 2); returns the world and
     the mean true slip [i_l, i_r, alpha] (B, 3) over the period (for plots)."""
     tp = terrain.params
-    sigma = np.array([tp.ou_slip_sigma, tp.ou_slip_sigma, tp.ou_alpha_sigma, tp.yaw_disturbance_sigma])
-    tau = np.array([tp.ou_slip_tau, tp.ou_slip_tau, tp.ou_alpha_tau, tp.yaw_disturbance_tau])
+    sd = tp.ou_slip_diff_sigma
+    sigma = np.array([tp.ou_slip_sigma, sd, sd, tp.ou_alpha_sigma, tp.yaw_disturbance_sigma])
+    tau = np.array([tp.ou_slip_tau] * 3 + [tp.ou_alpha_tau, tp.yaw_disturbance_tau])
     ou = _ou(world.ou, normals, sigma, tau, dt_control)
     pose = world.pose
     base = terrain.base_slip(pose[:, 0], pose[:, 1], world.firm_slip, world.patch_slip)
     lat = terrain.slope * np.sin(terrain.downhill - pose[:, 2])  # lateral slope, + downhill left
     base = base + tp.slope_slip_gain * np.abs(lat)
-    alpha0 = tp.slope_slip_angle_gain * lat + ou[:, 2]
+    alpha0 = tp.slope_slip_angle_gain * lat + ou[:, 3]
 
     r, B = vehicle.sprocket_radius, vehicle.track_gauge
     dt = dt_control / n_sub
@@ -136,15 +139,18 @@ def advance(
         omega_seq = np.empty((pose.shape[0], n_sub, 2))
         om = omega0
         for j in range(n_sub):
-            om = np.minimum(np.maximum(om + np.clip(lag * (target - om), -a_max, a_max), -w_max), w_max)
+            om = np.minimum(
+                np.maximum(om + np.clip(lag * (target - om), -a_max, a_max), -w_max), w_max
+            )
             omega_seq[:, j] = om
     wn = r * (omega_seq[..., 1] - omega_seq[..., 0]) / B  # (B, K) nominal yaw rate
     vn = 0.5 * r * (omega_seq[..., 0] + omega_seq[..., 1])
-    eta = np.empty(omega_seq.shape[:2] + (3,))
-    eta[..., 0] = np.clip((base + ou[:, 0])[:, None] - tp.turn_slip_gain * wn, -0.5, 0.95)
-    eta[..., 1] = np.clip((base + ou[:, 1])[:, None] + tp.turn_slip_gain * wn, -0.5, 0.95)
+    eta = np.empty((*omega_seq.shape[:2], 3))
+    common = base + ou[:, 0]
+    eta[..., 0] = np.clip((common + ou[:, 1])[:, None] - tp.turn_slip_gain * wn, -0.5, 0.95)
+    eta[..., 1] = np.clip((common + ou[:, 2])[:, None] + tp.turn_slip_gain * wn, -0.5, 0.95)
     eta[..., 2] = alpha0[:, None] - tp.turn_slip_angle_gain * vn * wn
-    pose = kinematics.integrate(pose, omega_seq, eta, dt, r, B, ou[:, 3])
+    pose = kinematics.integrate(pose, omega_seq, eta, dt, r, B, ou[:, 4])
     phi = world.phi + dt * omega_seq.sum(axis=1)
     omega = omega_seq[:, -1]
     new = WorldState(pose, omega, phi, ou, world.firm_slip, world.patch_slip)

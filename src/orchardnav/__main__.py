@@ -1,0 +1,5 @@
+"""``python -m orchardnav`` = the ``orchardnav`` command."""
+
+from orchardnav.cli import main
+
+main()

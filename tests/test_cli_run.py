@@ -1,0 +1,107 @@
+"""`orchardnav run`, `scenarios`, `scenario show` end to end (subprocess, as a user runs them)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "orchardnav", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
+
+
+@pytest.fixture
+def short_scenario(tmp_path):
+    f = tmp_path / "short.toml"
+    f.write_text(
+        'name = "short"\nspeed = 1.0\n[route]\nkind = "straight"\nlength = 30.0\n'
+        "[sim]\nduration = 8.0\n"
+    )
+    return f
+
+
+def test_run_json_summary_and_outputs(tmp_path, short_scenario):
+    out = tmp_path / "out"
+    r = _cli(
+        "run", str(short_scenario), "--trials", "2", "--seed", "7", "--out", str(out), "--json"
+    )
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["scenario"] == "short" and s["trials"] == 2 and s["seed"] == 7
+    for m in ("proposed", "baseline"):
+        tr = s["methods"][m]["trials"]
+        assert len(tr) == 2 and tr[0]["seed"] == 7
+        assert set(tr[0]["lateral"]) >= {"max", "min", "mean", "std", "rmse"}
+        assert set(tr[0]["heading"]) >= {"mean", "std", "max"}
+        assert set(s["methods"][m]["aggregate"]["lateral"]) >= {
+            "mean",
+            "std",
+            "rmse",
+            "max_mean",
+            "mean_ci95",
+        }
+    assert isinstance(s["comparison"]["lateral_rmse_reduction_pct"], float)
+    assert json.loads((out / "summary.json").read_text())["seeds"] == [7, 8]
+    assert (out / "series" / "proposed_trial0.csv").exists()
+    assert (out / "path_trial0.png").exists() and (out / "errors_trial0.png").exists()
+    assert (out / "modes_proposed_trial0.png").exists()
+
+
+def test_run_tables(tmp_path, short_scenario):
+    r = _cli(
+        "run",
+        str(short_scenario),
+        "--trials",
+        "1",
+        "--out",
+        str(tmp_path / "o"),
+        "--no-plots",
+        "--methods",
+        "proposed,baseline,imm+stanley,ekf+improved",
+    )
+    assert r.returncode == 0, r.stderr
+    for m in ("proposed", "baseline", "imm+stanley", "ekf+improved"):
+        assert m in r.stdout
+    assert "RMSE reduction" in r.stdout
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run", "no-such-scenario"],
+        ["run", "--methods", "magic"],
+        ["run", "--trials", "0"],
+        ["run", "--bogus"],
+        ["scenario", "show", "nope"],
+    ],
+)
+def test_bad_input_one_line_exit_2(args, tmp_path):
+    r = (
+        _cli(*args, "--out", str(tmp_path))
+        if args[0] == "run" and "--bogus" not in args
+        else _cli(*args)
+    )
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("error:")
+    assert "Traceback" not in r.stderr
+
+
+def test_invalid_toml_value_exit_2(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("[gnss]\nrate_hz = -3\n")
+    r = _cli("run", str(f))
+    assert r.returncode == 2 and "gnss.rate_hz" in r.stderr and str(f) in r.stderr
+
+
+def test_scenarios_and_show():
+    r = _cli("scenarios")
+    assert r.returncode == 0 and "vineyard" in r.stdout and "circle" in r.stdout
+    r = _cli("scenario", "show", "vineyard")
+    assert r.returncode == 0 and "row_length = 100.0" in r.stdout

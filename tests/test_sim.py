@@ -1,0 +1,73 @@
+"""The closed loop: determinism, common random numbers, invariants, convergence."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from orchardnav.sim.loop import run_closed_loop
+from orchardnav.sim.methods import get_methods
+from orchardnav.sim.scenario import load_scenario
+
+
+def _short(name, duration, **initial):
+    sc = load_scenario(name)
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=duration))
+    if initial:
+        sc = dataclasses.replace(sc, initial=dataclasses.replace(sc.initial, **initial))
+    return sc
+
+
+def _rmse(res, method):
+    return [t["lateral"]["rmse"] for t in res.runs[method].trials]
+
+
+def test_same_seed_gives_identical_results_whatever_the_batch():
+    sc = _short("vineyard", 15.0)
+    a = run_closed_loop(sc, get_methods(["proposed", "baseline"]), [3, 4, 5])
+    b = run_closed_loop(sc, get_methods(["baseline"]), [5])
+    c = run_closed_loop(sc, get_methods(["proposed", "baseline"]), [3, 4, 5])
+    assert _rmse(a, "baseline")[2] == _rmse(b, "baseline")[0]  # bit-identical
+    assert a.runs["proposed"].trials == c.runs["proposed"].trials
+    assert _rmse(a, "proposed") != _rmse(a, "baseline")
+
+
+def test_trial_statistics_are_ordered_and_series_are_consistent():
+    sc = _short("vineyard", 30.0)
+    res = run_closed_loop(sc, get_methods(["proposed", "baseline"]), [0, 1], record={0})
+    for run in res.runs.values():
+        for t in run.trials:
+            la = t["lateral"]
+            assert 0 <= la["min"] <= la["mean"] <= la["rmse"] <= la["max"]
+            assert t["heading"]["mean"] <= t["heading"]["max"]
+            m = t["lateral_measured"]
+            assert m["min"] <= m["mean"] <= m["rmse"] <= m["max"]
+        ser = run.series[0]
+        np.testing.assert_allclose(ser.mode_probs.sum(axis=1), 1.0, atol=1e-9)
+        assert np.all(ser.data["sigma_lat"] > 0)
+        # recorded errors reproduce the streamed statistics
+        e = ser.data["e_y"][ser.data["active"] > 0]
+        assert np.sqrt(np.mean(e**2)) == pytest.approx(run.trials[0]["lateral"]["rmse"], rel=1e-9)
+    assert res.runs["proposed"].series[0].mode_probs.shape[1] == 3
+
+
+@pytest.mark.parametrize("method", ["proposed", "baseline"])
+def test_controller_converges_from_an_initial_offset(method):
+    sc = _short("straight", 40.0, lateral_offset=0.5, heading_offset=0.0)
+    open_sky = dataclasses.replace(sc.canopy, zones=(), open_density=0.0)
+    sc = dataclasses.replace(sc, canopy=open_sky)
+    res = run_closed_loop(sc, get_methods([method]), [0], record={0})
+    d = res.runs[method].series[0].data
+    assert abs(d["e_y"][0]) == pytest.approx(0.5, abs=0.02)
+    late = np.abs(d["e_y"][d["t"] > 30.0])
+    assert late.max() < 0.05
+
+
+def test_vehicle_stops_at_the_end_of_the_path():
+    sc = _short("straight", 0.0)
+    sc = dataclasses.replace(sc, route=dataclasses.replace(sc.route, length=15.0))
+    res = run_closed_loop(sc, get_methods(["proposed"]), [0], record={0})
+    t = res.runs["proposed"].trials[0]
+    assert t["finished"] and t["time_s"] < 20.0
+    d = res.runs["proposed"].series[0].data
+    assert d["s"][-1] == pytest.approx(15.0, abs=0.3)  # stopped at the end, not beyond
