@@ -35,14 +35,14 @@ def score(scenario, variants: list[Method], seeds: list[int]) -> list[float]:
 
 def tune_baseline(sc, seeds):
     base = METHODS["baseline"]
-    grid1 = list(itertools.product([0.5, 1.0, 2.0, 3.0, 5.0], [0.3, 0.5, 1.0]))
+    grid1 = list(itertools.product([1.0, 2.0, 3.0, 5.0, 8.0], [0.1, 0.3, 1.0]))
     v1 = [
         replace(base, name=f"b1_{k}_{ks}", stanley=replace(base.stanley, k=k, k_soft=ks))
         for k, ks in grid1
     ]
     s1 = score(sc, v1, seeds)
     best1 = v1[int(np.argmin(s1))]
-    grid2 = list(itertools.product([0.01, 0.03, 0.1], [0.5, 1.0, 2.0]))
+    grid2 = list(itertools.product([0.03, 0.1, 0.2, 0.4], [0.1, 0.3, 1.0]))
     v2 = []
     for sp, qs in grid2:
         e = base.estimator
@@ -58,14 +58,14 @@ def tune_baseline(sc, seeds):
 
 def tune_proposed(sc, seeds):
     base = METHODS["proposed"]
-    grid1 = list(itertools.product([0.5, 1.0, 1.5, 2.5, 4.0], [0.7, 1.0, 1.5]))
+    grid1 = list(itertools.product([1.0, 2.0, 3.0, 5.0, 8.0], [1.0, 1.5, 2.5]))
     v1 = [
         replace(base, name=f"p1_{ke}_{kt}", improved=replace(base.improved, k_e=ke, k_theta=kt))
         for ke, kt in grid1
     ]
     s1 = score(sc, v1, seeds)
     best1 = v1[int(np.argmin(s1))]
-    grid2 = list(itertools.product([1.0, 1.5, 3.0], [0.5, 1.0, 2.0]))
+    grid2 = list(itertools.product([1.5, 3.0, 5.0, 8.0], [0.1, 0.3, 1.0]))
     v2 = []
     for infl, qs in grid2:
         e = base.estimator

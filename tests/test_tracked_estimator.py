@@ -119,7 +119,7 @@ def test_fix_aware_noise_follows_fix_type_and_reported_accuracy():
     noise = EstimatorConfig().noise
     z = np.zeros((3, 3))
     b = GnssBatch(
-        z, np.array([4, 3, 2]), np.array([0.012, 0.05, 0.6]), np.full(3, 0.004), np.ones(3, bool)
+        z, np.array([4, 3, 2]), np.array([0.012, 0.02, 0.6]), np.full(3, 0.004), np.ones(3, bool)
     )
     sp, sh = noise.sigmas(b)
     assert sp[0] == pytest.approx(0.012)  # fixed: reported accuracy

@@ -50,16 +50,18 @@ class SlipHypothesis:
     q_add: tuple[float, float, float] = (2e-4, 2e-4, 1e-4)
 
 
+#: Tuned process noise (benchmarks/tune_gains.py stage 2: 0.3 x the initial guesses
+#: sigma_u 0.1/0.3/0.3 rad/s and q_add 1e-4.../4e-4...).
 DEFAULT_HYPOTHESES: tuple[SlipHypothesis, ...] = (
-    SlipHypothesis("firm", slip=0.03, sigma_u=0.1, q_add=(1e-4, 1e-4, 5e-5)),
-    SlipHypothesis("soft", slip=0.15, sigma_u=0.3, q_add=(4e-4, 4e-4, 2e-4)),
+    SlipHypothesis("firm", slip=0.03, sigma_u=0.03, q_add=(3e-5, 3e-5, 1.5e-5)),
+    SlipHypothesis("soft", slip=0.15, sigma_u=0.09, q_add=(1.2e-4, 1.2e-4, 6e-5)),
     SlipHypothesis(
         "turn-skid",
         slip=0.05,
         turn_slip=0.15,
         turn_slip_angle=0.05,
-        sigma_u=0.3,
-        q_add=(4e-4, 4e-4, 4e-4),
+        sigma_u=0.09,
+        q_add=(1.2e-4, 1.2e-4, 1.2e-4),
     ),
 )
 
@@ -113,7 +115,7 @@ class GnssNoise:
     sigma_pos: float = 0.02  # [m] used when not fix_aware
     sigma_heading: float = 0.005  # [rad] used when not fix_aware
     floor_pos: tuple[float, ...] = (np.inf, 1.5, 0.4, 0.10, 0.01)
-    inflation: tuple[float, ...] = (1.0, 1.5, 1.5, 1.5, 1.0)
+    inflation: tuple[float, ...] = (1.0, 3.0, 3.0, 3.0, 1.0)
     floor_heading: tuple[float, ...] = (np.inf, 0.05, 0.02, 0.01, 0.0035)
 
     def sigmas(self, batch: GnssBatch) -> tuple[Array, Array]:

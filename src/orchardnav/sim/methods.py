@@ -34,16 +34,21 @@ class Method:
     description: str = ""
 
 
+# Tuned with benchmarks/tune_gains.py (seeds 100000-100003, vineyard; docs/tuning.md):
+# baseline stage 1 Stanley k = 3.0, k_soft = 0.3; stage 2 sigma_pos = 0.1 m and 0.1 x the
+# initial process noise (sigma_u 0.2 rad/s, q_add 2e-4/2e-4/1e-4).
 BASELINE_EKF = EstimatorConfig(
-    hypotheses=(SlipHypothesis("nominal", slip=0.03, sigma_u=0.2, q_add=(2e-4, 2e-4, 1e-4)),),
+    hypotheses=(SlipHypothesis("nominal", slip=0.03, sigma_u=0.02, q_add=(2e-5, 2e-5, 1e-5)),),
     sojourn_s=(1.0,),
-    noise=GnssNoise(fix_aware=False, sigma_pos=0.02, sigma_heading=0.005),
+    noise=GnssNoise(fix_aware=False, sigma_pos=0.1, sigma_heading=0.005),
     gate_prob=None,
     mu_floor=0.0,
 )
+# proposed: stage 1 k_e = 5.0, k_theta = 2.5; stage 2 float/DGPS/single accuracy
+# inflation 3.0 and 0.3 x the initial process noise (the defaults of estimation.tracked).
 PROPOSED_IMM = EstimatorConfig()
-BASELINE_STANLEY = StanleyGains(k=1.0, k_soft=0.5)
-PROPOSED_STANLEY = ImprovedStanleyGains()
+BASELINE_STANLEY = StanleyGains(k=3.0, k_soft=0.3)
+PROPOSED_STANLEY = ImprovedStanleyGains(k_e=5.0, k_theta=2.5)
 
 
 def _registry() -> dict[str, Method]:

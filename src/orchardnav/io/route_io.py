@@ -1,0 +1,645 @@
+"""Reference routes on disk: route CSV, surveyed waypoints (CSV, GeoJSON), previews; lever arm.
+
+Formats (see ``docs/field-tools.md``):
+
+* **route CSV** (what :func:`write_route_csv` writes): one row per path sample, columns
+  ``lat, lon, x, y, heading, curvature, s, segment, kind`` — degrees WGS-84, ENU metres,
+  ENU yaw [rad], curvature [1/m] (positive = left), arc length [m], segment id, segment
+  kind (``row``, ``turn``, ``lead``, ``path``). ``lat``/``lon`` are empty when the route has
+  no datum. Floats are written with ``repr`` so a file reads back exactly.
+* **waypoint CSV**: a header with ``lat,lon`` (aliases ``latitude``, ``lng``, ``long``,
+  ``longitude``) or ``x,y`` (aliases ``e``/``east``/``easting``, ``n``/``north``/
+  ``northing``) columns, ``,`` ``;`` or tab separated, ``#`` comment lines. Geodetic
+  columns win when both are present.
+* **GeoJSON**: a ``LineString`` (or ``MultiPoint``, or ``Point`` features in order) as a
+  bare geometry, a ``Feature`` or a ``FeatureCollection``; coordinates ``[lon, lat(, h)]``.
+
+Heights are not used: every geodetic <-> ENU conversion of a route happens at the datum's
+height ``h0`` (``orchardnav`` compares horizontal positions; converting the log at the
+same height keeps both on the same surface). The datum of geodetic waypoints is their
+first point unless one is given; a route CSV's datum is recovered from its own
+``lat/lon`` and ``x/y`` columns, so its ``x``/``y`` stay exactly as written.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path as FsPath
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from orchardnav.errors import UserError
+from orchardnav.paths.path import Path
+
+Datum = tuple[float, float, float]
+"""(lat0 [deg], lon0 [deg], h0 [m]) of the local ENU frame."""
+
+ROUTE_COLUMNS: tuple[str, ...] = (
+    "lat",
+    "lon",
+    "x",
+    "y",
+    "heading",
+    "curvature",
+    "s",
+    "segment",
+    "kind",
+)
+_LAT = ("lat", "latitude")
+_LON = ("lon", "lng", "long", "longitude")
+_X = ("x", "e", "east", "easting")
+_Y = ("y", "n", "north", "northing")
+#: Consecutive waypoints closer than this [m] are duplicates (an error, see read_waypoints).
+DUPLICATE_TOL = 1e-3
+_DATUM_CONSISTENCY_TOL = 0.01  # [m] route CSV: x/y and lat/lon must agree this well
+
+SEGMENT_COLOURS = {"row": "tab:green", "turn": "tab:blue", "lead": "0.5", "path": "tab:green"}
+
+
+# ------------------------------------------------------------------------------ lever arm
+def antenna_to_reference(
+    x: ArrayLike, y: ArrayLike, yaw: ArrayLike, lever_forward: float, lever_left: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Reference point (e.g. the track centre) from the antenna position, ENU [m].
+
+    The antenna sits ``lever_forward`` [m] ahead of and ``lever_left`` [m] to the left of
+    the reference point in the body frame; ``yaw`` [rad] is the vehicle heading. So
+    reference = antenna - R(yaw) [lever_forward, lever_left] (the simulator's GNSS model
+    puts the antenna at reference + R(yaw) [f, l]). Arrays broadcast.
+    """
+    x, y, yaw = (np.asarray(v, dtype=float) for v in (x, y, yaw))
+    c, s = np.cos(yaw), np.sin(yaw)
+    return x - (lever_forward * c - lever_left * s), y - (lever_forward * s + lever_left * c)
+
+
+def reference_to_antenna(
+    x: ArrayLike, y: ArrayLike, yaw: ArrayLike, lever_forward: float, lever_left: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Inverse of :func:`antenna_to_reference`: antenna position from the reference point."""
+    return antenna_to_reference(x, y, yaw, -lever_forward, -lever_left)
+
+
+# ------------------------------------------------------------------------------ datum
+def check_datum(lat0: float | None, lon0: float | None, h0: float = 0.0) -> Datum | None:
+    """Validate a (lat0, lon0) pair given on the command line; both or neither."""
+    if lat0 is None and lon0 is None:
+        return None
+    if lat0 is None or lon0 is None:
+        raise UserError("give both the datum latitude and longitude, or neither")
+    lat0, lon0 = float(lat0), float(lon0)
+    if not (math.isfinite(lat0) and -90.0 <= lat0 <= 90.0):
+        raise UserError(f"datum latitude must be within [-90, 90] degrees, got {lat0}")
+    if not (math.isfinite(lon0) and -180.0 <= lon0 <= 360.0):
+        raise UserError(f"datum longitude must be within [-180, 360] degrees, got {lon0}")
+    return (lat0, lon0, float(h0))
+
+
+def to_enu(lat: ArrayLike, lon: ArrayLike, datum: Datum) -> tuple[NDArray, NDArray]:
+    """Horizontal ENU (x, y) [m] of lat/lon [deg] about ``datum``, at the datum height."""
+    from orchardnav.geometry.frames import geodetic_to_enu
+
+    lat = np.asarray(lat, dtype=float)
+    e, n, _ = geodetic_to_enu(lat, lon, np.full(lat.shape, datum[2]), *datum)
+    return np.asarray(e, dtype=float), np.asarray(n, dtype=float)
+
+
+def to_geodetic(x: ArrayLike, y: ArrayLike, datum: Datum) -> tuple[NDArray, NDArray]:
+    """lat/lon [deg] of ENU (x, y) [m] about ``datum`` (up = 0: the datum height)."""
+    from orchardnav.geometry.frames import enu_to_geodetic
+
+    x = np.asarray(x, dtype=float)
+    lat, lon, _ = enu_to_geodetic(x, y, np.zeros(x.shape), *datum)
+    return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
+
+
+def recover_datum(lat: ArrayLike, lon: ArrayLike, x: ArrayLike, y: ArrayLike) -> Datum:
+    """The datum (h0 = 0) about which the points (lat, lon) have ENU coordinates (x, y).
+
+    Starts at the first point shifted by -(x0, y0) and corrects the datum until the first
+    point maps onto (x0, y0) (a few fixed-point steps; the ENU map is close to a shift).
+    Raises :class:`UserError` when the other points do not agree within 1 cm (the file's
+    x/y and lat/lon columns describe different routes).
+    """
+    lat, lon, x, y = (np.asarray(v, dtype=float) for v in (lat, lon, x, y))
+    datum: Datum = (float(lat[0]), float(lon[0]), 0.0)
+    la, lo = to_geodetic(-x[0], -y[0], datum)
+    datum = (float(la), float(lo), 0.0)
+    for _ in range(6):
+        e, n = to_enu(lat[0], lon[0], datum)
+        rx, ry = float(x[0] - e), float(y[0] - n)
+        if math.hypot(rx, ry) < 1e-7:
+            break
+        la, lo = to_geodetic(-rx, -ry, datum)
+        datum = (float(la), float(lo), 0.0)
+    e, n = to_enu(lat, lon, datum)
+    worst = float(np.max(np.hypot(e - x, n - y)))
+    if worst > _DATUM_CONSISTENCY_TOL:
+        raise UserError(
+            f"the x,y and lat,lon columns disagree by up to {worst:.3f} m; "
+            "remove one pair of columns"
+        )
+    return datum
+
+
+# ------------------------------------------------------------------------------ writers
+def _r(v: float) -> str:
+    return "" if not math.isfinite(v) else repr(float(v))
+
+
+def write_route_csv(path: Path, out: str | os.PathLike[str], datum: Datum | None = None) -> FsPath:
+    """Write ``path`` as a route CSV (columns :data:`ROUTE_COLUMNS`); lat/lon need ``datum``."""
+    out = FsPath(out)
+    n = len(path)
+    if datum is not None:
+        lat, lon = to_geodetic(path.x, path.y, datum)
+    else:
+        lat = lon = np.full(n, np.nan)
+    kinds = path.segment_kinds
+    with open(out, "w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(ROUTE_COLUMNS)
+        for i in range(n):
+            seg = int(path.segment[i])
+            w.writerow(
+                [
+                    _r(lat[i]),
+                    _r(lon[i]),
+                    _r(path.x[i]),
+                    _r(path.y[i]),
+                    _r(path.heading[i]),
+                    _r(path.curvature[i]),
+                    _r(path.s[i]),
+                    seg,
+                    kinds[seg],
+                ]
+            )
+    return out
+
+
+def write_route_geojson(
+    path: Path,
+    out: str | os.PathLike[str],
+    datum: Datum,
+    properties: dict[str, Any] | None = None,
+) -> FsPath:
+    """Write ``path`` as a GeoJSON Feature with a WGS-84 LineString ([lon, lat], RFC 7946)."""
+    out = FsPath(out)
+    lat, lon = to_geodetic(path.x, path.y, datum)
+    props = {
+        "generator": "orchardnav",
+        "length_m": path.length,
+        "samples": len(path),
+        "segment_kinds": list(path.segment_kinds),
+        "datum": {"lat": datum[0], "lon": datum[1], "h": datum[2]},
+    }
+    props.update(properties or {})
+    feature = {
+        "type": "Feature",
+        "properties": props,
+        "geometry": {
+            "type": "LineString",
+            "coordinates": [[round(a, 10), round(b, 10)] for a, b in zip(lon, lat, strict=True)],
+        },
+    }
+    out.write_text(json.dumps(feature, indent=1, allow_nan=False) + "\n")
+    return out
+
+
+def plot_route(
+    path: Path,
+    out: str | os.PathLike[str],
+    r_min: float | None = None,
+    title: str | None = None,
+    waypoints: NDArray[np.float64] | None = None,
+) -> FsPath:
+    """PNG preview: the route coloured by segment kind (violations of ``r_min`` in red,
+    waypoints as dots) above its curvature over arc length with the +/- 1/r_min bounds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = FsPath(out)
+    fig, (ax, axk) = plt.subplots(
+        2, 1, figsize=(10, 8), gridspec_kw={"height_ratios": [3, 1]}, layout="constrained"
+    )
+    seen: set[str] = set()
+    for sid, kind in enumerate(path.segment_kinds):
+        m = path.segment == sid
+        if not m.any():
+            continue
+        idx = np.flatnonzero(m)
+        lo, hi = idx[0], min(idx[-1] + 2, len(path))  # close the gap to the next segment
+        ax.plot(
+            path.x[lo:hi],
+            path.y[lo:hi],
+            color=SEGMENT_COLOURS.get(kind, "tab:green"),
+            lw=1.6,
+            label=kind if kind not in seen else None,
+        )
+        seen.add(kind)
+    ax.plot(path.x[0], path.y[0], "k^", ms=8, label="start")
+    ax.plot(path.x[-1], path.y[-1], "ks", ms=7, label="end")
+    if waypoints is not None:
+        ax.plot(waypoints[:, 0], waypoints[:, 1], "k.", ms=5, label="waypoints")
+    axk.plot(path.s, path.curvature, color="tab:blue", lw=1.0)
+    if r_min is not None:
+        bad = np.abs(path.curvature) > 1.0 / r_min + 1e-6
+        if bad.any():
+            xb = np.where(bad, path.x, np.nan)
+            yb = np.where(bad, path.y, np.nan)
+            ax.plot(xb, yb, color="tab:red", lw=3.0, label=f"radius < {r_min:g} m")
+            axk.plot(path.s, np.where(bad, path.curvature, np.nan), color="tab:red", lw=2.0)
+        for k in (1.0 / r_min, -1.0 / r_min):
+            axk.axhline(k, color="tab:red", ls="--", lw=0.8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("east x [m]")
+    ax.set_ylabel("north y [m]")
+    ax.grid(True, lw=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title or f"route: {path.length:.1f} m")
+    axk.set_xlabel("arc length s [m]")
+    axk.set_ylabel("curvature [1/m]")
+    axk.grid(True, lw=0.3)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+# ------------------------------------------------------------------------------ readers
+def _read_text(path: FsPath, what: str) -> str:
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a directory, not a {what}") from None
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if not data.strip():
+        raise UserError(f"{path}: empty file")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise UserError(f"{path}: not a text file (not UTF-8); expected a {what}") from None
+
+
+def _num(cell: str, path: FsPath, line: int, col: str) -> float:
+    s = cell.strip()
+    if s.lower() in ("", "nan", "na", "none", "null"):
+        return math.nan
+    try:
+        return float(s)
+    except ValueError:
+        raise UserError(f"{path}: line {line}: column {col!r} is not a number: {s!r}") from None
+
+
+def _find(header: Sequence[str], names: Sequence[str]) -> int | None:
+    low = [h.strip().lower() for h in header]
+    for n in names:
+        if n in low:
+            return low.index(n)
+    return None
+
+
+class Waypoints:
+    """Points read from a file: ``xy`` (K, 2) ENU metres or ``latlon`` (K, 2) degrees."""
+
+    def __init__(
+        self,
+        source: str,
+        xy: NDArray[np.float64] | None = None,
+        latlon: NDArray[np.float64] | None = None,
+        height: float | None = None,
+    ) -> None:
+        self.source = source
+        self.xy = xy
+        self.latlon = latlon
+        self.height = height
+
+    @property
+    def geodetic(self) -> bool:
+        return self.latlon is not None
+
+    def __len__(self) -> int:
+        a = self.latlon if self.latlon is not None else self.xy
+        return 0 if a is None else int(a.shape[0])
+
+
+def _csv_rows(text: str, path: FsPath) -> tuple[list[str], list[tuple[int, list[str]]]]:
+    numbered = [
+        (i + 1, ln)
+        for i, ln in enumerate(text.splitlines())
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
+    if not numbered:
+        raise UserError(f"{path}: empty file (only comments)")
+    head = numbered[0][1]
+    delim = max((",", ";", "\t"), key=head.count)
+    if head.count(delim) == 0:
+        raise UserError(
+            f"{path}: not a CSV with a header naming lat,lon or x,y columns "
+            f"(first line: {head[:40]!r})"
+        )
+    parsed = list(csv.reader(io.StringIO("\n".join(ln for _, ln in numbered)), delimiter=delim))
+    header = [h.strip() for h in parsed[0]]
+    rows = [(numbered[k][0], r) for k, r in enumerate(parsed) if k > 0]
+    return header, rows
+
+
+def _column(
+    rows: list[tuple[int, list[str]]], i: int, name: str, path: FsPath, ncol: int
+) -> NDArray[np.float64]:
+    out = np.empty(len(rows))
+    for k, (line, r) in enumerate(rows):
+        if len(r) != ncol:
+            raise UserError(f"{path}: line {line}: {len(r)} cells, the header has {ncol}")
+        out[k] = _num(r[i], path, line, name)
+    return out
+
+
+def _is_route_csv(header: Sequence[str]) -> bool:
+    low = {h.strip().lower() for h in header}
+    return {"x", "y", "heading", "curvature", "s"} <= low
+
+
+def _check_waypoints(pts: NDArray[np.float64], path: FsPath) -> None:
+    """< 2 points, non-finite values and consecutive duplicates are errors (one line)."""
+    if pts.shape[0] == 0:
+        raise UserError(f"{path}: no waypoints (header only)")
+    bad = ~np.all(np.isfinite(pts), axis=1)
+    if bad.any():
+        raise UserError(
+            f"{path}: waypoint {int(np.flatnonzero(bad)[0]) + 1} has an empty or non-finite "
+            "coordinate"
+        )
+    distinct = np.unique(np.round(pts, 12), axis=0).shape[0]
+    if distinct < 2:
+        raise UserError(f"{path}: a path needs at least 2 distinct waypoints, got {distinct}")
+
+
+def _check_duplicates(xy: NDArray[np.float64], path: FsPath) -> None:
+    d = np.hypot(*np.diff(xy, axis=0).T)
+    dup = np.flatnonzero(d < DUPLICATE_TOL)
+    if dup.size:
+        i = int(dup[0])
+        raise UserError(
+            f"{path}: waypoints {i + 1} and {i + 2} are duplicates ({d[i]:.4f} m apart; "
+            f"{dup.size} such pair(s)); remove the repeated points"
+        )
+
+
+def read_waypoints(path: str | os.PathLike[str]) -> Waypoints:
+    """Surveyed waypoints from a CSV (lat,lon or x,y columns) or a GeoJSON file.
+
+    Raises :class:`UserError` (one line) for a missing, empty or unreadable file, a
+    missing column, a non-numeric cell, fewer than two distinct points or non-finite
+    coordinates. Duplicates are checked by :func:`read_route` (in metres, after projection).
+    """
+    path = FsPath(path)
+    text = _read_text(path, "waypoint CSV or GeoJSON file")
+    if path.suffix.lower() in (".geojson", ".json") or text.lstrip().startswith("{"):
+        return _read_geojson(text, path)
+    header, rows = _csv_rows(text, path)
+    ilat, ilon = _find(header, _LAT), _find(header, _LON)
+    ix, iy = _find(header, _X), _find(header, _Y)
+    ncol = len(header)
+    has_xy = ix is not None and iy is not None
+    if ilat is not None and ilon is not None:
+        lat = _column(rows, ilat, header[ilat], path, ncol)
+        lon = _column(rows, ilon, header[ilon], path, ncol)
+        # lat/lon win, unless they are empty and x/y are there (a route without a datum)
+        if not has_xy or np.any(np.isfinite(lat)):
+            pts = np.column_stack([lat, lon])
+            _check_waypoints(pts, path)
+            _check_range(pts, path)
+            return Waypoints(str(path), latlon=pts)
+    if has_xy:
+        assert ix is not None and iy is not None
+        pts = np.column_stack(
+            [
+                _column(rows, ix, header[ix], path, ncol),
+                _column(rows, iy, header[iy], path, ncol),
+            ]
+        )
+        _check_waypoints(pts, path)
+        return Waypoints(str(path), xy=pts)
+    raise UserError(f"{path}: no lat,lon or x,y columns (columns: {', '.join(header) or 'none'})")
+
+
+def _check_range(latlon: NDArray[np.float64], path: FsPath) -> None:
+    if np.any(np.abs(latlon[:, 0]) > 90.0) or np.any(np.abs(latlon[:, 1]) > 360.0):
+        raise UserError(f"{path}: latitude/longitude out of range (expected degrees)")
+
+
+def _read_geojson(text: str, path: FsPath) -> Waypoints:
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    coords: list[Any] = []
+
+    def geometry(g: Any) -> None:
+        if not isinstance(g, dict):
+            raise UserError(f"{path}: GeoJSON geometry is not an object")
+        kind = g.get("type")
+        c = g.get("coordinates")
+        if kind == "LineString":
+            if coords:
+                raise UserError(f"{path}: GeoJSON holds more than one line or point set")
+            coords.extend(c or [])
+        elif kind == "MultiPoint":
+            if coords:
+                raise UserError(f"{path}: GeoJSON holds more than one line or point set")
+            coords.extend(c or [])
+        elif kind == "Point":
+            coords.append(c)
+        else:
+            raise UserError(
+                f"{path}: GeoJSON geometry {kind!r} is not a LineString, MultiPoint or Point"
+            )
+
+    kind = obj.get("type") if isinstance(obj, dict) else None
+    if kind == "FeatureCollection":
+        feats = obj.get("features") or []
+        geoms = [f.get("geometry") for f in feats if isinstance(f, dict)]
+        geoms = [g for g in geoms if g is not None]
+        if not geoms:
+            raise UserError(f"{path}: GeoJSON FeatureCollection has no geometry")
+        types = {g.get("type") for g in geoms if isinstance(g, dict)}
+        if len(geoms) > 1 and types != {"Point"}:
+            raise UserError(
+                f"{path}: GeoJSON FeatureCollection must hold one LineString or Point features "
+                f"only (found {', '.join(sorted(str(t) for t in types))})"
+            )
+        for g in geoms:
+            geometry(g)
+    elif kind == "Feature":
+        geometry(obj.get("geometry"))
+    elif kind in ("LineString", "MultiPoint", "Point"):
+        geometry(obj)
+    else:
+        raise UserError(f"{path}: not a GeoJSON LineString, MultiPoint or Point collection")
+    try:
+        arr = np.array([[float(p[1]), float(p[0])] for p in coords], dtype=float)
+        hs = [float(p[2]) for p in coords if len(p) > 2]
+    except (TypeError, ValueError, IndexError):
+        raise UserError(f"{path}: GeoJSON coordinates must be [lon, lat] number pairs") from None
+    arr = arr.reshape(-1, 2)
+    _check_waypoints(arr, path)
+    _check_range(arr, path)
+    height = float(np.mean(hs)) if hs and np.all(np.isfinite(hs)) else None
+    return Waypoints(str(path), latlon=arr, height=height)
+
+
+def _read_route_csv(
+    text: str, path: FsPath, datum: Datum | None, ds: float | None
+) -> tuple[Path, Datum | None]:
+    header, rows = _csv_rows(text, path)
+    ncol = len(header)
+    low = [h.strip().lower() for h in header]
+    cols = {}
+    for name in ("lat", "lon", "x", "y", "heading", "curvature", "s", "segment"):
+        if name in low:
+            cols[name] = _column(rows, low.index(name), name, path, ncol)
+    n = len(rows)
+    if n < 2:
+        raise UserError(f"{path}: a route needs at least 2 samples, got {n}")
+    for name in ("x", "y", "heading", "curvature", "s"):
+        if not np.all(np.isfinite(cols[name])):
+            k = int(np.flatnonzero(~np.isfinite(cols[name]))[0])
+            raise UserError(f"{path}: line {rows[k][0]}: column {name!r} is empty or not finite")
+    seg = cols.get("segment", np.zeros(n))
+    if not np.all(np.isfinite(seg)) or np.any(seg < 0) or np.any(seg != np.round(seg)):
+        raise UserError(f"{path}: column 'segment' must hold non-negative integer ids")
+    seg = seg.astype(np.intp)
+    kinds_col = [r[low.index("kind")].strip() for _, r in rows] if "kind" in low else None
+    n_seg = int(seg.max()) + 1
+    kinds = ["path"] * n_seg
+    if kinds_col is not None:
+        for sid, k in zip(seg, kinds_col, strict=True):
+            kinds[sid] = k or "path"
+    from orchardnav.paths.path import SEGMENT_KINDS
+
+    bad = sorted(set(kinds) - set(SEGMENT_KINDS))
+    if bad:
+        raise UserError(f"{path}: unknown segment kind(s) {bad} (allowed: {SEGMENT_KINDS})")
+    x, y, heading, curv, s = (cols[k] for k in ("x", "y", "heading", "curvature", "s"))
+
+    file_datum: Datum | None = None
+    geo = "lat" in cols and "lon" in cols and np.all(np.isfinite(cols["lat"]))
+    if geo and np.all(np.isfinite(cols["lon"])):
+        file_datum = recover_datum(cols["lat"], cols["lon"], x, y)
+        if datum is not None and (datum[0], datum[1]) != (file_datum[0], file_datum[1]):
+            # re-express in the requested frame; a frame change is a shift plus a tiny
+            # rotation (meridian convergence), applied to the heading too
+            xn, yn = to_enu(cols["lat"], cols["lon"], datum)
+            rot = math.atan2(yn[-1] - yn[0], xn[-1] - xn[0]) - math.atan2(
+                y[-1] - y[0], x[-1] - x[0]
+            )
+            if math.hypot(x[-1] - x[0], y[-1] - y[0]) < 1.0:
+                rot = 0.0
+            x, y, heading = xn, yn, heading + rot
+            file_datum = datum
+    elif datum is not None:
+        file_datum = datum
+    try:
+        p = Path(
+            s=s,
+            x=x,
+            y=y,
+            heading=heading,
+            curvature=curv,
+            segment=seg,
+            segment_kinds=tuple(kinds),
+        )
+        if ds is not None and not math.isclose(p.ds, ds, rel_tol=1e-6):
+            raise ValueError("resample")
+    except ValueError:
+        step = float(np.median(np.diff(s))) if ds is None else float(ds)
+        if not (math.isfinite(step) and step > 0):
+            raise UserError(f"{path}: column 's' must increase along the route") from None
+        from orchardnav.geometry.angles import wrap_angle
+
+        p = Path.from_samples(
+            x,
+            y,
+            heading=wrap_angle(heading),
+            curvature=curv,
+            segment=seg,
+            segment_kinds=tuple(kinds),
+            ds=step,
+        )
+    return p, file_datum
+
+
+def read_route(
+    path: str | os.PathLike[str], datum: Datum | None = None, ds: float | None = None
+) -> tuple[Path, Datum | None]:
+    """A reference path from a route CSV, a waypoint CSV or a GeoJSON file.
+
+    Returns ``(Path, datum)``: the datum is the ENU frame the path's x/y are in, or
+    ``None`` for a local x/y reference given without a datum.
+
+    * route CSV (columns x, y, heading, curvature, s; written by :func:`write_route_csv`):
+      read back as written (resampled only when ``ds`` differs or the samples are not
+      uniform); its datum is recovered from the lat/lon columns; a given ``datum`` re-
+      expresses the route in that frame.
+    * waypoints: cubic B-spline (:meth:`Path.from_waypoints`, ``ds`` default 0.05 m).
+      Geodetic waypoints go to ENU about ``datum`` or else their first point (h0 = 0,
+      or the mean GeoJSON height). Local x/y waypoints get ``datum`` as their frame.
+      Consecutive waypoints closer than 1 mm are an error.
+    """
+    fp = FsPath(path)
+    text = _read_text(fp, "route CSV, waypoint CSV or GeoJSON file")
+    if fp.suffix.lower() not in (".geojson", ".json") and not text.lstrip().startswith("{"):
+        header, _ = _csv_rows(text, fp)
+        if _is_route_csv(header):
+            return _read_route_csv(text, fp, datum, ds)
+    xy, datum = read_waypoints_enu(fp, datum)
+    return Path.from_waypoints(xy, ds=0.05 if ds is None else ds), datum
+
+
+def read_waypoints_enu(
+    path: str | os.PathLike[str], datum: Datum | None = None
+) -> tuple[NDArray[np.float64], Datum | None]:
+    """Waypoints as ENU (K, 2) [m] and the datum used (as :func:`read_route` chooses it)."""
+    wp = read_waypoints(path)
+    if wp.geodetic:
+        assert wp.latlon is not None
+        if datum is None:
+            h0 = wp.height if wp.height is not None else 0.0
+            datum = (float(wp.latlon[0, 0]), float(wp.latlon[0, 1]), h0)
+        xy = np.column_stack(to_enu(wp.latlon[:, 0], wp.latlon[:, 1], datum))
+    else:
+        assert wp.xy is not None
+        xy = wp.xy
+    _check_duplicates(xy, FsPath(path))
+    return xy, datum
+
+
+__all__ = [
+    "DUPLICATE_TOL",
+    "ROUTE_COLUMNS",
+    "Datum",
+    "Waypoints",
+    "antenna_to_reference",
+    "check_datum",
+    "plot_route",
+    "read_route",
+    "read_waypoints",
+    "read_waypoints_enu",
+    "recover_datum",
+    "reference_to_antenna",
+    "to_enu",
+    "to_geodetic",
+    "write_route_csv",
+    "write_route_geojson",
+]
