@@ -37,7 +37,7 @@ def tune_baseline(sc, seeds):
     base = METHODS["baseline"]
     grid1 = list(itertools.product([1.0, 2.0, 3.0, 5.0, 8.0], [0.1, 0.3, 1.0]))
     v1 = [
-        replace(base, name=f"b1_{k}_{ks}", stanley=replace(base.stanley, k=k, k_soft=ks))
+        replace(base, name=f"b1_{k}_{ks}", gains=replace(base.gains, k=k, k_soft=ks))
         for k, ks in grid1
     ]
     s1 = score(sc, v1, seeds)
@@ -60,7 +60,7 @@ def tune_proposed(sc, seeds):
     base = METHODS["proposed"]
     grid1 = list(itertools.product([1.0, 2.0, 3.0, 5.0, 8.0], [1.0, 1.5, 2.5]))
     v1 = [
-        replace(base, name=f"p1_{ke}_{kt}", improved=replace(base.improved, k_e=ke, k_theta=kt))
+        replace(base, name=f"p1_{ke}_{kt}", gains=replace(base.gains, k_e=ke, k_theta=kt))
         for ke, kt in grid1
     ]
     s1 = score(sc, v1, seeds)

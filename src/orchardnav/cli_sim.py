@@ -199,11 +199,23 @@ def run(
         ),
     ] = None,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="write PNG plots")] = True,
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            "--jobs",
+            "-j",
+            help="local worker processes (default: 1 below 50 trials, else all cores)",
+        ),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="address of a Dask scheduler to run the trials on"),
+    ] = None,
 ) -> None:
     """Run the closed loop: every method on the same seeds, Table-1 statistics, outputs in --out."""
     from orchardnav.evaluation.summary import build_summary
-    from orchardnav.sim.loop import run_closed_loop
     from orchardnav.sim.methods import get_methods
+    from orchardnav.sim.parallel import run_trials
     from orchardnav.sim.scenario import load_scenario
 
     sc = load_scenario(scenario)
@@ -218,7 +230,16 @@ def run(
     )
     t0 = time.perf_counter()
     try:
-        res = run_closed_loop(sc, meths, seeds, record=set(range(k)), progress=prog)
+        n_jobs = jobs if jobs is not None else (1 if trials < 50 else -1)
+        res = run_trials(
+            sc,
+            meths,
+            seeds,
+            record=set(range(k)),
+            n_jobs=n_jobs,
+            scheduler=scheduler,
+            progress=prog,
+        )
     finally:
         prog.close()
     wall = time.perf_counter() - t0

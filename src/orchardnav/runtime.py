@@ -19,13 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from orchardnav.control.stanley import improved_stanley, stanley
-from orchardnav.control.tracks import (
-    CommandLimits,
-    limit_yaw_rate,
-    sprocket_speeds,
-    yaw_rate_from_steer,
-)
+from orchardnav.control.registry import ControlInput, yaw_rate_command
+from orchardnav.control.tracks import CommandLimits, limit_yaw_rate, sprocket_speeds
 from orchardnav.estimation.tracked import PoseEstimator
 from orchardnav.paths.path import Path
 from orchardnav.sensors.fix import FixType
@@ -241,24 +236,21 @@ class Navigator:
             )
         v = np.array([self.speed])
         m, veh = self.method, self.vehicle
-        if m.controller == "stanley":
-            delta = stanley(pr.e_y, pr.e_theta, v, m.stanley)
-        else:
-            ka = self.path.curvature_ahead(pr.s, m.improved.preview_time * self.speed)
-            nx, ny = -np.sin(pr.heading_p), np.cos(pr.heading_p)
-            var = nx * nx * P[:, 0, 0] + 2 * nx * ny * P[:, 0, 1] + ny * ny * P[:, 1, 1]
-            delta = improved_stanley(
-                pr.e_y,
-                pr.e_theta,
-                v,
-                ka,
-                m.improved,
-                veh.wheelbase_eq,
-                np.sqrt(np.maximum(var, 0.0)),
-            )
-        delta = np.clip(delta, -self.limits.max_steer, self.limits.max_steer)
+        nx, ny = -np.sin(pr.heading_p), np.cos(pr.heading_p)
+        var = nx * nx * P[:, 0, 0] + 2 * nx * ny * P[:, 0, 1] + ny * ny * P[:, 1, 1]
+        inp = ControlInput(
+            x,
+            pr,
+            self.path,
+            v,
+            np.sqrt(np.maximum(var, 0.0)),
+            self._omega_prev,
+            dt,
+            veh,
+            self.limits,
+        )
         w = limit_yaw_rate(
-            yaw_rate_from_steer(delta, v, veh.wheelbase_eq), self._omega_prev, dt, self.limits
+            yaw_rate_command(m.controller, m.gains, inp), self._omega_prev, dt, self.limits
         )
         self._omega_prev = w
         slip = self.estimator.slip(self._state, self._u) if m.slip_compensation else None

@@ -193,7 +193,8 @@ class UpdateCounts(NamedTuple):
     rejected_position: NDArray[np.bool_]  # failed the chi-square gate
     rejected_heading: NDArray[np.bool_]
     invalid: NDArray[np.bool_]  # NaN/inf values dropped
-    nis: Array
+    nis: Array  # NIS of the fused prediction (NaN when nothing was used)
+    dof: Array  # components used
 
 
 class PoseEstimator:
@@ -289,7 +290,7 @@ class PoseEstimator:
         last_fix = np.where(used_pos, batch.fix, last_fix)
         return (
             EstimatorState(new, run, last_fix),
-            UpdateCounts(rej_p, rej_h, invalid, info.nis),
+            UpdateCounts(rej_p, rej_h, invalid, info.nis, info.dof),
         )
 
     def fused(self, state: EstimatorState) -> tuple[Array, Array]:

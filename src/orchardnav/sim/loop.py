@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from orchardnav.control.stanley import improved_stanley, stanley
-from orchardnav.control.tracks import limit_yaw_rate, sprocket_speeds, yaw_rate_from_steer
+from orchardnav.control.registry import ControlInput, yaw_rate_command
+from orchardnav.control.tracks import limit_yaw_rate, sprocket_speeds
 from orchardnav.estimation.tracked import PoseEstimator
 from orchardnav.evaluation.stats import AbsErrorAccumulator
 from orchardnav.paths.path import Path, Projection
@@ -60,6 +60,12 @@ SERIES_CHANNELS = (
     "z_theta",
     "e_y_measured",
     "active",
+    "cov_xx",
+    "cov_xy",
+    "cov_yy",
+    "cov_thth",
+    "nis",
+    "nis_dof",
 )
 
 
@@ -222,6 +228,8 @@ def run_closed_loop(
             fix_counts[np.arange(B), np.clip(batch.fix, 0, 4)] += active
 
         # --- estimation, per method
+        nis_now = np.full(B, np.nan)
+        nis_dof = np.zeros(B)
         for g, (est, sl, _) in enumerate(groups):
             n_g = sl.stop - sl.start
             if states[g] is None:
@@ -238,6 +246,8 @@ def run_closed_loop(
                     counts["rejected_position"][sl] += cnt.rejected_position & active[sl]
                     counts["rejected_heading"][sl] += cnt.rejected_heading & active[sl]
                     counts["invalid"][sl] += cnt.invalid & active[sl]
+                    nis_now[sl] = cnt.nis
+                    nis_dof[sl] = cnt.dof
             x_hat[sl], P_hat[sl] = est.fused(states[g])
             mu_all[sl, : est.imm.n_models] = states[g].mu
             slip_hat[sl] = est.slip(states[g], u_cmd_last[sl])
@@ -256,23 +266,21 @@ def run_closed_loop(
         s_est = pe.s
         sig_lat = _left_normal_sigma(P_hat, pe.heading_p)
         v = np.where(active, v_ref, 0.0)
-        delta = np.zeros(B)
+        omega = np.zeros(B)
         for m, sl in zip(methods, slices, strict=True):
-            if m.controller == "stanley":
-                delta[sl] = stanley(pe.e_y[sl], pe.e_theta[sl], v_ref, m.stanley)
-            else:
-                ka = path.curvature_ahead(pe.s[sl], m.improved.preview_time * v_ref)
-                delta[sl] = improved_stanley(
-                    pe.e_y[sl],
-                    pe.e_theta[sl],
-                    v_ref,
-                    ka,
-                    m.improved,
-                    veh.wheelbase_eq,
-                    sig_lat[sl],
-                )
-        delta = np.clip(delta, -lim.max_steer, lim.max_steer)
-        omega = limit_yaw_rate(yaw_rate_from_steer(delta, v, veh.wheelbase_eq), omega_prev, dt, lim)
+            inp = ControlInput(
+                x_hat[sl],
+                Projection(*(f[sl] for f in pe)),
+                path,
+                np.full(sl.stop - sl.start, v_ref),
+                sig_lat[sl],
+                omega_prev[sl],
+                dt,
+                veh,
+                lim,
+            )
+            omega[sl] = yaw_rate_command(m.controller, m.gains, inp)
+        omega = limit_yaw_rate(omega * (v > 0), omega_prev, dt, lim)
         omega = np.where(active, omega, 0.0)
         omega_prev = omega
         comp = np.zeros((B, 3))
@@ -327,6 +335,12 @@ def run_closed_loop(
                 z_theta=z[:, 2],
                 e_y_measured=ey_m,
                 active=active.astype(float),
+                cov_xx=P_hat[:, 0, 0],
+                cov_xy=P_hat[:, 0, 1],
+                cov_yy=P_hat[:, 1, 1],
+                cov_thth=P_hat[:, 2, 2],
+                nis=nis_now,
+                nis_dof=nis_dof,
             )
             for c in SERIES_CHANNELS:
                 rec[c].append(np.asarray(row[c])[rec_b].copy())
@@ -387,6 +401,11 @@ def run_closed_loop(
                 col = i * len(rec_idx) + j
                 data = {c: np.array([r[col] for r in rec[c]]) for c in SERIES_CHANNELS}
                 mu = np.array([r[j] for r in rec_mu[i]])
+                # up to the trial's own end, so that a series does not depend on its batch
+                act = np.flatnonzero(data["active"] > 0)
+                stop = act[-1] + 1 if act.size else 0
+                data = {c: v[:stop] for c, v in data.items()}
+                mu = mu[:stop]
                 run.series[n] = TrialSeries(
                     m.name, n, int(seeds[n]), data, est_of[i].model_names, mu
                 )

@@ -13,8 +13,8 @@ for both families: see docs/tuning.md and benchmarks/tune_gains.py.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
-from typing import Literal
+from dataclasses import dataclass, replace
+from typing import Any
 
 from orchardnav.control.stanley import ImprovedStanleyGains, StanleyGains
 from orchardnav.errors import UserError
@@ -27,9 +27,8 @@ class Method:
 
     name: str
     estimator: EstimatorConfig
-    controller: Literal["stanley", "improved"]
-    stanley: StanleyGains = field(default_factory=StanleyGains)
-    improved: ImprovedStanleyGains = field(default_factory=ImprovedStanleyGains)
+    controller: str  # a name in orchardnav.control.registry.CONTROLLERS
+    gains: Any  # that controller's gains (a frozen dataclass)
     slip_compensation: bool = False
     description: str = ""
 
@@ -57,7 +56,7 @@ def _registry() -> dict[str, Method]:
             "proposed",
             PROPOSED_IMM,
             "improved",
-            improved=PROPOSED_STANLEY,
+            PROPOSED_STANLEY,
             slip_compensation=True,
             description="IMM-EKF + improved Stanley (feed-forward, dynamic gains)"
             " + slip compensation",
@@ -66,21 +65,21 @@ def _registry() -> dict[str, Method]:
             "baseline",
             BASELINE_EKF,
             "stanley",
-            stanley=BASELINE_STANLEY,
+            BASELINE_STANLEY,
             description="single-model EKF + original Stanley (the paper's baseline)",
         ),
         "imm+stanley": Method(
             "imm+stanley",
             PROPOSED_IMM,
             "stanley",
-            stanley=BASELINE_STANLEY,
+            BASELINE_STANLEY,
             description="ablation: IMM-EKF + original Stanley",
         ),
         "ekf+improved": Method(
             "ekf+improved",
             BASELINE_EKF,
             "improved",
-            improved=PROPOSED_STANLEY,
+            PROPOSED_STANLEY,
             slip_compensation=False,
             description="ablation: single EKF + improved Stanley",
         ),

@@ -130,19 +130,19 @@ def advance(
     w_max = vehicle.max_sprocket_speed
     target = np.clip(target, -w_max, w_max)
     omega0 = world.omega
-    k = np.arange(1, n_sub + 1)
-    if np.all(lag * np.abs(target - omega0) <= a_max):
-        # the rate limit does not bind: closed-form first-order response at every substep
-        decay = (1.0 - lag) ** k  # (K,)
-        omega_seq = target[:, None, :] + (omega0 - target)[:, None, :] * decay[None, :, None]
-    else:
-        omega_seq = np.empty((pose.shape[0], n_sub, 2))
-        om = omega0
+    # first-order response in closed form; where the rate limit binds (decided per
+    # vehicle, so a trial's result does not depend on its batch) step it sequentially
+    decay = (1.0 - lag) ** np.arange(1, n_sub + 1)  # (K,)
+    omega_seq = target[:, None, :] + (omega0 - target)[:, None, :] * decay[None, :, None]
+    binds = np.any(lag * np.abs(target - omega0) > a_max, axis=-1)
+    if np.any(binds):
+        om = omega0[binds]
+        tb = target[binds]
+        seq = np.empty((om.shape[0], n_sub, 2))
         for j in range(n_sub):
-            om = np.minimum(
-                np.maximum(om + np.clip(lag * (target - om), -a_max, a_max), -w_max), w_max
-            )
-            omega_seq[:, j] = om
+            om = np.clip(om + np.clip(lag * (tb - om), -a_max, a_max), -w_max, w_max)
+            seq[:, j] = om
+        omega_seq[binds] = seq
     wn = r * (omega_seq[..., 1] - omega_seq[..., 0]) / B  # (B, K) nominal yaw rate
     vn = 0.5 * r * (omega_seq[..., 0] + omega_seq[..., 1])
     eta = np.empty((*omega_seq.shape[:2], 3))

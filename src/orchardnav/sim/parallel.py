@@ -1,0 +1,105 @@
+"""Trials split over local processes (joblib) or a Dask cluster, merged in seed order.
+
+Each trial draws from its own generator (seed), so the merged result is bit-identical to
+a single-process run whatever the number of workers or chunks.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+
+import numpy as np
+
+from orchardnav.errors import UserError
+from orchardnav.sim.loop import LoopResult, MethodRun, run_closed_loop
+from orchardnav.sim.methods import Method
+from orchardnav.sim.scenario import Scenario
+
+
+def _chunks(n: int, k: int) -> list[range]:
+    edges = np.linspace(0, n, k + 1).round().astype(int)
+    return [range(a, b) for a, b in itertools.pairwise(edges) if b > a]
+
+
+def _run_chunk(scenario: Scenario, methods: list[Method], seeds: list[int], record: set[int]):
+    return run_closed_loop(scenario, methods, seeds, record=record)
+
+
+def _merge(parts: list[tuple[range, LoopResult]], seeds: list[int]) -> LoopResult:
+    first = parts[0][1]
+    runs: dict[str, MethodRun] = {}
+    for name, run0 in first.runs.items():
+        trials, series = [], {}
+        for rng, res in parts:
+            run = res.runs[name]
+            trials.extend(run.trials)
+            for j, ser in run.series.items():
+                ser.trial = rng.start + j
+                series[rng.start + j] = ser
+        runs[name] = MethodRun(run0.method, trials, series)
+    return LoopResult(first.scenario, first.path, list(seeds), runs, first.radius_violations)
+
+
+def run_trials(
+    scenario: Scenario,
+    methods: list[Method],
+    seeds: list[int],
+    record: set[int] | None = None,
+    n_jobs: int = -1,
+    scheduler: str | None = None,
+    chunk_trials: int | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> LoopResult:
+    """Run every method on every seed, in parallel.
+
+    Args:
+        n_jobs: local worker processes (joblib; -1 = all cores, 1 = in this process).
+        scheduler: address of a running Dask distributed scheduler (``tcp://host:8786``)
+            to run the chunks on instead of local processes.
+        chunk_trials: trials per chunk (default: seeds split evenly over the workers).
+    """
+    record = set() if record is None else set(record)
+    n = len(seeds)
+    if scheduler is None:
+        import os
+
+        workers = os.cpu_count() or 1 if n_jobs == -1 else max(1, n_jobs)
+    else:
+        workers = 0
+    if chunk_trials is None:
+        k = max(1, min(n, workers if scheduler is None else n))
+        ranges = _chunks(n, k)
+    else:
+        ranges = [range(a, min(a + chunk_trials, n)) for a in range(0, n, chunk_trials)]
+    args = [
+        (scenario, methods, [seeds[i] for i in r], {i - r.start for i in record if i in r})
+        for r in ranges
+    ]
+    if scheduler is not None:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise UserError(
+                "--scheduler needs dask[distributed]: pip install 'orchardnav[cluster]'"
+            ) from None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except OSError as exc:
+            raise UserError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+        with client:
+            futs = [client.submit(_run_chunk, *a, pure=False) for a in args]
+            results = client.gather(futs)
+        return _merge(list(zip(ranges, results, strict=True)), seeds)
+    if len(ranges) == 1:
+        res = run_closed_loop(scenario, methods, seeds, record=record, progress=progress)
+        return res
+    from joblib import Parallel, delayed
+
+    # the first chunk runs here (with progress), the others in worker processes meanwhile
+    gen = Parallel(n_jobs=min(workers, len(ranges) - 1), return_as="generator")(
+        delayed(_run_chunk)(*a) for a in args[1:]
+    )
+    first = run_closed_loop(scenario, methods, args[0][2], record=args[0][3], progress=progress)
+    rest = list(gen)
+    return _merge(list(zip(ranges, [first, *rest], strict=True)), seeds)
