@@ -34,6 +34,20 @@ def build_summary(res: LoopResult, seed: int, reference: str = "baseline") -> di
             "description": run.method.description,
             "trials": run.trials,
             "aggregate": aggregate(run.trials),
+            "safety": {
+                "departures": int(sum(t["safety"]["departures"] for t in run.trials)),
+                "stops": int(sum(t["safety"]["stops"] for t in run.trials)),
+                "rejected_measurements": int(
+                    sum(
+                        t["rejected"]["position"]
+                        + t["rejected"]["heading"]
+                        + t["rejected"]["invalid"]
+                        for t in run.trials
+                    )
+                ),
+                "stop_time_s": float(sum(t["safety"]["stop_s"] for t in run.trials)),
+                "slow_time_s": float(sum(t["safety"]["slow_s"] for t in run.trials)),
+            },
             "rejected_measurements": int(
                 sum(
                     t["rejected"]["position"] + t["rejected"]["heading"] + t["rejected"]["invalid"]

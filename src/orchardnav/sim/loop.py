@@ -20,6 +20,7 @@ from orchardnav.control.tracks import limit_yaw_rate, sprocket_speeds
 from orchardnav.estimation.tracked import PoseEstimator
 from orchardnav.evaluation.stats import AbsErrorAccumulator
 from orchardnav.paths.path import Path, Projection
+from orchardnav.safety import integrity as ig
 from orchardnav.sensors import encoders as enc
 from orchardnav.sensors import gnss as gn
 from orchardnav.sensors.fix import FixType
@@ -66,6 +67,7 @@ SERIES_CHANNELS = (
     "cov_thth",
     "nis",
     "nis_dof",
+    "status",
 )
 
 
@@ -204,6 +206,10 @@ def run_closed_loop(
     P_hat = np.zeros((B, 3, 3))
     slip_hat = np.zeros((B, 3))
     finished_at = np.full(B, np.nan)
+    integ = ig.init_integrity(B)
+    fix_used = np.zeros(B, dtype=bool)
+    departed = np.zeros(B, dtype=bool)
+    safety = {k: np.zeros(B) for k in ("departures", "stops", "slow_s", "stop_s")}
 
     for k in range(n_steps):
         t = k * dt
@@ -229,6 +235,7 @@ def run_closed_loop(
 
         # --- estimation, per method
         nis_now = np.full(B, np.nan)
+        fix_used[:] = False
         nis_dof = np.zeros(B)
         for g, (est, sl, _) in enumerate(groups):
             n_g = sl.stop - sl.start
@@ -247,6 +254,7 @@ def run_closed_loop(
                     counts["rejected_heading"][sl] += cnt.rejected_heading & active[sl]
                     counts["invalid"][sl] += cnt.invalid & active[sl]
                     nis_now[sl] = cnt.nis
+                    fix_used[sl] = sub.position_present() & ~cnt.rejected_position & ~cnt.invalid
                     nis_dof[sl] = cnt.dof
             x_hat[sl], P_hat[sl] = est.fused(states[g])
             mu_all[sl, : est.imm.n_models] = states[g].mu
@@ -265,14 +273,21 @@ def run_closed_loop(
         pt = Projection(*(a[B : 2 * B] for a in pr))
         s_est = pe.s
         sig_lat = _left_normal_sigma(P_hat, pe.heading_p)
-        v = np.where(active, v_ref, 0.0)
+        prev_status = integ.status
+        integ = ig.integrity_step(
+            integ, t, sig_lat, fix_used, pe.e_y, pe.e_theta, scenario.integrity
+        )
+        safety["stops"] += active & (integ.status == ig.STOP) & (prev_status != ig.STOP)
+        safety["slow_s"] += dt * (active & (integ.status == ig.SLOW))
+        safety["stop_s"] += dt * (active & (integ.status == ig.STOP))
+        v = np.where(active, v_ref * ig.speed_factor(integ.status, scenario.integrity), 0.0)
         omega = np.zeros(B)
         for m, sl in zip(methods, slices, strict=True):
             inp = ControlInput(
                 x_hat[sl],
                 Projection(*(f[sl] for f in pe)),
                 path,
-                np.full(sl.stop - sl.start, v_ref),
+                v[sl],
                 sig_lat[sl],
                 omega_prev[sl],
                 dt,
@@ -296,6 +311,9 @@ def run_closed_loop(
         in_path = s_true < length - 1e-6
         use = active & in_path
         acc["ey"].add(pt.e_y, use)
+        dep = use & (np.abs(pt.e_y) > 0.5) & (integ.status == ig.GO)
+        safety["departures"] += dep & ~departed
+        departed = dep
         acc["eth"].add(pt.e_theta, use)
         ey_m = np.full(B, np.nan)
         if batch is not None:
@@ -341,6 +359,7 @@ def run_closed_loop(
                 cov_thth=P_hat[:, 2, 2],
                 nis=nis_now,
                 nis_dof=nis_dof,
+                status=integ.status.astype(float),
             )
             for c in SERIES_CHANNELS:
                 rec[c].append(np.asarray(row[c])[rec_b].copy())
@@ -387,6 +406,12 @@ def run_closed_loop(
                     gnss=dict(
                         epochs=int(counts["gnss_epochs"][b]),
                         fix_types={FixType(f).key: int(fix_counts[b, f]) for f in range(5)},
+                    ),
+                    safety=dict(
+                        departures=int(safety["departures"][b]),
+                        stops=int(safety["stops"][b]),
+                        slow_s=float(safety["slow_s"][b]),
+                        stop_s=float(safety["stop_s"][b]),
                     ),
                     rejected=dict(
                         position=int(counts["rejected_position"][b]),

@@ -17,6 +17,7 @@ from pydantic.dataclasses import dataclass
 
 from orchardnav.control.tracks import CommandLimits
 from orchardnav.errors import UserError
+from orchardnav.safety.integrity import IntegrityParams
 from orchardnav.sensors.encoders import EncoderParams
 from orchardnav.sensors.gnss import GnssParams
 from orchardnav.vehicle.params import TrackedVehicleParams
@@ -98,6 +99,7 @@ class Scenario:
     gnss: GnssParams = GnssParams()
     encoders: EncoderParams = EncoderParams()
     sim: SimSpec = SimSpec()
+    integrity: IntegrityParams = IntegrityParams()
     source_dir: str = "."
 
     @model_validator(mode="after")

@@ -1,0 +1,1 @@
+"""Localization integrity: decide go / slow / stop from what the estimator knows."""
