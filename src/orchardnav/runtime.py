@@ -23,6 +23,7 @@ from orchardnav.control.registry import ControlInput, yaw_rate_command
 from orchardnav.control.tracks import CommandLimits, limit_yaw_rate, sprocket_speeds
 from orchardnav.estimation.tracked import PoseEstimator
 from orchardnav.paths.path import Path
+from orchardnav.safety import integrity as ig
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.sim.methods import METHODS, Method
@@ -43,7 +44,8 @@ class Command:
     e_y: float  # [m] estimated lateral error (left positive)
     e_theta: float  # [rad]
     s: float  # [m] progress along the path
-    status: str  # "go", "stop" (end of path or not initialised)
+    status: str  # "go", "slow", "stop"
+    reason: str = ""  # why not "go": "no fix yet", "end of path", or the monitor's reasons
 
 
 @dataclass(frozen=True)
@@ -92,6 +94,7 @@ class Navigator:
         speed: float = 1.0,
         max_step: float = 0.05,
         late_tolerance: float = 0.1,
+        integrity: ig.IntegrityParams | None = None,
     ) -> None:
         self.path = path
         self.method = METHODS[method] if isinstance(method, str) else method
@@ -110,6 +113,9 @@ class Navigator:
         self._t_gnss = -np.inf
         self._t_enc = -np.inf
         self.late_tolerance = float(late_tolerance)
+        self.integrity = integrity or ig.IntegrityParams()
+        self._integ = ig.init_integrity(1)
+        self._fix_used = False
 
     # --- inputs -------------------------------------------------------------------------
     def _advance(self, t: float) -> bool:
@@ -189,6 +195,9 @@ class Navigator:
             np.ones(1, dtype=bool),
         )
         self._state, cnt = self.estimator.update(self._state, batch)
+        self._fix_used = bool(
+            batch.position_present()[0] and not cnt.rejected_position[0] and not cnt.invalid[0]
+        )
         self.counters.gated_position += int(cnt.rejected_position[0])
         self.counters.gated_heading += int(cnt.rejected_heading[0])
         return not (cnt.rejected_position[0] or cnt.invalid[0])
@@ -213,7 +222,7 @@ class Navigator:
         """Sprocket command at time t [s] (predicts the estimate forward to t)."""
         nan = float("nan")
         if self._state is None or not np.isfinite(t):
-            return Command(t, 0.0, 0.0, 0.0, 0.0, nan, nan, nan, "stop")
+            return Command(t, 0.0, 0.0, 0.0, 0.0, nan, nan, nan, "stop", "no fix yet")
         if t > self._t:
             self._advance(t)  # a command for an earlier time uses the current estimate
         dt = self.max_step if self._t_cmd is None else max(t - self._t_cmd, 1e-3)
@@ -233,17 +242,27 @@ class Navigator:
                 float(pr.e_theta[0]),
                 float(pr.s[0]),
                 "stop",
+                "end of path",
             )
-        v = np.array([self.speed])
-        m, veh = self.method, self.vehicle
         nx, ny = -np.sin(pr.heading_p), np.cos(pr.heading_p)
         var = nx * nx * P[:, 0, 0] + 2 * nx * ny * P[:, 0, 1] + ny * ny * P[:, 1, 1]
+        sig = np.sqrt(np.maximum(var, 0.0))
+        self._integ = ig.integrity_step(
+            self._integ, t, sig, np.array([self._fix_used]), pr.e_y, pr.e_theta, self.integrity
+        )
+        self._fix_used = False
+        status = int(self._integ.status[0])
+        reason = ", ".join(
+            name for bit, name in ig.REASON_NAMES.items() if int(self._integ.reason[0]) & bit
+        )
+        v = np.array([self.speed]) * ig.speed_factor(self._integ.status, self.integrity)
+        m, veh = self.method, self.vehicle
         inp = ControlInput(
             x,
             pr,
             self.path,
             v,
-            np.sqrt(np.maximum(var, 0.0)),
+            sig,
             self._omega_prev,
             dt,
             veh,
@@ -260,10 +279,11 @@ class Navigator:
             t,
             float(u[0]),
             float(u[1]),
-            self.speed,
+            float(v[0]),
             float(w[0]),
             float(pr.e_y[0]),
             float(pr.e_theta[0]),
             float(pr.s[0]),
-            "go",
+            ig.STATUS_NAMES[status],
+            reason,
         )
