@@ -81,3 +81,14 @@ def test_process_noise_is_spd_and_matches_definition():
     np.testing.assert_allclose(Q, G @ np.diag(su**2) @ G.T + np.diag(qa) * T)
     np.testing.assert_allclose(Q, Q.T)
     assert np.all(np.linalg.eigvalsh(Q) > 0)
+
+
+def test_fused_step_and_jacobians_equal_the_separate_functions():
+    rng = np.random.default_rng(9)
+    x = rng.normal(size=(4, 2, 3))
+    u = rng.uniform(2, 8, (4, 1, 2))
+    eta = rng.uniform(-0.05, 0.2, (4, 2, 3))
+    xp, A, G = K.step_with_jacobians(x, u, eta, T, R, B)
+    np.testing.assert_allclose(xp, K.step(x, u, eta, T, R, B))
+    np.testing.assert_allclose(A, K.jac_state(x, u, eta, T, R, B))
+    np.testing.assert_allclose(G, K.jac_input(x, u, eta, T, R, B))

@@ -80,20 +80,18 @@ def update(
     """
     nu, H, R = apply_mask(nu, H, R, mask)
     Ht = np.swapaxes(H, -1, -2)
-    S = symmetrize(H @ P @ Ht + R)
-    L = np.linalg.cholesky(S)
-    # K = P H^T S^-1  via solves with the Cholesky factor
     PHt = P @ Ht
-    K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, -1, -2)), -1, -2)
-    x_new = x + np.einsum("...ij,...j->...i", K, nu)
+    S = symmetrize(H @ PHt + R)
+    S_inv = np.linalg.inv(S)  # small (m x m) and SPD: one batched inverse serves gain and NIS
+    K = PHt @ S_inv
+    x_new = x + (K @ nu[..., None])[..., 0]
     if state_angle_mask is not None:
         x_new = np.where(state_angle_mask, wrap_angle(x_new), x_new)
     n = x.shape[-1]
     IKH = np.eye(n) - K @ H
     P_new = symmetrize(IKH @ P @ np.swapaxes(IKH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2))
-    w = np.linalg.solve(L, nu[..., None])[..., 0]
-    nis = np.sum(w * w, axis=-1)
-    logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    nis = (nu[..., None, :] @ S_inv @ nu[..., :, None])[..., 0, 0]
+    logdet = np.log(np.linalg.det(S))
     dof = np.full(nis.shape, nu.shape[-1], dtype=float) if mask is None else np.sum(mask, axis=-1)
     loglik = -0.5 * (nis + logdet + nu.shape[-1] * LOG_2PI)
     return UpdateResult(x_new, P_new, nu, S, nis, loglik, dof.astype(float))

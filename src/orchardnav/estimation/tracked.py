@@ -94,10 +94,8 @@ class TrackedModelBank:
         r, B = self.vehicle.sprocket_radius, self.vehicle.track_gauge
         eta = self.eta(u)
         uu = u[:, None, :]
-        xp = kinematics.step(x, uu, eta, dt, r, B)
-        F = kinematics.jac_state(x, uu, eta, dt, r, B)
-        G = kinematics.jac_input(x, uu, eta, dt, r, B)
-        Q = np.einsum("nrik,rk,nrjk->nrij", G, self._sigma_u**2, G)
+        xp, F, G = kinematics.step_with_jacobians(x, uu, eta, dt, r, B)
+        Q = (G * self._sigma_u[None, :, None, :] ** 2) @ np.swapaxes(G, -1, -2)
         Q = Q + self._q_add[None, :, :, None] * np.eye(3) * dt
         return xp, F, Q
 

@@ -76,6 +76,36 @@ def jac_input(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> A
     return G
 
 
+def step_with_jacobians(
+    x: Array, u: Array, eta: Array, T: float, r: float, B: float
+) -> tuple[Array, Array, Array]:
+    """:func:`step`, :func:`jac_state` and :func:`jac_input` in one pass (shared terms)."""
+    kl = r * (1.0 - eta[..., 0])
+    kr = r * (1.0 - eta[..., 1])
+    vl = kl * u[..., 0]
+    vr = kr * u[..., 1]
+    v = 0.5 * (vl + vr)
+    w = (vr - vl) / B
+    cx, cy = _direction(x[..., 2], eta[..., 2])
+    shape = np.broadcast_shapes(x.shape[:-1], v.shape)
+    xp = np.empty((*shape, 3))
+    xp[..., 0] = x[..., 0] + T * v * cx
+    xp[..., 1] = x[..., 1] + T * v * cy
+    xp[..., 2] = wrap_angle(x[..., 2] + T * w)
+    A = np.zeros((*shape, 3, 3))
+    A[..., 0, 0] = A[..., 1, 1] = A[..., 2, 2] = 1.0
+    A[..., 0, 2] = -T * v * cy
+    A[..., 1, 2] = T * v * cx
+    G = np.empty((*shape, 3, 2))
+    G[..., 0, 0] = 0.5 * T * kl * cx
+    G[..., 0, 1] = 0.5 * T * kr * cx
+    G[..., 1, 0] = 0.5 * T * kl * cy
+    G[..., 1, 1] = 0.5 * T * kr * cy
+    G[..., 2, 0] = -T * kl / B
+    G[..., 2, 1] = T * kr / B
+    return xp, A, G
+
+
 def process_noise(
     x: Array,
     u: Array,
