@@ -17,6 +17,10 @@ from orchardnav.sim.methods import Method
 from orchardnav.sim.scenario import Scenario
 
 
+#: largest number of trials simulated in one batch (bounds the noise buffers' memory)
+MAX_CHUNK = 500
+
+
 def _chunks(n: int, k: int) -> list[range]:
     edges = np.linspace(0, n, k + 1).round().astype(int)
     return [range(a, b) for a, b in itertools.pairwise(edges) if b > a]
@@ -64,11 +68,14 @@ def run_trials(
     if scheduler is None:
         import os
 
-        workers = os.cpu_count() or 1 if n_jobs == -1 else max(1, n_jobs)
+        workers = (os.cpu_count() or 1) if n_jobs == -1 else max(1, n_jobs)
     else:
         workers = 0
     if chunk_trials is None:
-        k = max(1, min(n, workers if scheduler is None else n))
+        # split evenly over the workers, at most MAX_CHUNK trials per chunk so that memory
+        # stays bounded (statistics stream; series only for the trials asked for)
+        k = max(1, min(n, workers if scheduler is None else 64))
+        k = max(k, -(-n // MAX_CHUNK))
         ranges = _chunks(n, k)
     else:
         ranges = [range(a, min(a + chunk_trials, n)) for a in range(0, n, chunk_trials)]

@@ -1,0 +1,210 @@
+"""Speed benchmarks: ratios measured side by side in one process (SPEC section 8).
+
+    python benchmarks/speed.py [--json] [--quick]
+
+- IMM-EKF predict+update step (three models, one vehicle) vs FilterPy's IMMEstimator
+  with three 3-state Kalman filters (goal >= 20x);
+- batched IMM step over 1000 vehicles, per vehicle;
+- path projection (windowed, batched) vs a naive nearest-point scan of the 480 m path;
+- closed-loop Monte Carlo throughput in simulated vehicle-seconds per wall second
+  (IMM-EKF, improved Stanley, world at 100 Hz);
+- the single-vehicle runtime cycle (encoders, GNSS, command): median and p99 latency;
+- `orchardnav --help` wall time.
+Absolute times depend on the machine and its load; the ratios are what to compare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def _best(fn, repeat: int, number: int) -> float:
+    """Best-of-`repeat` mean time per call [s]."""
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best
+
+
+def bench_imm(n_steps: int) -> dict:
+    from filterpy.kalman import IMMEstimator, KalmanFilter
+
+    from orchardnav.estimation.tracked import PoseEstimator
+    from orchardnav.sensors.fix import FixType
+    from orchardnav.sensors.measurements import GnssBatch
+    from orchardnav.sim.methods import PROPOSED_IMM
+    from orchardnav.vehicle.params import TrackedVehicleParams
+
+    est = PoseEstimator(PROPOSED_IMM, TrackedVehicleParams(), 0.05)
+    rng = np.random.default_rng(0)
+
+    def ours_factory(n):
+        st = [est.init(np.zeros((n, 3)))]
+        u = np.full((n, 2), 6.7)
+        b = GnssBatch(
+            rng.normal(0, 0.01, (n, 3)),
+            np.full(n, FixType.RTK_FIXED),
+            np.full(n, 0.01),
+            np.full(n, 0.0035),
+            np.ones(n, bool),
+        )
+
+        def step():
+            s = est.predict(st[0], u, 0.05)
+            st[0], _ = est.update(s, b)
+
+        return step
+
+    filters = []
+    for q in (1e-4, 4e-4, 8e-4):
+        kf = KalmanFilter(dim_x=3, dim_z=3)
+        kf.F = np.eye(3)
+        kf.H = np.eye(3)
+        kf.Q = np.eye(3) * q
+        kf.R = np.eye(3) * 1e-4
+        filters.append(kf)
+    M = np.array([[0.98, 0.01, 0.01], [0.01, 0.98, 0.01], [0.01, 0.01, 0.98]])
+    imm = IMMEstimator(filters, np.ones(3) / 3, M)
+    z = np.zeros(3)
+
+    def fp_step():
+        imm.predict()
+        imm.update(z)
+
+    t_fp = _best(fp_step, 5, n_steps)
+    t_one = _best(ours_factory(1), 5, n_steps)
+    t_1000 = _best(ours_factory(1000), 3, max(10, n_steps // 20))
+    return {
+        "filterpy_step_us": t_fp * 1e6,
+        "orchardnav_step_us": t_one * 1e6,
+        "imm_step_speedup_vs_filterpy": t_fp / t_one,
+        "orchardnav_batched_1000_per_vehicle_us": t_1000 / 1000 * 1e6,
+    }
+
+
+def bench_projection(n_calls: int) -> dict:
+    from orchardnav.paths.routes import row_route
+
+    path = row_route()
+    rng = np.random.default_rng(1)
+    n = 1000
+    s = rng.uniform(0, path.length, n)
+    x, y, h, _ = path.sample(s)
+    x = x + rng.normal(0, 0.3, n)
+    y = y + rng.normal(0, 0.3, n)
+
+    def windowed():
+        path.project(x, y, h, s_guess=s)
+
+    def naive():  # nearest sample by a full scan, what a first implementation does
+        d2 = (path.x[None, :] - x[:, None]) ** 2 + (path.y[None, :] - y[:, None]) ** 2
+        np.argmin(d2, axis=1)
+
+    t_w = _best(windowed, 3, n_calls)
+    t_n = _best(naive, 3, max(2, n_calls // 10))
+    return {
+        "projection_1000_points_ms": t_w * 1e3,
+        "naive_scan_1000_points_ms": t_n * 1e3,
+        "projection_speedup_vs_scan": t_n / t_w,
+        "path_samples": len(path),
+    }
+
+
+def bench_mc(trials: int, duration: float) -> dict:
+    import dataclasses
+
+    from orchardnav.sim.loop import run_closed_loop
+    from orchardnav.sim.methods import get_methods
+    from orchardnav.sim.scenario import load_scenario
+
+    sc = load_scenario("vineyard")
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=duration))
+    out = {}
+    for n in (1, trials):
+        t0 = time.perf_counter()
+        run_closed_loop(sc, get_methods(["proposed"]), list(range(n)))
+        wall = time.perf_counter() - t0
+        out[f"mc_{n}_trials_wall_s"] = wall
+        out[f"mc_{n}_trials_vehicle_seconds_per_second"] = n * duration / wall
+    out["mc_vehicle_seconds_per_second"] = out[f"mc_{trials}_trials_vehicle_seconds_per_second"]
+    out["mc_trials"] = trials
+    out["mc_duration_s"] = duration
+    return out
+
+
+def bench_cycle(n: int) -> dict:
+    from orchardnav.paths.routes import straight_route
+    from orchardnav.runtime import Navigator
+    from orchardnav.sensors.fix import FixType
+
+    nav = Navigator(straight_route(1e4))
+    rng = np.random.default_rng(2)
+    lat = []
+    for k in range(n):
+        t = 0.05 * k
+        t0 = time.perf_counter()
+        nav.add_encoders(t, 6.7, 6.7)
+        if k % 2 == 0:
+            nav.add_gnss(
+                t,
+                t * 1.0 + rng.normal(0, 0.01),
+                rng.normal(0, 0.01),
+                0.0,
+                FixType.RTK_FIXED,
+                0.01,
+                0.0035,
+            )
+        nav.command(t)
+        lat.append(time.perf_counter() - t0)
+    lat = np.array(lat[10:]) * 1e6
+    return {
+        "cycle_latency_us": {
+            "median": float(np.median(lat)),
+            "p99": float(np.percentile(lat, 99)),
+            "max": float(lat.max()),
+            "cycles": int(lat.size),
+        }
+    }
+
+
+def bench_help() -> dict:
+    ts = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "orchardnav", "--help"], capture_output=True, check=True
+        )
+        ts.append(time.perf_counter() - t0)
+    return {"help_wall_s": min(ts)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description="orchardnav speed benchmarks")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions")
+    a = ap.parse_args()
+    q = a.quick
+    res: dict = {}
+    res.update(bench_imm(200 if q else 1000))
+    res.update(bench_projection(20 if q else 100))
+    res.update(bench_cycle(400 if q else 2000))
+    res.update(bench_help())
+    res.update(bench_mc(100 if q else 500, 30.0 if q else 60.0))
+    if a.json:
+        print(json.dumps(res, indent=2))
+    else:
+        for k, v in res.items():
+            print(f"{k:48s} {v}")
+
+
+if __name__ == "__main__":
+    main()

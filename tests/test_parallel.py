@@ -1,0 +1,57 @@
+"""Parallel trials (joblib, Dask) give bit-identical results to one process."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from orchardnav.sim.loop import run_closed_loop
+from orchardnav.sim.methods import get_methods
+from orchardnav.sim.parallel import _chunks, run_trials
+from orchardnav.sim.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def setup():
+    sc = load_scenario("vineyard")
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=6.0))
+    methods = get_methods(["proposed", "baseline"])
+    ref = run_closed_loop(sc, methods, [10, 11, 12, 13], record={1, 3})
+    return sc, methods, ref
+
+
+def _same(a, b):
+    for name in a.runs:
+        assert a.runs[name].trials == b.runs[name].trials
+        assert sorted(a.runs[name].series) == sorted(b.runs[name].series)
+        for k, ser in a.runs[name].series.items():
+            other = b.runs[name].series[k]
+            assert ser.trial == other.trial == k
+            for c in ser.data:
+                np.testing.assert_array_equal(ser.data[c], other.data[c])
+
+
+def test_chunks_cover_all_trials():
+    for n, k in ((5, 2), (1000, 3), (7, 7), (3, 5)):
+        parts = _chunks(n, k)
+        assert [i for r in parts for i in r] == list(range(n))
+        sizes = [len(r) for r in parts]
+        assert max(sizes) - min(sizes) <= 1
+
+
+def test_joblib_chunks_equal_one_process(setup):
+    sc, methods, ref = setup
+    res = run_trials(sc, methods, [10, 11, 12, 13], record={1, 3}, n_jobs=2, chunk_trials=1)
+    _same(ref, res)
+
+
+def test_dask_local_cluster_equals_one_process(setup):
+    distributed = pytest.importorskip("dask.distributed")
+    sc, methods, ref = setup
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        res = run_trials(
+            sc, methods, [10, 11, 12, 13], record={1, 3}, scheduler=cluster.scheduler_address
+        )
+    _same(ref, res)
