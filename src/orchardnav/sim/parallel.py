@@ -16,7 +16,6 @@ from orchardnav.sim.loop import LoopResult, MethodRun, run_closed_loop
 from orchardnav.sim.methods import Method
 from orchardnav.sim.scenario import Scenario
 
-
 #: largest number of trials simulated in one batch (bounds the noise buffers' memory)
 MAX_CHUNK = 500
 
