@@ -13,8 +13,9 @@ TWO_PI = 2.0 * np.pi
 
 def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
     """Wrap angle(s) [rad] to (-pi, pi]. Works element-wise on any shape."""
-    # mod gives [0, 2 pi), so pi - mod(pi - a) lies in (-pi, pi]
-    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), TWO_PI)
+    a = np.asarray(a, dtype=float)
+    w = a - TWO_PI * np.floor((a + np.pi) / TWO_PI)  # [-pi, pi); floor is ~8x faster than mod
+    return np.where(w <= -np.pi, w + TWO_PI, w)
 
 
 def angle_diff(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:

@@ -268,7 +268,9 @@ def run_closed_loop(
             qs.append(zq)
         q = np.concatenate(qs, axis=0)
         sg = np.concatenate([s_est, s_true] + ([s_true] if batch is not None else []))
-        pr = path.project(q[:, 0], q[:, 1], q[:, 2], s_guess=sg)
+        # progress per control period is <= 0.1 m at 2 m/s: a 3 m window suffices; the
+        # projection falls back to a global search for anything farther
+        pr = path.project(q[:, 0], q[:, 1], q[:, 2], s_guess=sg, window_back=1.0, window_ahead=2.0)
         pe = Projection(*(a[:B] for a in pr))
         pt = Projection(*(a[B : 2 * B] for a in pr))
         s_est = pe.s
