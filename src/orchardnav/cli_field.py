@@ -1,8 +1,14 @@
-"""Field-tool commands: ``orchardnav inspect LOG [--json]``.
+"""Field-tool commands: ``inspect``, ``route generate``, ``route fit``, ``evaluate``, ``replay``.
 
-Heavy imports (numpy, pymap3d, pynmea2, pyubx2, rosbags, rich) happen inside the
-commands so that ``orchardnav --help`` stays instant. Every error is one line on stderr
-(``error: ...``) and exit code 2, never a traceback.
+    orchardnav inspect LOG [--json]
+    orchardnav route generate --rows N --length L --spacing D --r-min R --out PREFIX
+    orchardnav route fit WAYPOINTS [--r-min R] --out PREFIX
+    orchardnav evaluate --reference REF --track LOG [--trim M] [--json] [--out DIR]
+    orchardnav replay LOG [--encoders CSV] [--reference REF] [--out DIR]
+
+See docs/field-tools.md. Heavy imports (numpy, pymap3d, pynmea2, pyubx2, rosbags, rich)
+happen inside the commands so that ``orchardnav --help`` stays instant. Every error is one
+line on stderr (``error: ...``) and exit code 2, never a traceback.
 """
 
 from __future__ import annotations
@@ -79,6 +85,453 @@ def _print_table(s: dict[str, Any]) -> None:
     Console().print(table)
 
 
+# ------------------------------------------------------------------------------ route
+route_app = typer.Typer(
+    help="Generate or fit reference routes (CSV, GeoJSON, PNG preview).", no_args_is_help=True
+)
+
+_OUT_HELP = "Output prefix: writes PREFIX.csv, PREFIX.geojson (with a datum) and PREFIX.png."
+_MAX_VIOLATION_LINES = 20
+_STRICT_HELP = "Make a minimum-radius violation an error (exit 2, no files written)."
+
+
+def _guard(fn: Any, *args: Any, what: str = "", **kwargs: Any) -> Any:
+    """Call fn; UserError -> one line + exit 2; any other exception too (never a traceback)."""
+    from orchardnav.errors import UserError
+
+    try:
+        return fn(*args, **kwargs)
+    except typer.Exit:
+        raise
+    except UserError as exc:
+        _fail(str(exc))
+    except BrokenPipeError:  # stdout closed early (e.g. piped into head): stop quietly
+        import os
+        import sys
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise typer.Exit(code=1) from None
+    except (ValueError, OSError) as exc:
+        _fail(f"{what}{exc}")
+    except Exception as exc:  # the CLI promises one line, never a traceback
+        _fail(f"{what}{type(exc).__name__}: {exc}")
+    return None
+
+
+def _prefix(out: Path) -> Path:
+    if out.name in ("", ".", ".."):
+        raise _user_error(f"--out {out}: give a file prefix, e.g. {out / 'route'}")
+    if out.is_dir():
+        raise _user_error(f"--out {out}: is a directory; give a file prefix inside it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _user_error(msg: str) -> Exception:
+    from orchardnav.errors import UserError
+
+    return UserError(msg)
+
+
+def _violation_lines(path: Any, r_min: float) -> list[str]:
+    return [
+        f"radius violation: s = {a:.2f}-{b:.2f} m, tightest radius {r:.3f} m < r_min {r_min:g} m"
+        for a, b, r in path.radius_violations(r_min)
+    ]
+
+
+def _write_route(
+    path: Any,
+    out: Path,
+    datum: Any,
+    r_min: float,
+    strict: bool,
+    title: str,
+    waypoints: Any = None,
+) -> None:
+    from orchardnav.io.route_io import plot_route, write_route_csv, write_route_geojson
+
+    if r_min is None or not (r_min > 0):
+        raise _user_error(f"--r-min must be a positive radius in metres, got {r_min}")
+    lines = _violation_lines(path, r_min)
+    if strict and lines:
+        path.require_min_radius(r_min)
+    prefix = _prefix(out)
+    files = [write_route_csv(path, prefix.with_name(prefix.name + ".csv"), datum)]
+    if datum is not None:
+        files.append(
+            write_route_geojson(
+                path, prefix.with_name(prefix.name + ".geojson"), datum, {"r_min_m": r_min}
+            )
+        )
+    files.append(plot_route(path, prefix.with_name(prefix.name + ".png"), r_min, title, waypoints))
+    kinds = path.segment_kinds
+    counts = {k: kinds.count(k) for k in dict.fromkeys(kinds)}
+    seg_txt = ", ".join(f"{v} {k}" for k, v in counts.items())
+    k_max = float(abs(path.curvature).max())
+    typer.echo(
+        f"{title}: {path.length:.2f} m, {len(kinds)} segment(s) ({seg_txt}), "
+        f"{len(path)} samples every {path.ds:.4f} m, "
+        f"tightest radius {1.0 / k_max if k_max > 0 else float('inf'):.3f} m"
+    )
+    if datum is not None:
+        typer.echo(f"datum: lat {datum[0]:.9f}, lon {datum[1]:.9f}")
+    for line in lines[:_MAX_VIOLATION_LINES]:
+        typer.echo(line)
+    if len(lines) > _MAX_VIOLATION_LINES:
+        typer.echo(f"... and {len(lines) - _MAX_VIOLATION_LINES} more violation(s)")
+    if lines:
+        typer.echo(
+            f"warning: {len(lines)} minimum-radius violation(s) (r_min {r_min:g} m)", err=True
+        )
+    else:
+        typer.echo(f"minimum radius {r_min:g} m respected")
+    typer.echo("wrote " + ", ".join(str(f) for f in files))
+
+
+@route_app.command("generate")
+def route_generate(
+    rows: Annotated[int, typer.Option("--rows", help="Number of rows.", show_default=False)],
+    length: Annotated[float, typer.Option("--length", help="Row length [m].", show_default=False)],
+    spacing: Annotated[
+        float, typer.Option("--spacing", help="Row spacing [m].", show_default=False)
+    ],
+    r_min: Annotated[
+        float, typer.Option("--r-min", help="Minimum turning radius [m].", show_default=False)
+    ],
+    out: Annotated[Path, typer.Option("--out", help=_OUT_HELP, show_default=False)],
+    headland: Annotated[
+        float, typer.Option("--headland", help="Straight run beyond each row end [m].")
+    ] = 5.0,
+    lead_in: Annotated[float, typer.Option("--lead-in", help="Straight before row 1 [m].")] = 5.0,
+    lead_out: Annotated[
+        float, typer.Option("--lead-out", help="Straight after the last row [m].")
+    ] = 5.0,
+    azimuth: Annotated[
+        float,
+        typer.Option(
+            "--azimuth", help="Row direction [deg, clockwise from north]; 90 = rows run east."
+        ),
+    ] = 90.0,
+    origin_lat: Annotated[
+        float | None,
+        typer.Option("--origin-lat", help="Latitude of the start of row 1 [deg] (the datum)."),
+    ] = None,
+    origin_lon: Annotated[
+        float | None, typer.Option("--origin-lon", help="Longitude of the start of row 1 [deg].")
+    ] = None,
+    first_turn: Annotated[
+        str, typer.Option("--first-turn", help="left or right: side of the second row.")
+    ] = "left",
+    ds: Annotated[float, typer.Option("--ds", help="Sample spacing [m].")] = 0.05,
+    strict: Annotated[bool, typer.Option("--strict", help=_STRICT_HELP)] = False,
+) -> None:
+    """Generate a row route: N rows joined by headland turns (omega turns when D < 2 R)."""
+
+    def run() -> None:
+        import math
+
+        import numpy as np
+
+        from orchardnav.geometry.angles import wrap_angle
+        from orchardnav.geometry.frames import azimuth_deg_to_yaw
+        from orchardnav.io.route_io import check_datum
+        from orchardnav.paths import Path as RefPath
+        from orchardnav.paths import row_route
+
+        if first_turn not in ("left", "right"):
+            raise _user_error(f"--first-turn must be 'left' or 'right', not {first_turn!r}")
+        if not math.isfinite(azimuth):
+            raise _user_error("--azimuth must be a finite number of degrees")
+        datum = check_datum(origin_lat, origin_lon)
+        try:
+            base = row_route(
+                n_rows=rows,
+                row_length=length,
+                spacing=spacing,
+                r_min=r_min,
+                headland=headland,
+                lead_in=lead_in,
+                lead_out=lead_out,
+                first_turn=first_turn,
+                ds=ds,
+            )
+        except ValueError as exc:
+            raise _user_error(f"route generate: {exc}") from None
+        yaw = float(azimuth_deg_to_yaw(azimuth))
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        path = RefPath(
+            s=base.s,
+            x=c * base.x - s_ * base.y,
+            y=s_ * base.x + c * base.y,
+            heading=wrap_angle(np.asarray(base.heading) + yaw),
+            curvature=base.curvature,
+            segment=base.segment,
+            segment_kinds=base.segment_kinds,
+        )
+        title = (
+            f"{rows} row(s) x {length:g} m, spacing {spacing:g} m, r_min {r_min:g} m, "
+            f"azimuth {azimuth:g} deg"
+        )
+        _write_route(path, out, datum, r_min, strict, title)
+
+    _guard(run, what="route generate: ")
+
+
+@route_app.command("fit")
+def route_fit(
+    waypoints: Annotated[
+        Path,
+        typer.Argument(
+            help="Surveyed waypoints: CSV with lat,lon or x,y columns, or GeoJSON "
+            "(LineString, MultiPoint or Point features).",
+            show_default=False,
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", help=_OUT_HELP, show_default=False)],
+    r_min: Annotated[float, typer.Option("--r-min", help="Minimum turning radius [m].")] = 2.5,
+    datum_lat: Annotated[
+        float | None,
+        typer.Option(
+            "--datum-lat",
+            help="Datum latitude [deg]: the ENU origin (default: the first lat/lon waypoint; "
+            "for x,y waypoints it places them on the globe).",
+        ),
+    ] = None,
+    datum_lon: Annotated[
+        float | None, typer.Option("--datum-lon", help="Datum longitude [deg].")
+    ] = None,
+    ds: Annotated[float, typer.Option("--ds", help="Sample spacing [m].")] = 0.05,
+    strict: Annotated[bool, typer.Option("--strict", help=_STRICT_HELP)] = False,
+) -> None:
+    """Fit a cubic B-spline through surveyed waypoints and check the minimum radius."""
+
+    def run() -> None:
+        from orchardnav.io.route_io import check_datum, read_waypoints_enu
+        from orchardnav.paths import Path as RefPath
+
+        if not (ds > 0):
+            raise _user_error(f"--ds must be a positive spacing in metres, got {ds}")
+        xy, datum = read_waypoints_enu(waypoints, check_datum(datum_lat, datum_lon))
+        path = RefPath.from_waypoints(xy, ds=ds)
+        title = f"B-spline through {xy.shape[0]} waypoints of {waypoints.name}"
+        _write_route(path, out, datum, r_min, strict, title, waypoints=xy)
+
+    _guard(run, what=f"{waypoints}: ")
+
+
+# ------------------------------------------------------------------------------ evaluate
+def _print_evaluation(res: dict[str, Any]) -> None:
+    """The paper's Table 1 layout: |e_y| in mm and |e_theta| in mrad, per segment and overall."""
+    from rich import box
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    con = Console()
+    t = Table(
+        title=escape(
+            f"{Path(res.get('track', 'track')).name} vs "
+            f"{Path(res.get('reference_source', 'reference')).name}: "
+            "|e_y| [mm], |e_θ| [mrad]"
+        ),
+        title_justify="left",
+        header_style="bold",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+        padding=(0, 1),
+        collapse_padding=True,
+    )
+    cols = ("segment", "n", "max", "min", "mean", "std", "RMSE", "signed")
+    for c in (*cols, "θmean", "θstd", "θmax", "fixed"):
+        t.add_column(c, justify="left" if c == "segment" else "right", no_wrap=True)
+
+    def mm(v: Any) -> str:
+        return "-" if v is None else f"{1000.0 * v:.1f}"
+
+    def row(label: str, st: dict[str, Any], style: str | None = None) -> None:
+        la, he = st["lateral"], st["heading"]
+        n = st.get("epochs", st.get("epochs_used", 0))
+        share = st.get("fix_share_used", st.get("fix_share", {})).get("rtk_fixed", 0.0)
+        t.add_row(
+            label,
+            str(n),
+            *(mm(la[k]) for k in ("max", "min", "mean", "std", "rmse", "signed_mean")),
+            *(mm(he[k]) for k in ("mean", "std", "max")),
+            f"{100.0 * share:.0f}%" if n else "-",
+            style=style,
+        )
+
+    segs = res["segments"]
+    if len(segs) > 1:
+        for sg in segs:
+            row(f"{sg['id']} {sg['kind']}", sg)
+        if "rows" in res:
+            row("rows", res["rows"], style="bold")
+    row("all", res, style="bold")
+    con.print(t)
+    ex = res["excluded"]
+    share = ", ".join(f"{k} {100.0 * v:.1f} %" for k, v in res["fix_share"].items() if v > 0)
+    con.print(
+        f"epochs: {res['epochs_total']} in the log, {res['epochs_used']} used, "
+        f"{res['epochs_excluded']} excluded (no fix {ex['no_fix']}, beyond the ends "
+        f"{ex['beyond_ends']}, trimmed {ex['trimmed']}; trim {res['trim_m']:g} m)"
+    )
+    con.print(
+        f"fix types (all epochs): {share or '-'}; distance covered {res['distance_m']:.1f} m "
+        f"of {res['reference']['length_m']:.1f} m; 'signed' is the mean e_y (left +), "
+        "'fixed' the RTK-fixed share"
+    )
+    if res.get("datum"):
+        d = res["datum"]
+        con.print(f"datum: lat {d['lat']:.9f}, lon {d['lon']:.9f}")
+
+
+def evaluate_files(
+    reference: Path,
+    track: Path,
+    trim: float = 0.0,
+    datum_lat: float | None = None,
+    datum_lon: float | None = None,
+    fmt: str | None = None,
+    lever_forward: float = 0.0,
+    lever_left: float = 0.0,
+) -> tuple[dict[str, Any], Any, Any]:
+    """(result dict, reference Path, DriveErrors) of a track file against a reference file."""
+    from orchardnav.evaluation.drive import drive_errors, summarize_drive
+    from orchardnav.io.detect import read_log
+    from orchardnav.io.route_io import check_datum, read_route
+
+    path, datum = read_route(reference, check_datum(datum_lat, datum_lon))
+    log = read_log(track, fmt=fmt.lower() if fmt else None)
+    err = drive_errors(path, log, datum, trim, lever_forward, lever_left)
+    res = summarize_drive(path, err)
+    res.update(
+        track=str(track),
+        reference_source=str(reference),
+        datum=None if datum is None else {"lat": datum[0], "lon": datum[1], "h": datum[2]},
+        trim_m=float(trim),
+        lever_arm={"forward": float(lever_forward), "left": float(lever_left)},
+    )
+    if res["epochs_used"] == 0:
+        ex = res["excluded"]
+        raise _user_error(
+            f"{track}: no epoch can be evaluated against {reference} ({res['epochs_total']} "
+            f"epochs: no fix {ex['no_fix']}, beyond the ends {ex['beyond_ends']}, trimmed "
+            f"{ex['trimmed']})"
+        )
+    return res, path, err
+
+
+def _write_json(res: dict[str, Any], f: Path) -> None:
+    f.write_text(json.dumps(res, indent=2, allow_nan=False) + "\n")
+
+
+# ------------------------------------------------------------------------------ replay
+def _load_encoders(enc: Path | None, log_path: Path) -> tuple[Any, str]:
+    """Encoders from --encoders (CSV or bag), else from the log itself when it is a bag."""
+    from orchardnav.errors import UserError
+    from orchardnav.io.detect import detect_format
+    from orchardnav.io.rosbag import read_bag
+
+    if enc is not None:
+        if enc.exists() and detect_format(enc) == "rosbag":
+            got = read_bag(enc, gnss=False).encoders
+            if got is None or len(got) == 0:
+                raise UserError(f"{enc}: no JointState wheel speeds in the bag")
+            return got, str(enc)
+        from orchardnav.evaluation.replay import read_encoder_csv
+
+        return read_encoder_csv(enc), str(enc)
+    try:
+        if detect_format(log_path) == "rosbag":
+            got = read_bag(log_path, gnss=False).encoders
+            if got is not None and len(got):
+                return got, f"{log_path} (JointState)"
+    except UserError:
+        pass
+    return None, "none (GNSS only)"
+
+
+def replay_files(
+    log_path: Path,
+    out: Path,
+    encoders: Path | None = None,
+    reference: Path | None = None,
+    datum_lat: float | None = None,
+    datum_lon: float | None = None,
+    fmt: str | None = None,
+    method: str = "proposed",
+) -> dict[str, Any]:
+    """Replay a log file; writes DIR/estimate.csv, DIR/replay.mcap, DIR/summary.json."""
+    from orchardnav.evaluation.replay import replay_log
+    from orchardnav.io.bagwriter import write_replay_bag
+    from orchardnav.io.detect import read_log
+    from orchardnav.io.route_io import check_datum, read_route
+
+    datum = check_datum(datum_lat, datum_lon)
+    path = None
+    if reference is not None:
+        path, datum = read_route(reference, datum)
+    log = read_log(log_path, fmt=fmt.lower() if fmt else None)
+    if path is not None and datum is None and log.has_geodetic:
+        raise _user_error(
+            f"{reference}: the reference is in local x,y and the log in lat/lon; give "
+            "--datum-lat/--datum-lon (the origin of the reference's x,y)"
+        )
+    enc, enc_label = _load_encoders(encoders, log_path)
+    res = replay_log(log, encoders=enc, reference=path, datum=datum, method=method)
+    if out.exists() and not out.is_dir():
+        raise _user_error(f"--out {out}: exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    files = [res.to_csv(out / "estimate.csv")]
+    files.append(write_replay_bag(res, out / "replay.mcap", reference=path, overwrite=True))
+    summary = res.summary()
+    summary.update(
+        encoders=enc_label,
+        reference=str(reference) if reference is not None else None,
+        method=method if enc is not None else f"{method}/gnss-only",
+    )
+    summary["files"] = [str(f) for f in [*files, out / "summary.json"]]
+    _write_json(summary, out / "summary.json")
+    return summary
+
+
+def _print_replay(s: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"replay of {s['source']}", title_justify="left", show_header=False)
+    t.add_column("item")
+    t.add_column("value", justify="right")
+    t.add_row("method", s["method"])
+    enc = s["encoders"]
+    if s["encoder_samples"]:
+        enc = f"{enc} ({s['encoder_samples']} samples used)"
+    t.add_row("encoders", enc)
+    t.add_row("reference", s["reference"] or "-")
+    t.add_row("GNSS epochs", str(s["gnss_epochs"]))
+    t.add_row("estimates", str(s["estimates"]))
+    t.add_row("positions used", str(s["accepted"]))
+    for k, v in s["rejected"].items():
+        if v:
+            t.add_row(f"rejected: {k}", str(v))
+    if s["final"]:
+        f = s["final"]
+        t.add_row(
+            "final pose",
+            f"x {f['x']:.3f} m, y {f['y']:.3f} m, θ {f['theta']:.4f} rad",
+        )
+        t.add_row(
+            "final 1σ",
+            f"{f['sigma_x']:.4f} m, {f['sigma_y']:.4f} m, {f['sigma_theta']:.4f} rad",
+        )
+    if s["datum"]:
+        t.add_row("datum", f"lat {s['datum']['lat']:.9f}, lon {s['datum']['lon']:.9f}")
+    Console().print(t)
+    typer.echo("wrote " + ", ".join(s["files"]))
+
+
 def register(app: typer.Typer) -> None:
     """Add the field-tool commands to ``app``.
 
@@ -126,5 +579,136 @@ def register(app: typer.Typer) -> None:
         else:
             _print_table(summary)
 
+    app.add_typer(route_app, name="route")
 
-__all__ = ["inspect_log", "register"]
+    @app.command("evaluate")
+    def evaluate_cmd(
+        reference: Annotated[
+            Path,
+            typer.Option(
+                "--reference",
+                help="Reference: route CSV (orchardnav route), waypoint CSV or GeoJSON.",
+                show_default=False,
+            ),
+        ],
+        track: Annotated[
+            Path,
+            typer.Option(
+                "--track", help="Recorded GNSS log (NMEA, UBX, bag, CSV).", show_default=False
+            ),
+        ],
+        trim: Annotated[
+            float, typer.Option("--trim", help="Drop M metres at each end of every segment.")
+        ] = 0.0,
+        as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+        out: Annotated[
+            Path | None,
+            typer.Option(
+                "--out",
+                help="Directory for evaluation.json, errors.csv, path.png, lateral_error.png.",
+            ),
+        ] = None,
+        datum_lat: Annotated[
+            float | None,
+            typer.Option(
+                "--datum-lat", help="Datum latitude [deg] (default: the reference's first point)."
+            ),
+        ] = None,
+        datum_lon: Annotated[
+            float | None, typer.Option("--datum-lon", help="Datum longitude [deg].")
+        ] = None,
+        fmt: Annotated[
+            str | None, typer.Option("--format", help="Log format (default: detected).")
+        ] = None,
+        lever_forward: Annotated[
+            float, typer.Option("--lever-forward", help="Antenna ahead of the reference point [m].")
+        ] = 0.0,
+        lever_left: Annotated[
+            float, typer.Option("--lever-left", help="Antenna left of the reference point [m].")
+        ] = 0.0,
+    ) -> None:
+        """Lateral and heading errors of a recorded drive against a reference (Table 1)."""
+
+        def run() -> None:
+            res, path, err = evaluate_files(
+                reference, track, trim, datum_lat, datum_lon, fmt, lever_forward, lever_left
+            )
+            if out is not None:
+                from orchardnav.evaluation.drive import plot_drive
+
+                if out.exists() and not out.is_dir():
+                    raise _user_error(f"--out {out}: exists and is not a directory")
+                out.mkdir(parents=True, exist_ok=True)
+                files = [out / "evaluation.json", err.to_csv(out / "errors.csv")]
+                files += plot_drive(path, err, out, title=f"{track.name} vs {reference.name}")
+                res["files"] = [str(f) for f in files]
+                _write_json(res, out / "evaluation.json")
+            med = res["lateral"]["mean"]
+            if med is not None and med > 5.0:
+                typer.echo(
+                    f"warning: mean |e_y| is {med:.1f} m: wrong reference, datum or log?",
+                    err=True,
+                )
+            if as_json:
+                typer.echo(json.dumps(res, indent=2, allow_nan=False))
+            else:
+                _print_evaluation(res)
+                if out is not None:
+                    typer.echo("wrote " + ", ".join(res["files"]))
+
+        _guard(run, what=f"{track}: ")
+
+    @app.command("replay")
+    def replay_cmd(
+        log: Annotated[
+            Path,
+            typer.Argument(help="GNSS log (NMEA, UBX, bag, CSV).", show_default=False),
+        ],
+        encoders: Annotated[
+            Path | None,
+            typer.Option(
+                "--encoders",
+                help="Sprocket speeds: CSV t,omega_left,omega_right [s, rad/s] or a bag with "
+                "JointState (default: the log's own JointState when it is a bag).",
+            ),
+        ] = None,
+        reference: Annotated[
+            Path | None,
+            typer.Option("--reference", help="Reference route (route CSV, waypoints, GeoJSON)."),
+        ] = None,
+        out: Annotated[
+            Path | None,
+            typer.Option(
+                "--out", help="Output directory (default: ./<log name>_replay).", show_default=False
+            ),
+        ] = None,
+        datum_lat: Annotated[
+            float | None, typer.Option("--datum-lat", help="Datum latitude [deg].")
+        ] = None,
+        datum_lon: Annotated[
+            float | None, typer.Option("--datum-lon", help="Datum longitude [deg].")
+        ] = None,
+        fmt: Annotated[
+            str | None, typer.Option("--format", help="Log format (default: detected).")
+        ] = None,
+        method: Annotated[
+            str, typer.Option("--method", help="Estimator of this method (proposed, baseline).")
+        ] = "proposed",
+        as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    ) -> None:
+        """Run the on-vehicle estimator over a log: estimate.csv and a ROS 2 bag (MCAP)."""
+
+        def run() -> None:
+            target = out if out is not None else Path.cwd() / f"{log.stem or 'log'}_replay"
+            summary = replay_files(
+                log, target, encoders, reference, datum_lat, datum_lon, fmt, method
+            )
+            if as_json:
+                typer.echo(json.dumps(summary, indent=2, allow_nan=False))
+            else:
+                _print_replay(summary)
+
+        _guard(run, what=f"{log}: ")
+
+
+__all__ = ["evaluate_files", "inspect_log", "register", "replay_files", "route_app"]

@@ -205,7 +205,7 @@ def write_route_geojson(
         "properties": props,
         "geometry": {
             "type": "LineString",
-            "coordinates": [[round(a, 10), round(b, 10)] for a, b in zip(lon, lat, strict=True)],
+            "coordinates": [[float(a), float(b)] for a, b in zip(lon, lat, strict=True)],
         },
     }
     out.write_text(json.dumps(feature, indent=1, allow_nan=False) + "\n")
@@ -323,6 +323,7 @@ class Waypoints:
         self.xy = xy
         self.latlon = latlon
         self.height = height
+        self.dense = False  # a sampled route written by orchardnav (not surveyed points)
 
     @property
     def geodetic(self) -> bool:
@@ -486,7 +487,10 @@ def _read_geojson(text: str, path: FsPath) -> Waypoints:
     elif kind in ("LineString", "MultiPoint", "Point"):
         geometry(obj)
     else:
-        raise UserError(f"{path}: not a GeoJSON LineString, MultiPoint or Point collection")
+        raise UserError(
+            f"{path}: GeoJSON type {kind!r} is not a LineString, MultiPoint, Point, Feature "
+            "or FeatureCollection"
+        )
     try:
         arr = np.array([[float(p[1]), float(p[0])] for p in coords], dtype=float)
         hs = [float(p[2]) for p in coords if len(p) > 2]
@@ -496,7 +500,10 @@ def _read_geojson(text: str, path: FsPath) -> Waypoints:
     _check_waypoints(arr, path)
     _check_range(arr, path)
     height = float(np.mean(hs)) if hs and np.all(np.isfinite(hs)) else None
-    return Waypoints(str(path), latlon=arr, height=height)
+    wp = Waypoints(str(path), latlon=arr, height=height)
+    props = obj.get("properties") if isinstance(obj, dict) else None
+    wp.dense = isinstance(props, dict) and props.get("generator") == "orchardnav"
+    return wp
 
 
 def _read_route_csv(
@@ -603,15 +610,19 @@ def read_route(
         header, _ = _csv_rows(text, fp)
         if _is_route_csv(header):
             return _read_route_csv(text, fp, datum, ds)
-    xy, datum = read_waypoints_enu(fp, datum)
-    return Path.from_waypoints(xy, ds=0.05 if ds is None else ds), datum
+    wp = read_waypoints(fp)
+    xy, datum = _waypoints_enu(wp, fp, datum)
+    step = 0.05 if ds is None else ds
+    if wp.dense:
+        # a route written by write_route_geojson: resample the polyline, no spline (an
+        # interpolating spline rings where the curvature jumps between line and arc)
+        return Path.from_samples(xy[:, 0], xy[:, 1], ds=step), datum
+    return Path.from_waypoints(xy, ds=step), datum
 
 
-def read_waypoints_enu(
-    path: str | os.PathLike[str], datum: Datum | None = None
+def _waypoints_enu(
+    wp: Waypoints, path: FsPath, datum: Datum | None
 ) -> tuple[NDArray[np.float64], Datum | None]:
-    """Waypoints as ENU (K, 2) [m] and the datum used (as :func:`read_route` chooses it)."""
-    wp = read_waypoints(path)
     if wp.geodetic:
         assert wp.latlon is not None
         if datum is None:
@@ -621,8 +632,21 @@ def read_waypoints_enu(
     else:
         assert wp.xy is not None
         xy = wp.xy
-    _check_duplicates(xy, FsPath(path))
+    _check_duplicates(xy, path)
     return xy, datum
+
+
+def read_waypoints_enu(
+    path: str | os.PathLike[str], datum: Datum | None = None
+) -> tuple[NDArray[np.float64], Datum | None]:
+    """Waypoints as ENU (K, 2) [m] and the datum used (as :func:`read_route` chooses it).
+
+    Geodetic waypoints go to ENU about ``datum`` or else their first point; local x/y
+    waypoints are returned as they are with ``datum`` (possibly None) as their frame.
+    Consecutive waypoints closer than :data:`DUPLICATE_TOL` are a :class:`UserError`.
+    """
+    fp = FsPath(path)
+    return _waypoints_enu(read_waypoints(fp), fp, datum)
 
 
 __all__ = [
