@@ -105,3 +105,26 @@ def test_scenarios_and_show():
     assert r.returncode == 0 and "vineyard" in r.stdout and "circle" in r.stdout
     r = _cli("scenario", "show", "vineyard")
     assert r.returncode == 0 and "row_length = 100.0" in r.stdout
+
+
+def test_run_bag_writes_readable_mcap(tmp_path, short_scenario):
+    from orchardnav.io.bagwriter import bag_topics
+
+    out = tmp_path / "o"
+    r = _cli(
+        "run",
+        str(short_scenario),
+        "--trials",
+        "1",
+        "--out",
+        str(out),
+        "--no-plots",
+        "--bag",
+        "--methods",
+        "proposed",
+    )
+    assert r.returncode == 0, r.stderr
+    topics = bag_topics(out / "bags" / "proposed_trial0.mcap")
+    assert topics["/orchardnav/odometry"] == ("nav_msgs/msg/Odometry", 160)
+    assert topics["/orchardnav/fix"][0] == "sensor_msgs/msg/NavSatFix"
+    assert topics["/orchardnav/reference"][1] == 1

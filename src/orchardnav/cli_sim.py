@@ -199,6 +199,12 @@ def run(
         ),
     ] = None,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="write PNG plots")] = True,
+    bag: Annotated[
+        bool,
+        typer.Option(
+            "--bag", help="also write each recorded trial as a ROS 2 bag (mcap) in DIR/bags"
+        ),
+    ] = False,
     jobs: Annotated[
         int | None,
         typer.Option(
@@ -247,6 +253,14 @@ def run(
     summary["wall_time_s"] = wall
     summary["outputs"] = str(out)
     write_outputs(res, summary, out, plots=plots)
+    if bag:
+        from orchardnav.io.bagwriter import write_trial_bag
+
+        (out / "bags").mkdir(exist_ok=True)
+        for name, run_ in res.runs.items():
+            for n, ser in run_.series.items():
+                p = out / "bags" / f"{name.replace('+', '_')}_trial{n}.mcap"
+                write_trial_bag(ser, p, reference=res.path, gnss_params=sc.gnss, overwrite=True)
     if json_out:
         typer.echo(json.dumps(summary, indent=2))
     else:

@@ -184,7 +184,9 @@ class Navigator:
             if not (pos_ok and int(fix) > 0):
                 return False
             th = heading if np.isfinite(heading) else self.path.project(x, y, 0.0).heading_p
-            self._state = self.estimator.init(np.array([[x, y, float(th)]]), np.array([int(fix)]))
+            self._state = self.estimator.init(
+                np.array([[x, y, float(th)]]), np.array([int(fix)]), np.array([h_acc], float)
+            )
             self._s = np.atleast_1d(self.path.project(x, y, th).s)
             return True
         batch = GnssBatch(

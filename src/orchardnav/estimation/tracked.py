@@ -218,11 +218,29 @@ class PoseEstimator:
     def model_names(self) -> list[str]:
         return [h.name for h in self.config.hypotheses]
 
-    def init(self, x0: Array, fix: Array | None = None) -> EstimatorState:
-        """Start N filters at poses x0 (N, 3) with the configured initial covariance."""
+    def init(
+        self, x0: Array, fix: Array | None = None, h_acc: Array | None = None
+    ) -> EstimatorState:
+        """Start N filters at poses x0 (N, 3) with the configured initial covariance,
+        widened to the first fix's accuracy (per-axis sigma [m], by the noise policy)
+        when ``fix`` and ``h_acc`` are given."""
         x0 = np.asarray(x0, dtype=float)
         n = x0.shape[0]
-        P0 = np.diag(np.asarray(self.config.init_sigma) ** 2)
+        sig = np.broadcast_to(np.asarray(self.config.init_sigma, dtype=float), (n, 3)).copy()
+        if fix is not None and h_acc is not None:
+            b = GnssBatch(
+                x0,
+                np.asarray(fix),
+                np.asarray(h_acc, float),
+                np.full(n, np.nan),
+                np.ones(n, dtype=bool),
+            )
+            sp, _ = GnssNoise(fix_aware=True).sigmas(b)
+            sp = np.where(np.isfinite(sp), sp, sig[:, 0])
+            sig[:, 0] = np.maximum(sig[:, 0], sp)
+            sig[:, 1] = np.maximum(sig[:, 1], sp)
+        P0 = np.zeros((n, 3, 3))
+        P0[:, [0, 1, 2], [0, 1, 2]] = sig**2
         last = np.full(n, FixType.RTK_FIXED.value) if fix is None else np.asarray(fix).copy()
         return EstimatorState(self.imm.init(x0, P0), np.zeros((n, 2), dtype=np.int64), last)
 

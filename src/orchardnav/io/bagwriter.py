@@ -308,10 +308,10 @@ def write_trial_bag(
     (``/orchardnav/truth``). The simulated ENU positions become lat/lon about ``datum``
     (default :data:`SIM_DATUM`, a placeholder: pass the site's datum). The per-axis sigma
     written with each fix is the GNSS model's nominal one for its fix type
-    (``gnss_params``, default ``GnssParams()``). The series carries no covariance: the
-    odometry covariance is ``sigma_lat^2`` on x and y when the series has ``sigma_lat``
-    (the estimator's lateral sigma, an isotropic stand-in), unknown otherwise, and the yaw
-    variance is unknown. ``reference``: the trial's path, written once.
+    (``gnss_params``, default ``GnssParams()``). The odometry covariance is the recorded
+    x/y block and yaw variance (``cov_xx, cov_xy, cov_yy, cov_thth``; x-yaw cross terms are
+    not recorded and written as 0), else ``sigma_lat^2`` on x and y, else unknown.
+    ``reference``: the trial's path, written once.
     """
     from orchardnav.io.route_io import to_geodetic
 
@@ -330,7 +330,16 @@ def write_trial_bag(
     with BagWriter(path, overwrite=overwrite) as bw:
         for k in range(t.size):
             cov = None
-            if sig_lat is not None and math.isfinite(float(sig_lat[k])):
+            if "cov_xx" in d and math.isfinite(float(d["cov_xx"][k])):
+                cxy = float(d["cov_xy"][k])
+                cov = np.array(
+                    [
+                        [float(d["cov_xx"][k]), cxy, 0.0],
+                        [cxy, float(d["cov_yy"][k]), 0.0],
+                        [0.0, 0.0, float(d["cov_thth"][k])],
+                    ]
+                )
+            elif sig_lat is not None and math.isfinite(float(sig_lat[k])):
                 v = float(sig_lat[k]) ** 2
                 cov = np.diag([v, v, UNKNOWN_VARIANCE])
             bw.odometry(t[k], d["x_est"][k], d["y_est"][k], d["theta_est"][k], cov)
