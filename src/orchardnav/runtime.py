@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from orchardnav.control.registry import ControlInput, yaw_rate_command
 from orchardnav.control.tracks import CommandLimits, limit_yaw_rate, sprocket_speeds
-from orchardnav.estimation.tracked import PoseEstimator
+from orchardnav.estimation.tracked import PoseEstimator, lateral_std
 from orchardnav.paths.path import Path
 from orchardnav.safety import integrity as ig
 from orchardnav.sensors.fix import FixType
@@ -246,9 +246,7 @@ class Navigator:
                 "stop",
                 "end of path",
             )
-        nx, ny = -np.sin(pr.heading_p), np.cos(pr.heading_p)
-        var = nx * nx * P[:, 0, 0] + 2 * nx * ny * P[:, 0, 1] + ny * ny * P[:, 1, 1]
-        sig = np.sqrt(np.maximum(var, 0.0))
+        sig = lateral_std(P, pr.heading_p)
         self._integ = ig.integrity_step(
             self._integ, t, sig, np.array([self._fix_used]), pr.e_y, pr.e_theta, self.integrity
         )

@@ -161,6 +161,14 @@ class EstimatorConfig:
     inflate_on_fix_upgrade: bool = True
 
 
+def lateral_std(P: Array, heading: Array) -> Array:
+    """Std [m] of the position estimate across a path of direction ``heading`` (N,):
+    sqrt(n^T P_xy n) with n the path's left normal; P (N, >=2, >=2)."""
+    nx, ny = -np.sin(heading), np.cos(heading)
+    var = nx * nx * P[:, 0, 0] + 2 * nx * ny * P[:, 0, 1] + ny * ny * P[:, 1, 1]
+    return np.sqrt(np.maximum(var, 0.0))
+
+
 def transition_from_sojourn(sojourn_s: tuple[float, ...], dt: float) -> Array:
     """Row-stochastic Pi[i, j] = P(i -> j) per step dt: stay with exp(-dt/tau_i), leave evenly."""
     tau = np.asarray(sojourn_s, dtype=float)

@@ -21,6 +21,7 @@ from pydantic.dataclasses import dataclass
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
+from orchardnav.world.noise import ou_step
 
 Array = NDArray[np.float64]
 STRICT = ConfigDict(extra="forbid", frozen=True)
@@ -145,11 +146,6 @@ def step_fix_chain(fix: Array, u: Array, c: Array, dt: float, p: GnssParams) -> 
     return new
 
 
-def _ou(x: Array, n: Array, sigma: float, tau: float, dt: float) -> Array:
-    a = np.exp(-dt / tau)
-    return a * x + sigma * np.sqrt(1.0 - a * a) * n
-
-
 def gnss_epoch(
     state: GnssState,
     pose: Array,
@@ -170,8 +166,8 @@ def gnss_epoch(
     forced_head = any(o.start <= t <= o.end for o in p.outages)
     if forced_all:
         fix = np.zeros_like(fix)
-    bf = _ou(state.bias_float, normals[:, 0:2], p.float_bias_sigma, p.float_bias_tau, dt)
-    bd = _ou(state.bias_dgps, normals[:, 2:4], p.dgps_bias_sigma, p.dgps_bias_tau, dt)
+    bf = ou_step(state.bias_float, normals[:, 0:2], p.float_bias_sigma, p.float_bias_tau, dt)
+    bd = ou_step(state.bias_dgps, normals[:, 2:4], p.dgps_bias_sigma, p.dgps_bias_tau, dt)
     drop = _rate(p.heading_drop_rate, c, 0.0)
     p_drop = 1.0 - np.exp(-drop * dt)
     p_rec = 1.0 - np.exp(-p.heading_recover_rate * dt)

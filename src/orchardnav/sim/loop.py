@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from orchardnav.control.registry import ControlInput, yaw_rate_command
 from orchardnav.control.tracks import limit_yaw_rate, sprocket_speeds
-from orchardnav.estimation.tracked import PoseEstimator
+from orchardnav.estimation.tracked import PoseEstimator, lateral_std
 from orchardnav.evaluation.stats import AbsErrorAccumulator
 from orchardnav.paths.path import Path, Projection
 from orchardnav.safety import integrity as ig
@@ -107,12 +107,6 @@ class LoopResult:
     seeds: list[int]
     runs: dict[str, MethodRun]
     radius_violations: list[tuple[float, float, float]]
-
-
-def _left_normal_sigma(P: Array, heading: Array) -> Array:
-    nx, ny = -np.sin(heading), np.cos(heading)
-    var = nx * nx * P[:, 0, 0] + 2 * nx * ny * P[:, 0, 1] + ny * ny * P[:, 1, 1]
-    return np.sqrt(np.maximum(var, 0.0))
 
 
 def run_closed_loop(
@@ -274,7 +268,7 @@ def run_closed_loop(
         pe = Projection(*(a[:B] for a in pr))
         pt = Projection(*(a[B : 2 * B] for a in pr))
         s_est = pe.s
-        sig_lat = _left_normal_sigma(P_hat, pe.heading_p)
+        sig_lat = lateral_std(P_hat, pe.heading_p)
         prev_status = integ.status
         integ = ig.integrity_step(
             integ, t, sig_lat, fix_used, pe.e_y, pe.e_theta, scenario.integrity

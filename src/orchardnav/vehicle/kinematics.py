@@ -49,31 +49,15 @@ def step(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> Array:
 
 
 def jac_state(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> Array:
-    """A = df/dx (..., 3, 3): identity with A[0,2], A[1,2] (SPEC section 2)."""
-    v, _ = body_velocity(u, eta, r, B)
-    cx, cy = _direction(x[..., 2], eta[..., 2])
-    shape = np.broadcast_shapes(x.shape[:-1], v.shape)
-    A = np.zeros((*shape, 3, 3))
-    A[..., 0, 0] = A[..., 1, 1] = A[..., 2, 2] = 1.0
-    A[..., 0, 2] = -T * v * cy
-    A[..., 1, 2] = T * v * cx
-    return A
+    """A = df/dx (..., 3, 3): identity with A[0,2] = -T v (sin th + cos th tan a),
+    A[1,2] = T v (cos th - sin th tan a) (SPEC section 2)."""
+    return step_with_jacobians(x, u, eta, T, r, B)[1]
 
 
 def jac_input(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> Array:
-    """G = df/du (..., 3, 2) at fixed slip."""
-    cx, cy = _direction(x[..., 2], eta[..., 2])
-    kl = r * (1.0 - eta[..., 0])
-    kr = r * (1.0 - eta[..., 1])
-    shape = np.broadcast_shapes(cx.shape, kl.shape, u.shape[:-1])
-    G = np.empty((*shape, 3, 2))
-    G[..., 0, 0] = 0.5 * T * kl * cx
-    G[..., 0, 1] = 0.5 * T * kr * cx
-    G[..., 1, 0] = 0.5 * T * kl * cy
-    G[..., 1, 1] = 0.5 * T * kr * cy
-    G[..., 2, 0] = -T * kl / B
-    G[..., 2, 1] = T * kr / B
-    return G
+    """G = df/du (..., 3, 2) at fixed slip: G[0:2, j] = T r (1 - i_j) / 2 * direction,
+    G[2, l] = -T r (1 - i_l) / B, G[2, r] = T r (1 - i_r) / B."""
+    return step_with_jacobians(x, u, eta, T, r, B)[2]
 
 
 def step_with_jacobians(

@@ -10,6 +10,13 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
+def ou_step(x: Array, n: Array, sigma: Array | float, tau: Array | float, dt: float) -> Array:
+    """Exact discretisation over dt [s] of an Ornstein-Uhlenbeck process with stationary
+    std ``sigma`` and time constant ``tau`` [s], driven by standard normals ``n``."""
+    a = np.exp(-dt / np.asarray(tau, dtype=float))
+    return a * x + np.asarray(sigma, dtype=float) * np.sqrt(1.0 - a * a) * n
+
+
 class TrialNoise:
     """Per-step standard normals (B, n_normal) and uniforms (B, n_uniform) for B trials.
 

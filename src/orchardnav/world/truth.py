@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from orchardnav.vehicle import kinematics
 from orchardnav.vehicle.params import TrackedVehicleParams
+from orchardnav.world.noise import ou_step
 from orchardnav.world.params import CanopyParams, TerrainParams
 
 Array = NDArray[np.float64]
@@ -95,12 +96,6 @@ def init_world(pose0: Array, firm: Array, patch: Array) -> WorldState:
     )
 
 
-def _ou(x: Array, n: Array, sigma: Array, tau: Array, dt: float) -> Array:
-    """Exact discretisation of an Ornstein-Uhlenbeck process of stationary std sigma."""
-    a = np.exp(-dt / tau)
-    return a * x + sigma * np.sqrt(1.0 - a * a) * n
-
-
 def advance(
     world: WorldState,
     target: Array,
@@ -116,7 +111,7 @@ def advance(
     sd = tp.ou_slip_diff_sigma
     sigma = np.array([tp.ou_slip_sigma, sd, sd, tp.ou_alpha_sigma, tp.yaw_disturbance_sigma])
     tau = np.array([tp.ou_slip_tau] * 3 + [tp.ou_alpha_tau, tp.yaw_disturbance_tau])
-    ou = _ou(world.ou, normals, sigma, tau, dt_control)
+    ou = ou_step(world.ou, normals, sigma, tau, dt_control)
     pose = world.pose
     base = terrain.base_slip(pose[:, 0], pose[:, 1], world.firm_slip, world.patch_slip)
     lat = terrain.slope * np.sin(terrain.downhill - pose[:, 2])  # lateral slope, + downhill left
