@@ -6,6 +6,13 @@
 ``baseline``  single-model EKF (nominal slip, fixed measurement noise, no gating) +
               original Stanley (the paper's comparison).
 ``imm+stanley``, ``ekf+improved``  the two cross ablations.
+``proposed-no-imm``, ``-no-ff``, ``-no-preview``, ``-no-dynamic``, ``-no-slipcomp``
+              the proposed method with one part switched off (docs/benchmark.md).
+``pure-pursuit``, ``mpc``  peer controllers (regulated pure pursuit; LTV MPC with OSQP)
+              with the proposed estimator and slip compensation.
+``ekf-robust``  a strong estimator baseline: a single EKF with chi-square (Mahalanobis)
+              rejection and fix-type-aware noise, what a robot_localization user gets,
+              + improved Stanley (docs/peers.md).
 
 Gains were tuned on seeds disjoint from the evaluation seeds with the same grid effort
 for both families: see docs/tuning.md and benchmarks/tune_gains.py.
@@ -16,6 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
+from orchardnav.control.mpc import MpcGains
+from orchardnav.control.pure_pursuit import PurePursuitGains
 from orchardnav.control.stanley import ImprovedStanleyGains, StanleyGains
 from orchardnav.errors import UserError
 from orchardnav.estimation.tracked import EstimatorConfig, GnssNoise, SlipHypothesis
@@ -48,6 +57,89 @@ BASELINE_EKF = EstimatorConfig(
 PROPOSED_IMM = EstimatorConfig()
 BASELINE_STANLEY = StanleyGains(k=3.0, k_soft=0.3)
 PROPOSED_STANLEY = ImprovedStanleyGains(k_e=5.0, k_theta=2.5)
+
+
+# --- peers (benchmarks/tune_peers.py, seeds 100000-100003, vineyard; docs/peers.md)
+PEER_PURE_PURSUIT = PurePursuitGains()
+PEER_MPC = MpcGains()
+# ekf-robust: one nominal-slip model, the reported accuracy x inflation per fix type
+# (the NavSatFix covariance a driver publishes), Mahalanobis rejection; no IMM, no
+# re-acquisition logic and no fix-upgrade inflation (robot_localization has neither).
+ROBUST_EKF = EstimatorConfig(
+    hypotheses=(SlipHypothesis("nominal", slip=0.03, sigma_u=0.03, q_add=(3e-5, 3e-5, 1.5e-5)),),
+    sojourn_s=(1.0,),
+    noise=GnssNoise(fix_aware=True),
+    gate_prob=0.9995,
+    mu_floor=0.0,
+    reacquire_after=None,
+    inflate_on_fix_upgrade=False,
+)
+ROBUST_STANLEY = ImprovedStanleyGains(k_e=5.0, k_theta=2.5)
+
+
+def _ablations(proposed: Method) -> dict[str, Method]:
+    """The proposed method with one part switched off at a time (everything else equal)."""
+    est, g = proposed.estimator, proposed.gains
+    firm = (est.hypotheses[0],)
+    one = replace(est, hypotheses=firm, sojourn_s=(est.sojourn_s[0],))
+    variants = {
+        "proposed-no-imm": (
+            dict(estimator=one),
+            "single EKF (the 'firm' model) with the same fix-aware noise and gating",
+        ),
+        "proposed-no-ff": (
+            dict(gains=replace(g, feedforward=False)),
+            "no curvature feed-forward",
+        ),
+        "proposed-no-preview": (dict(gains=replace(g, preview_time=0.0)), "no preview"),
+        "proposed-no-dynamic": (dict(gains=replace(g, dynamic=False)), "no dynamic gains"),
+        "proposed-no-slipcomp": (dict(slip_compensation=False), "no slip compensation"),
+    }
+    return {
+        name: replace(proposed, name=name, description=f"ablation: proposed, {desc}", **kw)
+        for name, (kw, desc) in variants.items()
+    }
+
+
+def _peers() -> dict[str, Method]:
+    return {
+        "pure-pursuit": Method(
+            "pure-pursuit",
+            PROPOSED_IMM,
+            "pure-pursuit",
+            PEER_PURE_PURSUIT,
+            slip_compensation=True,
+            description="peer: IMM-EKF + regulated pure pursuit + slip compensation",
+        ),
+        "mpc": Method(
+            "mpc",
+            PROPOSED_IMM,
+            "mpc",
+            PEER_MPC,
+            slip_compensation=True,
+            description="peer: IMM-EKF + LTV MPC (OSQP) + slip compensation",
+        ),
+        "ekf-robust": Method(
+            "ekf-robust",
+            ROBUST_EKF,
+            "improved",
+            ROBUST_STANLEY,
+            slip_compensation=False,
+            description="peer: single EKF with chi-square rejection and fix-aware noise"
+            " + improved Stanley",
+        ),
+    }
+
+
+#: the peer methods and the ablations, by name (subsets of METHODS)
+PEER_NAMES = ("pure-pursuit", "mpc", "ekf-robust")
+ABLATION_NAMES = (
+    "proposed-no-imm",
+    "proposed-no-ff",
+    "proposed-no-preview",
+    "proposed-no-dynamic",
+    "proposed-no-slipcomp",
+)
 
 
 def _registry() -> dict[str, Method]:
@@ -87,6 +179,8 @@ def _registry() -> dict[str, Method]:
 
 
 METHODS: dict[str, Method] = _registry()
+METHODS.update(_ablations(METHODS["proposed"]))
+METHODS.update(_peers())
 
 
 def get_methods(names: list[str]) -> list[Method]:
@@ -101,4 +195,4 @@ def get_methods(names: list[str]) -> list[Method]:
     return out
 
 
-__all__ = ["METHODS", "Method", "get_methods", "replace"]
+__all__ = ["ABLATION_NAMES", "METHODS", "PEER_NAMES", "Method", "get_methods", "replace"]

@@ -1,0 +1,119 @@
+"""Gain tuning of the peer methods with the same effort as benchmarks/tune_gains.py.
+
+Procedure (docs/peers.md), identical in size to the proposed/baseline tuning: on TUNING
+seeds (default 100000..100003, disjoint from the evaluation seeds), a two-stage coordinate
+search per peer, 27 configurations each:
+  stage 1 (15): the controller's two main gains on a 5 x 3 grid (estimator at its default),
+  stage 2 (12): the estimator's noise settings on a 4 x 3 grid (controller at the stage-1
+                best): GNSS accuracy inflation for float/DGPS/single x process-noise scale,
+                the same grid as the proposed estimator's stage 2.
+Objective: mean per-trial lateral RMSE against the true pose on the vineyard scenario.
+The world is never changed. Prints every configuration's score and the winners as JSON.
+
+    python benchmarks/tune_peers.py [--trials 4] [--seed 100000] [--only mpc] [--jobs 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from orchardnav.sim.methods import METHODS, Method
+from orchardnav.sim.parallel import run_trials
+from orchardnav.sim.scenario import load_scenario
+
+#: stage-1 controller grids (5 x 3) per peer: (gain names, values of the first, the second)
+CONTROLLER_GRIDS = {
+    # look-ahead time k_la [s] x curvature-regulation radius r_reg [m] (0 = off); l_min 0.5 m
+    "pure-pursuit": (("k_la", "r_reg"), [0.6, 0.7, 0.85, 1.0, 1.3], [0.0, 3.0, 6.0]),
+    # lateral x heading weight (r = 1 fixed: only the ratios matter)
+    "mpc": (("q_y", "q_theta"), [10.0, 30.0, 100.0, 300.0, 1000.0], [0.3, 1.0, 3.0]),
+    # improved Stanley, the proposed method's stage-1 grid
+    "ekf-robust": (("k_e", "k_theta"), [1.0, 2.0, 3.0, 5.0, 8.0], [1.0, 1.5, 2.5]),
+}
+#: stage-2 estimator grid (4 x 3): accuracy inflation x process-noise scale
+INFLATION = [1.5, 3.0, 5.0, 8.0]
+NOISE_SCALE = [0.1, 0.3, 1.0]
+
+
+def score(scenario, variants: list[Method], seeds: list[int], jobs: int) -> list[float]:
+    res = run_trials(scenario, variants, seeds, n_jobs=jobs)
+    return [
+        float(np.mean([t["lateral"]["rmse"] for t in res.runs[v.name].trials])) for v in variants
+    ]
+
+
+def estimator_variant(m: Method, infl: float, qs: float, ref: Method) -> Method:
+    """``m`` with the estimator of ``ref`` scaled: inflation and process-noise scale.
+
+    The scale applies to the *untuned* starting noise, as in tune_gains.py: the defaults
+    of ``ref`` are 0.3 x the initial guesses, so scale 0.3 reproduces them.
+    """
+    e = ref.estimator
+    hyp = tuple(
+        replace(
+            h,
+            sigma_u=h.sigma_u * qs / 0.3,
+            q_add=tuple(q * qs / 0.3 for q in h.q_add),
+        )
+        for h in e.hypotheses
+    )
+    inflation = (1.0, infl, infl, infl, 1.0)
+    est = replace(e, hypotheses=hyp, noise=replace(e.noise, inflation=inflation))
+    return replace(m, name=f"{m.name}~{infl}_{qs}", estimator=est)
+
+
+def tune(name: str, sc, seeds: list[int], jobs: int):
+    base = METHODS[name]
+    (g1, g2), v1s, v2s = CONTROLLER_GRIDS[name]
+    grid1 = list(itertools.product(v1s, v2s))
+    v1 = [
+        replace(base, name=f"{name}:{a}_{b}", gains=replace(base.gains, **{g1: a, g2: b}))
+        for a, b in grid1
+    ]
+    s1 = score(sc, v1, seeds, jobs)
+    best1 = v1[int(np.argmin(s1))]
+    grid2 = list(itertools.product(INFLATION, NOISE_SCALE))
+    v2 = [estimator_variant(best1, infl, qs, base) for infl, qs in grid2]
+    s2 = score(sc, v2, seeds, jobs)
+    return (g1, g2), grid1, s1, grid2, s2
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=100000)
+    ap.add_argument("--scenario", default="vineyard")
+    ap.add_argument("--only", choices=sorted(CONTROLLER_GRIDS), default=None)
+    ap.add_argument("--jobs", type=int, default=2)
+    a = ap.parse_args()
+    sc = load_scenario(a.scenario)
+    seeds = list(range(a.seed, a.seed + a.trials))
+    out = {"scenario": a.scenario, "tuning_seeds": seeds}
+    for name in CONTROLLER_GRIDS:
+        if a.only and a.only != name:
+            continue
+        t0 = time.perf_counter()
+        gains, g1, s1, g2, s2 = tune(name, sc, seeds, a.jobs)
+        out[name] = {
+            "stage1_params": list(gains),
+            "stage1": [{"params": p, "rmse": r} for p, r in zip(g1, s1, strict=True)],
+            "stage1_best": g1[int(np.argmin(s1))],
+            "stage2_params": ["inflation", "noise_scale"],
+            "stage2": [{"params": p, "rmse": r} for p, r in zip(g2, s2, strict=True)],
+            "stage2_best": g2[int(np.argmin(s2))],
+            "best_rmse": float(min(s2)),
+            "configs_evaluated": len(g1) + len(g2),
+            "wall_s": time.perf_counter() - t0,
+        }
+        print(json.dumps({name: out[name]}, indent=1), flush=True)
+    print(json.dumps({k: v for k, v in out.items() if k in ("scenario", "tuning_seeds")}))
+
+
+if __name__ == "__main__":
+    main()
