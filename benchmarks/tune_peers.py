@@ -36,9 +36,18 @@ CONTROLLER_GRIDS = {
     # improved Stanley, the proposed method's stage-1 grid
     "ekf-robust": (("k_e", "k_theta"), [1.0, 2.0, 3.0, 5.0, 8.0], [1.0, 1.5, 2.5]),
 }
-#: stage-2 estimator grid (4 x 3): accuracy inflation x process-noise scale
+#: stage-2 estimator grid (4 x 3): accuracy inflation x process-noise scale, the scale
+#: relative to the untuned initial guesses (tune_gains.py's convention). The IMM peers use
+#: the proposed estimator's grid; the single EKF of ekf-robust must absorb every unmodelled
+#: slip with one model, so its scale grid is shifted up (its default is 10 x).
 INFLATION = [1.5, 3.0, 5.0, 8.0]
-NOISE_SCALE = [0.1, 0.3, 1.0]
+NOISE_SCALE = {
+    "pure-pursuit": [0.1, 0.3, 1.0],
+    "mpc": [0.1, 0.3, 1.0],
+    "ekf-robust": [1.0, 3.0, 10.0],
+}
+#: the scale that the method's current estimator defaults correspond to
+DEFAULT_SCALE = {"pure-pursuit": 0.3, "mpc": 0.3, "ekf-robust": 10.0}
 
 
 def score(scenario, variants: list[Method], seeds: list[int], jobs: int) -> list[float]:
@@ -48,20 +57,16 @@ def score(scenario, variants: list[Method], seeds: list[int], jobs: int) -> list
     ]
 
 
-def estimator_variant(m: Method, infl: float, qs: float, ref: Method) -> Method:
+def estimator_variant(m: Method, infl: float, qs: float, ref: Method, ref_scale: float) -> Method:
     """``m`` with the estimator of ``ref`` scaled: inflation and process-noise scale.
 
     The scale applies to the *untuned* starting noise, as in tune_gains.py: the defaults
-    of ``ref`` are 0.3 x the initial guesses, so scale 0.3 reproduces them.
+    of ``ref`` are ``ref_scale`` x the initial guesses, so ``qs == ref_scale`` reproduces them.
     """
     e = ref.estimator
+    f = qs / ref_scale
     hyp = tuple(
-        replace(
-            h,
-            sigma_u=h.sigma_u * qs / 0.3,
-            q_add=tuple(q * qs / 0.3 for q in h.q_add),
-        )
-        for h in e.hypotheses
+        replace(h, sigma_u=h.sigma_u * f, q_add=tuple(q * f for q in h.q_add)) for h in e.hypotheses
     )
     inflation = (1.0, infl, infl, infl, 1.0)
     est = replace(e, hypotheses=hyp, noise=replace(e.noise, inflation=inflation))
@@ -78,8 +83,8 @@ def tune(name: str, sc, seeds: list[int], jobs: int):
     ]
     s1 = score(sc, v1, seeds, jobs)
     best1 = v1[int(np.argmin(s1))]
-    grid2 = list(itertools.product(INFLATION, NOISE_SCALE))
-    v2 = [estimator_variant(best1, infl, qs, base) for infl, qs in grid2]
+    grid2 = list(itertools.product(INFLATION, NOISE_SCALE[name]))
+    v2 = [estimator_variant(best1, infl, qs, base, DEFAULT_SCALE[name]) for infl, qs in grid2]
     s2 = score(sc, v2, seeds, jobs)
     return (g1, g2), grid1, s1, grid2, s2
 

@@ -31,6 +31,7 @@ def _register() -> None:
     from orchardnav import cli_sim
 
     cli_sim.register(app)
+    __import__("orchardnav.cli_bench", fromlist=["register"]).register(app)
     try:
         from orchardnav import cli_field
     except ImportError:  # field tools not built yet

@@ -290,7 +290,7 @@ class _MpcBank:
                 self.v_set[i] = vi
             else:
                 s.update(q=q[i], l=lo[i], u=hi[i], Ax=Ax[i])
-            res = s.solve()
+            res = _solve(s)
             x = res.x
             _STATS["solves"] += 1
             _STATS["solve_s"] += float(getattr(res.info, "solve_time", 0.0) or 0.0)
@@ -311,6 +311,13 @@ class _MpcBank:
         )
         A.data[:] = Ax
         return A
+
+
+def _solve(solver: Any) -> Any:
+    try:  # osqp >= 1.0: report failures in the status, not by raising
+        return solver.solve(raise_error=False)
+    except TypeError:  # osqp 0.6
+        return solver.solve()
 
 
 def _solved(res: Any) -> bool:

@@ -59,14 +59,24 @@ BASELINE_STANLEY = StanleyGains(k=3.0, k_soft=0.3)
 PROPOSED_STANLEY = ImprovedStanleyGains(k_e=5.0, k_theta=2.5)
 
 
-# --- peers (benchmarks/tune_peers.py, seeds 100000-100003, vineyard; docs/peers.md)
-PEER_PURE_PURSUIT = PurePursuitGains()
-PEER_MPC = MpcGains()
+# --- peers: tuned with benchmarks/tune_peers.py (seeds 100000-100003, vineyard, 27 configs
+# each as for proposed/baseline; docs/peers.md, benchmarks/tune_peers_result.json.txt).
+# pure pursuit: stage 1 k_la = 0.6 s (L_d 0.6 m at 1 m/s; 0.5 m oscillates), regulation
+# off (r_reg = 0: shortening L_d in the 2.5 m turns pushed it towards that limit);
+# stage 2 inflation 3.0, noise x 0.3: the proposed estimator unchanged. Tuning RMSE 0.0153 m.
+PEER_PURE_PURSUIT = PurePursuitGains(k_la=0.6, l_min=0.5, l_max=5.0, r_reg=0.0)
+# MPC: stage 1 q_y = 300, q_theta = 3 (r = 1, r_rate = 0.02, 20 stages of 0.1 s; flat in
+# q_theta); stage 2 inflation 3.0, noise x 0.3: the proposed estimator. Tuning RMSE 0.0153 m.
+PEER_MPC = MpcGains(q_y=300.0, q_theta=3.0)
 # ekf-robust: one nominal-slip model, the reported accuracy x inflation per fix type
 # (the NavSatFix covariance a driver publishes), Mahalanobis rejection; no IMM, no
 # re-acquisition logic and no fix-upgrade inflation (robot_localization has neither).
+# Its one model must absorb every unmodelled slip (the IMM has soft and turn-skid models
+# for that), so its process noise starts at 10 x the initial guess of the IMM's firm model
+# (sigma_u 0.1 rad/s, q_add 1e-4/1e-4/5e-5): at 1 x or 3 x the gate locks the filter out
+# in the headland turns (2600-6500 rejected epochs per vineyard trial), see docs/peers.md.
 ROBUST_EKF = EstimatorConfig(
-    hypotheses=(SlipHypothesis("nominal", slip=0.03, sigma_u=0.03, q_add=(3e-5, 3e-5, 1.5e-5)),),
+    hypotheses=(SlipHypothesis("nominal", slip=0.03, sigma_u=1.0, q_add=(1e-3, 1e-3, 5e-4)),),
     sojourn_s=(1.0,),
     noise=GnssNoise(fix_aware=True),
     gate_prob=0.9995,

@@ -1,0 +1,198 @@
+"""Benchmark commands: ``orchardnav benchmark paper|stress|ablation``."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path as FsPath
+from typing import Annotated, Any
+
+import typer
+
+from orchardnav.errors import UserError
+
+bench_app = typer.Typer(
+    help="The paper's experiments, stress scenarios and the ablation (docs/benchmark.md).",
+    no_args_is_help=True,
+)
+
+Scale = Annotated[
+    float,
+    typer.Option(
+        "--trials-scale",
+        min=0.001,
+        max=1000.0,
+        help="multiply every experiment's number of trials (at least 1 each)",
+    ),
+]
+Json = Annotated[
+    bool, typer.Option("--json", help="print the benchmark JSON to stdout instead of tables")
+]
+Jobs = Annotated[int, typer.Option("--jobs", "-j", help="local worker processes (-1: all cores)")]
+Seed = Annotated[int, typer.Option("--seed", "-s", min=0, help="first seed of every experiment")]
+Report = Annotated[
+    bool, typer.Option("--report/--no-report", help="write benchmark.html and benchmark.md")
+]
+
+
+def _out_option(kind: str) -> Any:
+    return typer.Option("--out", "-o", help=f"output directory (default orchardnav-bench/{kind})")
+
+
+def _methods(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    names = [m.strip() for m in text.split(",") if m.strip()]
+    if not names:
+        raise UserError("--methods: give at least one method")
+    from orchardnav.sim.methods import get_methods
+
+    get_methods(names)  # validates: one-line error naming the unknown method
+    return names
+
+
+def _progress_factory(kind: str):
+    from orchardnav.cli_sim import _Progress
+
+    bars: list[Any] = []
+
+    def make(name: str):
+        for b in bars:
+            b.close()
+        bars.clear()
+        p = _Progress(f"{kind}: {name}", enabled=sys.stderr.isatty())
+        bars.append(p)
+        return p
+
+    def close() -> None:
+        for b in bars:
+            b.close()
+
+    return make, close
+
+
+def _finish(bench: dict, exps: list, out: FsPath, json_out: bool, report: bool) -> None:
+    from orchardnav.evaluation.benchmark import to_json
+    from orchardnav.report.html import write_benchmark_report
+    from orchardnav.report.markdown import benchmark_markdown
+
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot create directory: {exc.strerror}") from None
+    bench["outputs"] = str(out)
+    if report:
+        write_benchmark_report(bench, exps, out)
+    else:
+        (out / "benchmark.json").write_text(to_json(bench), encoding="utf-8")
+    if json_out:
+        typer.echo(to_json(bench))
+    else:
+        typer.echo(benchmark_markdown(bench))
+        typer.echo(
+            f"wrote {out}/benchmark.json"
+            + (", benchmark.html, benchmark.md" if report else "")
+            + f"  ({bench['wall_time_s']:.1f} s)"
+        )
+
+
+@bench_app.command("paper")
+def paper(
+    json_out: Json = False,
+    out: Annotated[FsPath | None, _out_option("paper")] = None,
+    trials_scale: Scale = 1.0,
+    methods: Annotated[
+        str | None,
+        typer.Option(
+            "--methods",
+            "-m",
+            help="methods (default proposed,baseline,pure-pursuit,mpc,ekf-robust)",
+        ),
+    ] = None,
+    seed: Seed = 0,
+    jobs: Jobs = -1,
+    report: Report = True,
+) -> None:
+    """straight (20 trials), circle (20), vineyard (6): the paper's table beside orchardnav's."""
+    from orchardnav.evaluation.benchmark import PAPER_METHODS, paper_benchmark
+
+    names = _methods(methods) or list(PAPER_METHODS)
+    make, close = _progress_factory("paper")
+    t0 = time.perf_counter()
+    try:
+        bench, exps = paper_benchmark(trials_scale, names, seed, jobs, progress=make)
+    finally:
+        close()
+    bench["wall_time_s"] = time.perf_counter() - t0
+    _finish(bench, exps, out or FsPath("orchardnav-bench/paper"), json_out, report)
+
+
+@bench_app.command("stress")
+def stress(
+    json_out: Json = False,
+    out: Annotated[FsPath | None, _out_option("stress")] = None,
+    trials_scale: Scale = 1.0,
+    methods: Annotated[
+        str | None, typer.Option("--methods", "-m", help="methods (default: every main method)")
+    ] = None,
+    scenarios: Annotated[
+        str | None,
+        typer.Option(
+            "--scenarios",
+            help="scenarios (default vineyard-2ms,severe-slip,side-slope,outage,dense-canopy)",
+        ),
+    ] = None,
+    seed: Seed = 0,
+    jobs: Jobs = -1,
+    report: Report = True,
+) -> None:
+    """Every method on the five stress scenarios (10 trials each): RMSE, maxima, clearance."""
+    from orchardnav.evaluation.benchmark import STRESS_METHODS, STRESS_SCENARIOS, stress_benchmark
+    from orchardnav.sim.scenario import load_scenario
+
+    names = _methods(methods) or list(STRESS_METHODS)
+    scs = list(STRESS_SCENARIOS)
+    if scenarios is not None:
+        scs = [s.strip() for s in scenarios.split(",") if s.strip()]
+        for s in scs:
+            load_scenario(s)  # one-line error for an unknown scenario
+    make, close = _progress_factory("stress")
+    t0 = time.perf_counter()
+    try:
+        bench, exps = stress_benchmark(trials_scale, names, scs, seed, jobs, progress=make)
+    finally:
+        close()
+    bench["wall_time_s"] = time.perf_counter() - t0
+    _finish(bench, exps, out or FsPath("orchardnav-bench/stress"), json_out, report)
+
+
+@bench_app.command("ablation")
+def ablation(
+    json_out: Json = False,
+    out: Annotated[FsPath | None, _out_option("ablation")] = None,
+    trials_scale: Scale = 1.0,
+    scenario: Annotated[
+        str, typer.Option("--scenario", help="scenario (built-in or TOML file)")
+    ] = "vineyard",
+    seed: Seed = 0,
+    jobs: Jobs = -1,
+    report: Report = True,
+) -> None:
+    """The proposed method with each part switched off alone (10 trials), paired differences."""
+    from orchardnav.evaluation.benchmark import ablation_benchmark
+    from orchardnav.sim.scenario import load_scenario
+
+    load_scenario(scenario)
+    make, close = _progress_factory("ablation")
+    t0 = time.perf_counter()
+    try:
+        bench, exps = ablation_benchmark(trials_scale, scenario, seed, jobs, progress=make)
+    finally:
+        close()
+    bench["wall_time_s"] = time.perf_counter() - t0
+    _finish(bench, exps, out or FsPath("orchardnav-bench/ablation"), json_out, report)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``benchmark`` to ``app``."""
+    app.add_typer(bench_app, name="benchmark")

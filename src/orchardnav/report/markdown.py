@@ -1,0 +1,378 @@
+"""Markdown summaries of runs and benchmarks (GitHub tables, plain text otherwise).
+
+The HTML report (:mod:`orchardnav.report.html`) renders these same tables, so the two
+never disagree.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def _f(v: Any, nd: int = 4) -> str:
+    if v is None:
+        return "–"
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return str(v)
+    if x != x:
+        return "nan"
+    return f"{x:.{nd}f}"
+
+
+def _ci(c: Any, nd: int = 4, unit: str = "") -> str:
+    if not c:
+        return "–"
+    return f"{_f(c[0], nd)}–{_f(c[1], nd)}{unit}"
+
+
+def _pct(v: Any) -> str:
+    return "–" if v is None else f"{_f(v, 1)} %"
+
+
+def _row(cells: list[Any]) -> str:
+    return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
+
+
+def _table(headers: list[str], rows: list[list[Any]]) -> list[str]:
+    out = [_row(headers), _row(["---"] * len(headers))]
+    out += [_row(r) for r in rows]
+    return out
+
+
+def reproduce_command(summary: dict[str, Any]) -> str:
+    """The command that reruns a summary's experiment (scenario.toml = its TOML)."""
+    seeds = summary["seeds"]
+    methods = ",".join(summary["methods"])
+    return (
+        f"orchardnav run scenario.toml --seed {seeds[0]} --trials {len(seeds)} --methods {methods}"
+    )
+
+
+# --------------------------------------------------------------------------- one run
+def run_markdown(summary: dict[str, Any], title: bool = True) -> str:
+    """Markdown summary of one run: per-method statistics, paired comparisons,
+    control effort, row clearance and filter consistency."""
+    lines: list[str] = []
+    if title:
+        lines += [f"# orchardnav run: {summary['scenario']}", ""]
+    seeds = summary["seeds"]
+    lines += [
+        f"{summary.get('description', '')}. Path {summary['path']['length_m']:.1f} m, "
+        f"{summary['trials']} trials, seeds {seeds[0]}..{seeds[-1]}, "
+        f"speed {summary.get('speed_mps', float('nan')):.2f} m/s.",
+        "",
+    ]
+    clr = summary.get("clearance", {})
+    ctl = summary.get("control", {})
+    vb = summary.get("paired", {}).get("vs_baseline", {})
+    rows = []
+    for name, m in summary["methods"].items():
+        la, he = m["aggregate"]["lateral"], m["aggregate"]["heading"]
+        c = vb.get(name)
+        rows.append(
+            [
+                name,
+                f"{_f(la['mean'])} ({_f(la['std'])}; {_ci(la['mean_ci95'])})",
+                f"{_f(la['rmse'])} ({_ci(la['rmse_range'])})",
+                _f(la["max_mean"], 3),
+                f"{_f(he['mean'])} ({_f(he['std'])})",
+                "–" if name not in clr else f"{clr[name]['within']}/{clr[name]['trials']}",
+                "–" if name not in ctl else _f(ctl[name]["rms_yaw_accel"], 3),
+                "–"
+                if c is None
+                else f"{_pct(c['reduction_pct'])} ({_ci(c['reduction_pct_ci95'], 1)})",
+            ]
+        )
+    lines += ["## Per method (|e_y| [m] against the true pose, across trials)", ""]
+    lines += _table(
+        [
+            "method",
+            "mean |e_y| (sd; 95 % CI)",
+            "RMSE mean (per-trial range)",
+            "mean max",
+            "mean |e_θ| [rad] (sd)",
+            "max |e_y| ≤ 0.5 m",
+            "RMS dω/dt [rad/s²]",
+            "RMSE reduction vs baseline (95 % CI)",
+        ],
+        rows,
+    )
+    vp = summary.get("paired", {}).get("vs_proposed", {})
+    if vp:
+        lines += ["", "## Paired against proposed (per-trial RMSE, common random numbers)", ""]
+        rows = [
+            [
+                n,
+                _f(-c["diff_mean"]),
+                _ci([-c["diff_ci95"][1], -c["diff_ci95"][0]]),
+                _f(c["p_value"], 4),
+                f"{c['trials'] - c['wins']}/{c['trials']}",
+            ]
+            for n, c in vp.items()
+        ]
+        lines += _table(
+            [
+                "method",
+                "RMSE(method) − RMSE(proposed) [m]",
+                "95 % CI (paired t)",
+                "p",
+                "trials worse than or equal to proposed",
+            ],
+            rows,
+        )
+    cons = summary.get("consistency", {})
+    if cons:
+        lines += [
+            "",
+            "## Filter consistency (NEES against the true pose, NIS; ratio = mean / dof)",
+            "",
+        ]
+        rows = []
+        for n, c in cons.items():
+            if not c:
+                continue
+            pn, hn, ni = c["position_nees"], c["heading_nees"], c["nis"]
+            rows.append(
+                [
+                    n,
+                    f"{_f(pn['ratio'], 2)} ({pn.get('verdict', '')})",
+                    _f(pn["ensemble"]["fraction_inside"], 2),
+                    f"{_f(hn['ratio'], 2)} ({hn.get('verdict', '')})",
+                    _f(hn["ensemble"]["fraction_inside"], 2),
+                    f"{_f(ni['ratio'], 2)} ({ni.get('verdict', '')})",
+                ]
+            )
+        lines += _table(
+            [
+                "method",
+                "position NEES ratio",
+                "share of steps in 95 % band",
+                "heading NEES ratio",
+                "share in band",
+                "NIS ratio",
+            ],
+            rows,
+        )
+    if "mpc_solver" in summary:
+        s = summary["mpc_solver"]
+        lines += [
+            "",
+            f"MPC: {int(s['solves'])} OSQP solves in this process, mean OSQP solve "
+            f"{s['mean_solve_us']:.0f} µs, mean update+solve per vehicle-step "
+            f"{s['mean_wall_us']:.0f} µs, {int(s['failures'])} fallbacks.",
+        ]
+    lines += ["", f"Reproduce: `{reproduce_command(summary)}`", ""]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- benchmarks
+def _verdict(ours: float | None, paper: float | None, higher_better: bool = False) -> str:
+    if ours is None or paper is None or ours != ours:
+        return ""
+    r = ours / paper
+    if higher_better:
+        r = 1.0 / r if r > 0 else float("inf")
+    if r < 0.9:
+        return "beats"
+    if r <= 1.1:
+        return "meets"
+    return "misses"
+
+
+def paper_markdown(bench: dict[str, Any]) -> list[str]:
+    lines = [
+        "## The paper's experiments: published numbers beside orchardnav's",
+        "",
+        "|e_y| [m] against the true pose; sd and CI across trials (Student t, 95 %); "
+        "reduction = lower mean lateral RMSE than the baseline, CI from the paired t-test "
+        "on the per-trial RMSE differences.",
+        "",
+    ]
+    rows = []
+    for r in bench["table"]:
+        src = "**paper**" if r["source"] == "paper" else r["method"]
+        sd = _f(r["lateral_std"])
+        if r["source"] != "paper":
+            sd += f" (within {_f(r.get('lateral_std_within'))})"
+        rows.append(
+            [
+                r["experiment"],
+                src,
+                r["trials"],
+                _f(r["lateral_mean"]),
+                sd,
+                _ci(r["lateral_mean_ci95"]),
+                _f(r["heading_mean"]),
+                _f(r["heading_std"]),
+                _ci(r["rmse_range"]),
+                _f(r["rmse_mean"]),
+                _f(r["max_mean"], 3),
+                (
+                    f"{_pct(r['reduction_pct'])} ({_ci(r['reduction_pct_ci95'], 1)})"
+                    if r["reduction_pct_ci95"]
+                    else _pct(r["reduction_pct"])
+                ),
+            ]
+        )
+    lines += _table(
+        [
+            "experiment",
+            "source / method",
+            "trials",
+            "mean |e_y|",
+            "sd",
+            "95 % CI",
+            "mean |e_θ| [rad]",
+            "sd",
+            "RMSE range",
+            "RMSE mean",
+            "mean max",
+            "RMSE reduction",
+        ],
+        rows,
+    )
+    lines += ["", "### Proposed method against the paper", ""]
+    vrows = []
+    for name, s in bench["experiments"].items():
+        p = s.get("paper", {})
+        if "proposed" not in s["methods"]:
+            continue
+        la = s["methods"]["proposed"]["aggregate"]["lateral"]
+        he = s["methods"]["proposed"]["aggregate"]["heading"]
+        for key, ours, theirs in (
+            ("mean |e_y|", la["mean"], p.get("lateral", {}).get("mean")),
+            ("RMSE", la["rmse"], p.get("lateral", {}).get("rmse")),
+            ("mean max |e_y|", la["max_mean"], p.get("lateral", {}).get("max_mean")),
+            ("mean |e_θ|", he["mean"], p.get("heading", {}).get("mean")),
+        ):
+            if theirs is not None:
+                vrows.append([name, key, _f(theirs), _f(ours), _verdict(ours, theirs)])
+        if "bound" in p.get("heading", {}):
+            b = p["heading"]["bound"]
+            vrows.append(
+                [
+                    name,
+                    "max |e_θ| (mean over trials)",
+                    f"≤ {b}",
+                    _f(he["max_mean"]),
+                    "meets" if he["max_mean"] <= b else "misses",
+                ]
+            )
+        red = s.get("comparison", {}).get("lateral_rmse_reduction_pct")
+        if p.get("lateral_rmse_reduction_pct") is not None and red is not None:
+            vrows.append(
+                [
+                    name,
+                    "RMSE reduction vs baseline",
+                    _pct(p["lateral_rmse_reduction_pct"]),
+                    _pct(red),
+                    _verdict(red, p["lateral_rmse_reduction_pct"], higher_better=True),
+                ]
+            )
+    lines += _table(["experiment", "quantity", "paper", "orchardnav", "verdict"], vrows)
+    lines += [
+        "",
+        "Verdict: 'beats' when orchardnav's error is more than 10 % lower than the paper's "
+        "(reduction: more than 10 % higher), 'meets' within ±10 %, else 'misses'.",
+    ]
+    return lines
+
+
+def stress_markdown(bench: dict[str, Any]) -> list[str]:
+    lines = [
+        "## Stress scenarios (the vineyard with one thing changed)",
+        "",
+        "Row clearance: the share of trials whose maximum |e_y| stays within ±0.5 m. "
+        "Δ vs proposed: RMSE(method) − RMSE(proposed), paired t 95 % CI.",
+        "",
+    ]
+    rows = []
+    for r in bench["table"]:
+        rows.append(
+            [
+                r["scenario"],
+                r["method"],
+                f"{_f(r['rmse_mean'])} ({_ci(r['rmse_ci95'])})",
+                _f(r["max_mean"], 3),
+                _f(r["max_max"], 3),
+                f"{100 * r['clearance_share']:.0f} %",
+                r["stops"],
+                _pct(r["reduction_vs_baseline_pct"]),
+                "–"
+                if r["diff_vs_proposed"] is None
+                else f"{_f(r['diff_vs_proposed'])} ({_ci(r['diff_vs_proposed_ci95'])})",
+            ]
+        )
+    lines += _table(
+        [
+            "scenario",
+            "method",
+            "RMSE mean (95 % CI) [m]",
+            "mean max [m]",
+            "worst max [m]",
+            "within ±0.5 m",
+            "stops",
+            "reduction vs baseline",
+            "Δ vs proposed [m]",
+        ],
+        rows,
+    )
+    return lines
+
+
+def ablation_markdown(bench: dict[str, Any]) -> list[str]:
+    lines = [
+        "## Ablation: each part of the proposed method switched off alone",
+        "",
+        "Δ = RMSE(variant) − RMSE(proposed) per trial (paired, common random numbers), mean "
+        "and Student-t 95 % CI; positive Δ means the part that was switched off helps.",
+        "",
+    ]
+    rows = []
+    for r in bench["table"]:
+        if r["method"] == "proposed":
+            rows.append([r["method"], _f(r["rmse_mean"]), _f(r["max_mean"], 3), "–", "–", "–", "–"])
+            continue
+        rows.append(
+            [
+                r["method"],
+                _f(r["rmse_mean"]),
+                _f(r["max_mean"], 3),
+                f"{_f(r['delta_rmse'])} ({_ci(r['delta_rmse_ci95'])})",
+                _pct(r["delta_pct"]),
+                _f(r["p_value"], 4),
+                f"{r['worse_in']}/{r['trials']}",
+            ]
+        )
+    lines += _table(
+        [
+            "variant",
+            "RMSE mean [m]",
+            "mean max [m]",
+            "Δ RMSE [m] (95 % CI)",
+            "Δ %",
+            "p (paired t)",
+            "trials worse or equal",
+        ],
+        rows,
+    )
+    return lines
+
+
+def benchmark_markdown(bench: dict[str, Any]) -> str:
+    """Markdown summary of a benchmark (paper, stress or ablation)."""
+    kind = bench["benchmark"]
+    lines = [f"# orchardnav benchmark {kind}", ""]
+    if kind == "paper":
+        lines += paper_markdown(bench)
+    elif kind == "stress":
+        lines += stress_markdown(bench)
+    elif kind == "ablation":
+        lines += ablation_markdown(bench)
+    lines += ["", f"Wall time: {bench['wall_time_s']:.1f} s.", ""]
+    for name, s in bench["experiments"].items():
+        lines.append(f"- {name}: `{reproduce_command(s)}` (scenario.toml in `{name}/`)")
+    lines.append("")
+    return "\n".join(lines)

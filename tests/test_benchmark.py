@@ -1,0 +1,176 @@
+"""Benchmarks: paired statistics, clearance, stress scenarios, the paper table, the CLI."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from orchardnav.evaluation import benchmark as bm
+from orchardnav.sim.build import build_path
+from orchardnav.sim.scenario import builtin_names, load_scenario, parse_scenario
+
+
+def test_paired_comparison_matches_a_paired_t_test():
+    base = np.array([0.10, 0.12, 0.08, 0.11, 0.09])
+    new = np.array([0.05, 0.07, 0.05, 0.06, 0.04])
+    c = bm.paired_comparison(base, new)
+    d = base - new
+    half = stats.t.ppf(0.975, 4) * d.std(ddof=1) / np.sqrt(5)
+    assert c["diff_mean"] == pytest.approx(d.mean())
+    assert c["diff_ci95"] == pytest.approx([d.mean() - half, d.mean() + half])
+    assert c["p_value"] == pytest.approx(stats.ttest_rel(base, new).pvalue)
+    assert c["reduction_pct"] == pytest.approx(100 * (base.mean() - new.mean()) / base.mean())
+    lo, hi = c["reduction_pct_ci95"]
+    assert lo < c["reduction_pct"] < hi
+    assert c["wins"] == 5 and c["trials"] == 5
+    same = bm.paired_comparison(base, base)
+    assert same["diff_mean"] == 0 and np.isnan(same["p_value"])
+
+
+def test_clearance_share_counts_trials_within_half_a_metre():
+    trials = [{"lateral": {"max": m}} for m in (0.1, 0.6, 0.5, 0.49)]
+    c = bm.clearance(trials)
+    assert c["within"] == 3 and c["trials"] == 4 and c["share"] == pytest.approx(0.75)
+
+
+@pytest.mark.parametrize("name", builtin_names())
+def test_scenario_toml_round_trips_every_builtin(name):
+    sc = load_scenario(name)
+    text = bm.scenario_toml(sc)
+    back = parse_scenario(tomllib.loads(text), "<dump>")
+    assert back == sc
+    assert bm.scenario_source(sc) is not None
+
+
+STRESS_CHANGES = {
+    "vineyard-2ms": lambda v, s: dataclasses.replace(s, speed=v.speed),
+    "severe-slip": lambda v, s: dataclasses.replace(s, terrain=v.terrain),
+    "side-slope": lambda v, s: dataclasses.replace(s, terrain=v.terrain),
+    "outage": lambda v, s: dataclasses.replace(s, gnss=v.gnss),
+    "dense-canopy": lambda v, s: dataclasses.replace(s, canopy=v.canopy),
+}
+
+
+@pytest.mark.parametrize("name", bm.STRESS_SCENARIOS)
+def test_stress_scenarios_change_only_what_they_are_about(name):
+    v = load_scenario("vineyard")
+    s = load_scenario(name)
+    assert s != dataclasses.replace(v, name=s.name, description=s.description)
+    undone = STRESS_CHANGES[name](v, s)
+    assert undone == dataclasses.replace(v, name=s.name, description=s.description)
+
+
+def test_stress_scenario_values():
+    assert load_scenario("vineyard-2ms").speed == 2.0
+    assert all(p.slip == (0.30, 0.45) for p in load_scenario("severe-slip").terrain.patches)
+    t = load_scenario("side-slope").terrain
+    assert t.side_slope_deg == 10.0 and t.downhill_yaw_deg == -90.0  # across the E-W rows
+    assert [z.density for z in load_scenario("dense-canopy").canopy.zones] == [0.7]
+    sc = load_scenario("outage")
+    (o,) = sc.gnss.outages
+    assert o.kind == "all" and o.end - o.start == 20.0
+    # the outage falls inside the first row at the nominal speed (the vehicle is mid-row)
+    path = build_path(sc.route)
+    s = np.linspace(o.start, o.end, 21) * sc.speed
+    kinds = {path.segment_kinds[i] for i in path.segment[np.searchsorted(path.s, s)]}
+    assert kinds == {"row"}
+
+
+def _short(name, duration):
+    sc = load_scenario(name)
+    return dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=duration))
+
+
+@pytest.fixture(scope="module")
+def paper_small():
+    scs = {n: _short(n, 10.0) for n in ("straight", "circle", "vineyard")}
+    return bm.paper_benchmark(
+        trials_scale=0.1, methods=["proposed", "baseline"], n_jobs=1, scenarios=scs
+    )
+
+
+def test_paper_benchmark_json_keys_and_table(paper_small):
+    bench, exps = paper_small
+    assert [e.name for e in exps] == ["straight", "circle", "vineyard"]
+    text = bm.to_json(bench)
+    b = json.loads(text)
+    for name, n in (("straight", 2), ("circle", 2), ("vineyard", 1)):
+        e = b["experiments"][name]
+        assert e["trials"] == n and e["seeds"] == list(range(n))
+        for m in ("proposed", "baseline"):
+            agg = e["methods"][m]["aggregate"]
+            assert set(agg["lateral"]) >= {"mean", "std", "rmse", "max_mean", "mean_ci95"}
+            assert set(agg["heading"]) >= {"mean", "std"}
+        assert isinstance(e["comparison"]["lateral_rmse_reduction_pct"], float)
+        assert e["paired"]["vs_baseline"]["proposed"]["trials"] == n
+        assert e["paper"] == bm.PAPER[name]
+        assert "[route]" in e["scenario_toml"] and e["consistency"]["proposed"]
+    rows = bench["table"]
+    assert sum(r["source"] == "paper" for r in rows) == 3
+    assert {r["method"] for r in rows if r["source"] == "orchardnav"} == {"proposed", "baseline"}
+    p = next(r for r in rows if r["experiment"] == "vineyard" and r["source"] == "paper")
+    assert p["rmse_mean"] == 0.021 and p["reduction_pct"] == 42.7
+    assert bench["wall_time_s"] > 0
+
+
+def test_stress_table_and_ablation_table_signs(paper_small):
+    bench, _ = paper_small
+    rows = bm.stress_table(bench)
+    r = next(x for x in rows if x["method"] == "baseline" and x["scenario"] == "straight")
+    s = bench["experiments"]["straight"]
+    rb = s["methods"]["baseline"]["aggregate"]["lateral"]["rmse"]
+    rp = s["methods"]["proposed"]["aggregate"]["lateral"]["rmse"]
+    assert r["diff_vs_proposed"] == pytest.approx(rb - rp)
+    assert 0.0 <= r["clearance_share"] <= 1.0
+    abl = bm.ablation_table({"experiments": {"straight": s}})
+    a = next(x for x in abl if x["method"] == "baseline")
+    assert a["delta_rmse"] == pytest.approx(rb - rp)
+    assert a["delta_rmse_ci95"][0] <= a["delta_rmse"] <= a["delta_rmse_ci95"][1]
+
+
+def _cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "orchardnav", *args], capture_output=True, text=True, timeout=600
+    )
+
+
+def test_cli_benchmark_ablation_on_a_short_scenario(tmp_path):
+    f = tmp_path / "short.toml"
+    f.write_text(
+        'name = "short"\nspeed = 1.0\n[route]\nkind = "circle"\nradius = 8.0\n'
+        "[sim]\nduration = 10.0\n"
+    )
+    out = tmp_path / "abl"
+    r = _cli(
+        "benchmark", "ablation", "--scenario", str(f), "--trials-scale", "0.1",
+        "--jobs", "1", "--json", "--out", str(out),
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    b = json.loads(r.stdout)
+    assert b["benchmark"] == "ablation"
+    (e,) = b["experiments"].values()
+    assert list(e["methods"]) == list(bm.ABLATION_METHODS) and e["trials"] == 1
+    assert {row["method"] for row in b["table"]} == set(bm.ABLATION_METHODS)
+    for p in ("benchmark.html", "benchmark.md", "benchmark.json", "short/scenario.toml"):
+        assert (out / p).is_file(), p
+    md = (out / "benchmark.md").read_text()
+    assert "proposed-no-imm" in md and "Δ RMSE" in md
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["benchmark", "stress", "--methods", "nope"],
+        ["benchmark", "stress", "--scenarios", "no-such-scenario"],
+        ["benchmark", "paper", "--trials-scale", "0"],
+    ],
+)
+def test_cli_benchmark_bad_input_is_one_line_exit_2(args):
+    r = _cli(*args)
+    assert r.returncode == 2
+    assert r.stderr.startswith("error:") and r.stderr.count("\n") == 1
