@@ -33,24 +33,24 @@ CONTROLLER_GRIDS = {
     "pure-pursuit": (("k_la", "r_reg"), [0.6, 0.7, 0.85, 1.0, 1.3], [0.0, 3.0, 6.0]),
     # lateral x heading weight (r = 1 fixed: only the ratios matter)
     "mpc": (("q_y", "q_theta"), [10.0, 30.0, 100.0, 300.0, 1000.0], [0.3, 1.0, 3.0]),
-    # improved Stanley: the proposed method's grid shifted up one step (on that grid the
-    # winner was its corner k_e 8, k_theta 2.5)
-    "ekf-robust": (("k_e", "k_theta"), [2.0, 3.0, 5.0, 8.0, 12.0], [1.5, 2.5, 4.0]),
+    # improved Stanley: the proposed method's grid shifted up until the winner was inside
+    # (runs 2 and 3 had their winners on the corner: k_e 8, k_theta 2.5; k_e 12, k_theta 4)
+    "ekf-robust": (("k_e", "k_theta"), [5.0, 8.0, 12.0, 18.0, 27.0], [2.5, 4.0, 6.0]),
 }
 #: stage-2 estimator grid (4 x 3): accuracy inflation x process-noise scale, the scale
 #: relative to the untuned initial guesses (tune_gains.py's convention). The IMM peers use
 #: the proposed estimator's grid; the single EKF of ekf-robust must absorb every unmodelled
-#: slip with one model, so its grid is shifted up (its default is 10 x; on the grid
-#: {1.5..8} x {1, 3, 10} the winner was the corner 8, 10).
+#: slip with one model, so its grid is shifted up until the winner is inside (its default
+#: is 10 x; run 2 {1.5..8} x {1, 3, 10} -> corner 8, 10; run 3 {3..12} x {3, 10, 30} -> 8, 30).
 INFLATION = {
     "pure-pursuit": [1.5, 3.0, 5.0, 8.0],
     "mpc": [1.5, 3.0, 5.0, 8.0],
-    "ekf-robust": [3.0, 5.0, 8.0, 12.0],
+    "ekf-robust": [5.0, 8.0, 12.0, 18.0],
 }
 NOISE_SCALE = {
     "pure-pursuit": [0.1, 0.3, 1.0],
     "mpc": [0.1, 0.3, 1.0],
-    "ekf-robust": [3.0, 10.0, 30.0],
+    "ekf-robust": [10.0, 30.0, 100.0],
 }
 #: the scale that the method's current estimator defaults correspond to
 DEFAULT_SCALE = {"pure-pursuit": 0.3, "mpc": 0.3, "ekf-robust": 10.0}
