@@ -72,19 +72,22 @@ PEER_MPC = MpcGains(q_y=300.0, q_theta=3.0)
 # (the NavSatFix covariance a driver publishes), Mahalanobis rejection; no IMM, no
 # re-acquisition logic and no fix-upgrade inflation (robot_localization has neither).
 # Its one model must absorb every unmodelled slip (the IMM has soft and turn-skid models
-# for that), so its process noise starts at 10 x the initial guess of the IMM's firm model
-# (sigma_u 0.1 rad/s, q_add 1e-4/1e-4/5e-5): at 1 x or 3 x the gate locks the filter out
-# in the headland turns (2600-6500 rejected epochs per vineyard trial), see docs/peers.md.
+# for that): with the firm model's noise (or 1-3 x its initial guess) the gate locks the
+# filter out in the headland turns (2600-6500 rejected epochs per vineyard trial).
+# Tuned (benchmarks/tune_peers.py, docs/peers.md): the best configuration of the three
+# bracketing runs on the tuning seeds: improved Stanley k_e = 12, k_theta = 4; inflation
+# 8 for float/DGPS/single; process noise 30 x the firm model's initial guess (sigma_u
+# 0.1 rad/s, q_add 1e-4/1e-4/5e-5). Tuning RMSE 0.0132 m.
 ROBUST_EKF = EstimatorConfig(
-    hypotheses=(SlipHypothesis("nominal", slip=0.03, sigma_u=1.0, q_add=(1e-3, 1e-3, 5e-4)),),
+    hypotheses=(SlipHypothesis("nominal", slip=0.03, sigma_u=3.0, q_add=(3e-3, 3e-3, 1.5e-3)),),
     sojourn_s=(1.0,),
-    noise=GnssNoise(fix_aware=True),
+    noise=GnssNoise(fix_aware=True, inflation=(1.0, 8.0, 8.0, 8.0, 1.0)),
     gate_prob=0.9995,
     mu_floor=0.0,
     reacquire_after=None,
     inflate_on_fix_upgrade=False,
 )
-ROBUST_STANLEY = ImprovedStanleyGains(k_e=5.0, k_theta=2.5)
+ROBUST_STANLEY = ImprovedStanleyGains(k_e=12.0, k_theta=4.0)
 
 
 def _ablations(proposed: Method) -> dict[str, Method]:
