@@ -281,10 +281,7 @@ CASES: list[tuple[str, list[str]]] = [
 ]
 
 #: known failures, reported (docs/faults.md); strict: the marker must go once fixed
-KNOWN: dict[str, str] = {
-    "run-empty": "an empty scenario TOML is accepted as all defaults and starts a 480 m run",
-    "run-out-is-a-file": "--out is checked only after the whole simulation has run",
-}
+KNOWN: dict[str, str] = {}
 #: a correct error is immediate; a case still running after this many seconds failed
 #: (known failures that start real work get a shorter leash)
 TIMEOUT_S = 10.0

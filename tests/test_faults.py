@@ -327,11 +327,6 @@ def test_closed_loop_gates_frequent_multipath_jumps():
     assert max(t["lateral"]["max"] for t in base) > max(t["lateral"]["max"] for t in prop)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="sim/loop.py does not pass t=t to encoder_speeds yet (docs/faults.md); remove "
-    "this marker once it does",
-)
 def test_closed_loop_applies_encoder_faults():
     sc = _short_straight(duration=12.0)
     faulty = dataclasses.replace(
@@ -452,11 +447,6 @@ def test_backwards_time_stamp_is_out_of_order_and_duplicate_is_counted():
     assert nav.counters.out_of_order == 2
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="reported: Navigator._advance dead-reckons any forward time jump in max_step "
-    "steps (a 1e6 s jump = 2e7 predictions, hours of CPU); remove once gaps are bounded",
-)
 def test_forward_time_jump_does_not_dead_reckon_for_hours():
     nav = _nav_started()
     orig = nav.estimator.predict

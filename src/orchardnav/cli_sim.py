@@ -229,6 +229,8 @@ def run(
     if not names:
         raise UserError("--methods: give at least one method")
     meths = get_methods(names)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
     seeds = list(range(seed, seed + trials))
     k = min(trials, 20) if series is None else min(series, trials)
     prog = _Progress(

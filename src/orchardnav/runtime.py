@@ -24,6 +24,7 @@ from orchardnav.control.tracks import CommandLimits, limit_yaw_rate, sprocket_sp
 from orchardnav.estimation.tracked import PoseEstimator, lateral_std
 from orchardnav.paths.path import Path
 from orchardnav.safety import integrity as ig
+from orchardnav.sensors import encoders as enc
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.sim.methods import METHODS, Method
@@ -83,6 +84,9 @@ class Navigator:
         max_step: longest single prediction step [s]; longer gaps are split.
         late_tolerance: a GNSS epoch up to this much older than the filter time [s] is
             applied at the filter time (receiver latency); older ones are out of order.
+        max_gap: a forward jump of the time stamps longer than this [s] is not dead-reckoned:
+            the estimate is dropped (counted as ``time_jump``) and the vehicle stops until the
+            next fix.
     """
 
     def __init__(
@@ -94,6 +98,7 @@ class Navigator:
         speed: float = 1.0,
         max_step: float = 0.05,
         late_tolerance: float = 0.1,
+        max_gap: float = 2.0,
         integrity: ig.IntegrityParams | None = None,
     ) -> None:
         self.path = path
@@ -116,6 +121,9 @@ class Navigator:
         self.integrity = integrity or ig.IntegrityParams()
         self._integ = ig.init_integrity(1)
         self._fix_used = False
+        self.max_gap = float(max_gap)
+        self._u_cmd = np.zeros((1, 2))  # last sprocket command (for the encoder check)
+        self._drive = np.zeros((1, 2))  # drive model's sprocket speeds
 
     # --- inputs -------------------------------------------------------------------------
     def _advance(self, t: float) -> bool:
@@ -128,6 +136,10 @@ class Navigator:
                 self.counters.out_of_order += 1
                 return False
             dt = t - self._t
+            if self._state is not None and dt > self.max_gap:
+                self._state = None  # do not dead-reckon across a long jump: re-initialise
+                self.counters.extra["time_jump"] = self.counters.extra.get("time_jump", 0) + 1
+                dt = 0.0
             if self._state is not None and dt > 0:
                 n = int(np.ceil(dt / self.max_step))
                 for _ in range(n):
@@ -146,6 +158,18 @@ class Navigator:
         if not np.all(np.isfinite(u)):
             self.counters.non_finite += 1
             return False
+        tol = self.method.estimator.encoder_tolerance
+        if tol is not None and np.isfinite(self._t_enc):
+            h = t - self._t_enc
+            n = min(100, max(1, round(h / 0.01)))
+            mean, self._drive = enc.expected_speeds(self._drive, self._u_cmd, h, n, self.vehicle)
+            checked, bad = enc.check_speeds(u, mean, tol)
+            # one side off the drive model: a sensor fault. Both off: the drive is not
+            # following the commands (e-stop, manual driving, stall): trust the encoders.
+            if bad.any() and not bad.all():
+                u = checked
+                ex = self.counters.extra
+                ex["implausible_encoder"] = ex.get("implausible_encoder", 0) + 1
         self._u = u
         self._t_enc = t
         return True
@@ -234,6 +258,7 @@ class Navigator:
         self._s = pr.s
         if pr.s[0] >= self.path.length - 0.05:
             self._omega_prev = np.zeros(1)
+            self._u_cmd = np.zeros((1, 2))
             return Command(
                 t,
                 0.0,
@@ -275,6 +300,7 @@ class Navigator:
         slip = self.estimator.slip(self._state, self._u) if m.slip_compensation else None
         u = sprocket_speeds(v, w, veh, slip, self.limits)[0]
         u = np.where(np.isfinite(u), u, 0.0)
+        self._u_cmd = u[None, :].copy()
         return Command(
             t,
             float(u[0]),

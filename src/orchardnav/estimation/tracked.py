@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from orchardnav.estimation.gating import chi2_threshold, gate
 from orchardnav.estimation.imm import IMM, IMMState, LinearMeasurement, combine
 from orchardnav.estimation.kalman import innovation
+from orchardnav.geometry.angles import wrap_angle
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.vehicle import kinematics
@@ -149,6 +150,9 @@ class EstimatorConfig:
             forever); None disables it.
         inflate_on_fix_upgrade: when the fix type improves (e.g. float -> fixed), add the
             old fix's position variance to P: the estimate was built on biased fixes.
+        encoder_tolerance: a sprocket-speed reading further than this [rad/s] from the drive
+            model's response to the commands is a sensor fault and is replaced by the model
+            (the caller checks, see ``sensors.encoders.check_speeds``); None: no check.
     """
 
     hypotheses: tuple[SlipHypothesis, ...] = DEFAULT_HYPOTHESES
@@ -159,6 +163,7 @@ class EstimatorConfig:
     init_sigma: tuple[float, float, float] = (0.05, 0.05, 0.02)
     reacquire_after: int | None = 10
     inflate_on_fix_upgrade: bool = True
+    encoder_tolerance: float | None = 1.5
 
 
 def lateral_std(P: Array, heading: Array) -> Array:
@@ -232,7 +237,8 @@ class PoseEstimator:
         """Start N filters at poses x0 (N, 3) with the configured initial covariance,
         widened to the first fix's accuracy (per-axis sigma [m], by the noise policy)
         when ``fix`` and ``h_acc`` are given."""
-        x0 = np.asarray(x0, dtype=float)
+        x0 = np.asarray(x0, dtype=float).copy()
+        x0[:, 2] = wrap_angle(x0[:, 2])
         n = x0.shape[0]
         sig = np.broadcast_to(np.asarray(self.config.init_sigma, dtype=float), (n, 3)).copy()
         if fix is not None and h_acc is not None:

@@ -187,9 +187,24 @@ def run_closed_loop(
             "invalid",
             "gnss_epochs",
             "outage_epochs",
+            "implausible_encoder",
         )
     }
     fix_counts = np.zeros((B, 5))
+    # encoder plausibility: readings are checked against the drive model's response to the
+    # commands (a stuck, zero or spiking encoder is replaced by that model, and counted)
+    u_enc: Array | None = None
+    u_exp_mean = world.omega.copy()
+    u_exp_end = world.omega.copy()
+    enc_tol = np.concatenate(
+        [
+            np.full(
+                N,
+                np.inf if m.estimator.encoder_tolerance is None else m.estimator.encoder_tolerance,
+            )
+            for m in methods
+        ]
+    )
     rec_idx = sorted(record)
     rec_b = np.array([m * N + i for m in range(M) for i in rec_idx], dtype=int)
     rec: dict[str, list[Array]] = {c: [] for c in SERIES_CHANNELS}
@@ -215,8 +230,10 @@ def run_closed_loop(
         ng = normals[:, truth.N_NORMAL + enc.N_NORMAL :]
 
         # --- sensors
-        u_enc = enc.encoder_speeds(world.phi, phi_prev, dt, ne, scenario.encoders)
+        u_enc = enc.encoder_speeds(world.phi, phi_prev, dt, ne, scenario.encoders, t=t, last=u_enc)
         phi_prev = world.phi.copy()
+        u_in, enc_bad = enc.check_speeds(u_enc, u_exp_mean, enc_tol)
+        counts["implausible_encoder"] += active & np.any(enc_bad, axis=1)
         gnss_now = k % gnss_every == 0
         batch = None
         if gnss_now:
@@ -240,7 +257,7 @@ def run_closed_loop(
                 z0 = np.where(np.isfinite(z0), z0, start)
                 states[g] = est.init(z0, batch.fix[sl] if batch is not None else None)
             else:
-                states[g] = est.predict(states[g], u_enc[sl], dt)
+                states[g] = est.predict(states[g], u_in[sl], dt)
                 if batch is not None:
                     sub = gn.GnssBatch(*(a[sl] for a in batch))
                     states[g], cnt = est.update(states[g], sub)
@@ -370,6 +387,7 @@ def run_closed_loop(
 
         # --- world: apply last period's command, integrate one period
         world, slip_true = truth.advance(world, pending, dt, n_sub, nw, terrain, veh)
+        u_exp_mean, u_exp_end = enc.expected_speeds(u_exp_end, pending, dt, n_sub, veh)
         pending = u_cmd
         if rec_b.size:
             rec["slip_left"][-1] = slip_true[rec_b, 0]
@@ -413,6 +431,7 @@ def run_closed_loop(
                         position=int(counts["rejected_position"][b]),
                         heading=int(counts["rejected_heading"][b]),
                         invalid=int(counts["invalid"][b]),
+                        encoder=int(counts["implausible_encoder"][b]),
                     ),
                 )
             )

@@ -51,6 +51,7 @@ BASELINE_EKF = EstimatorConfig(
     noise=GnssNoise(fix_aware=False, sigma_pos=0.1, sigma_heading=0.005),
     gate_prob=None,
     mu_floor=0.0,
+    encoder_tolerance=None,  # the paper's EKF takes the encoders as they come
 )
 # proposed: stage 1 k_e = 5.0, k_theta = 2.5; stage 2 float/DGPS/single accuracy
 # inflation 3.0 and 0.3 x the initial process noise (the defaults of estimation.tracked).
@@ -86,6 +87,7 @@ ROBUST_EKF = EstimatorConfig(
     mu_floor=0.0,
     reacquire_after=None,
     inflate_on_fix_upgrade=False,
+    encoder_tolerance=None,
 )
 ROBUST_STANLEY = ImprovedStanleyGains(k_e=12.0, k_theta=4.0)
 

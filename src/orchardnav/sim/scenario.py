@@ -169,6 +169,8 @@ def load_scenario(name_or_path: str) -> Scenario:
         except (OSError, UnicodeDecodeError) as exc:
             raise UserError(f"{name_or_path}: cannot read: {exc}") from None
         source, sdir = str(p), str(p.resolve().parent)
+    if not text.strip():
+        raise UserError(f"{source}: empty scenario file")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
