@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 import tomllib
+import types
 
 import numpy as np
 import pytest
@@ -24,18 +25,36 @@ def test_paired_comparison_matches_a_paired_t_test():
     assert c["diff_mean"] == pytest.approx(d.mean())
     assert c["diff_ci95"] == pytest.approx([d.mean() - half, d.mean() + half])
     assert c["p_value"] == pytest.approx(stats.ttest_rel(base, new).pvalue)
+    assert c["wilcoxon_p"] == pytest.approx(stats.wilcoxon(base, new).pvalue)
     assert c["reduction_pct"] == pytest.approx(100 * (base.mean() - new.mean()) / base.mean())
     lo, hi = c["reduction_pct_ci95"]
     assert lo < c["reduction_pct"] < hi
     assert c["wins"] == 5 and c["trials"] == 5
     same = bm.paired_comparison(base, base)
-    assert same["diff_mean"] == 0 and np.isnan(same["p_value"])
+    assert same["diff_mean"] == 0 and np.isnan(same["p_value"]) and np.isnan(same["wilcoxon_p"])
 
 
 def test_clearance_share_counts_trials_within_half_a_metre():
-    trials = [{"lateral": {"max": m}} for m in (0.1, 0.6, 0.5, 0.49)]
+    trials = [
+        {"lateral": {"max": m}, "finished": f}
+        for m, f in ((0.1, True), (0.6, True), (0.5, False), (0.49, True))
+    ]
     c = bm.clearance(trials)
     assert c["within"] == 3 and c["trials"] == 4 and c["share"] == pytest.approx(0.75)
+    assert c["finished"] == 3 and c["success"] == 2 and c["success_share"] == 0.5
+
+
+def test_motion_excludes_time_stopped_and_measures_the_route_covered():
+    data = dict(
+        active=np.array([1, 1, 1, 1, 0.0]),
+        s=np.array([0.0, 1.0, 2.0, 2.0, 2.0]),
+        status=np.array([0, 0, 2, 2, 2.0]),
+        e_y=np.array([0.1, -0.1, 0.5, 0.5, 0.9]),
+    )
+    ser = types.SimpleNamespace(data=data)
+    m = bm.motion([ser], path_length=8.0)
+    assert m["route_share"] == pytest.approx(0.25)
+    assert m["rmse_moving"] == pytest.approx(0.1) and m["max_moving"] == pytest.approx(0.1)
 
 
 @pytest.mark.parametrize("name", builtin_names())

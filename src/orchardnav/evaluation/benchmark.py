@@ -7,7 +7,9 @@ numbers) summarised by :func:`orchardnav.evaluation.summary.build_summary`, plus
   the paired t-test on the per-trial RMSE differences (mean difference, its 95 % CI,
   p-value), the reduction of the mean RMSE with the CI of the difference scaled by the
   reference mean, and the mean per-trial % reduction with its 95 % CI;
-- ``clearance``: the share of trials whose maximum |e_y| stays within 0.5 m (row clearance);
+- ``clearance``: the share of trials whose maximum |e_y| stays within 0.5 m (row clearance)
+  and of those that also reached the end of the route (``success``);
+- ``motion``: the share of the route covered, and RMSE/maximum while not stopped;
 - ``control``: control effort and smoothness (RMS yaw-rate command, RMS of its rate);
 - ``consistency``: NEES (position, heading) and NIS tests per method
   (:mod:`orchardnav.evaluation.consistency`);
@@ -101,7 +103,8 @@ def paired_comparison(base: Sequence[float], new: Sequence[float]) -> dict[str, 
     paired Student-t 95 % CI; ``reduction_pct`` = 100 (mean base - mean new) / mean base
     and ``reduction_pct_ci95`` the CI of the difference in % of the mean base RMSE;
     ``per_trial_mean_pct``/``per_trial_ci95_pct``: mean and t-CI of the per-trial %
-    reductions; ``p_value``: two-sided paired t-test (NaN for < 2 trials or no spread).
+    reductions; ``p_value``: two-sided paired t-test (NaN for < 2 trials or no spread);
+    ``wilcoxon_p``: the signed-rank test, robust to one catastrophic trial.
     """
     from scipy import stats
 
@@ -111,9 +114,11 @@ def paired_comparison(base: Sequence[float], new: Sequence[float]) -> dict[str, 
     dc = mean_ci(d)
     red = paired_reduction(b, n)
     mb = float(b.mean())
-    p = float("nan")
+    p = w = float("nan")
     if d.size > 1 and np.std(d) > 0:
         p = float(stats.ttest_rel(b, n).pvalue)
+    if d.size > 1 and np.any(d != 0):
+        w = float(stats.wilcoxon(b, n).pvalue)
     return dict(
         rmse_base=mb,
         rmse_new=float(n.mean()),
@@ -126,14 +131,53 @@ def paired_comparison(base: Sequence[float], new: Sequence[float]) -> dict[str, 
         wins=red["wins"],
         trials=red["trials"],
         p_value=p,
+        wilcoxon_p=w,
     )
 
 
 def clearance(trials: list[dict[str, Any]], limit: float = CLEARANCE_M) -> dict[str, Any]:
-    """Share of trials whose maximum |e_y| stays within ``limit`` [m] (row clearance)."""
+    """Share of trials whose maximum |e_y| stays within ``limit`` [m] (row clearance), and
+    of trials that also reached the end of the route (``success``): a vehicle that the
+    integrity monitor stopped for good stays within the rows but does not do its job."""
     mx = np.array([t["lateral"]["max"] for t in trials], dtype=float)
+    fin = np.array([bool(t.get("finished", True)) for t in trials])
     ok = int(np.sum(mx <= limit))
-    return dict(limit_m=limit, within=ok, trials=int(mx.size), share=ok / max(mx.size, 1))
+    n = max(mx.size, 1)
+    succ = int(np.sum((mx <= limit) & fin))
+    return dict(
+        limit_m=limit,
+        within=ok,
+        trials=int(mx.size),
+        share=ok / n,
+        finished=int(fin.sum()),
+        success=succ,
+        success_share=succ / n,
+    )
+
+
+def motion(series: Sequence[Any], path_length: float) -> dict[str, float]:
+    """From recorded series: the share of the route covered (final s / path length) and
+    the lateral RMSE and maximum over the samples where the vehicle was not stopped by the
+    integrity monitor (the trial statistics include the time spent standing still)."""
+    share, rmse, mx = [], [], []
+    for ser in series:
+        d = ser.data
+        act = d["active"] > 0
+        if not act.any():
+            continue
+        share.append(float(d["s"][act][-1] / path_length))
+        mov = act & (d["status"] < 2)
+        if mov.any():
+            e = d["e_y"][mov]
+            rmse.append(float(np.sqrt(np.mean(e * e))))
+            mx.append(float(np.max(np.abs(e))))
+    nan = float("nan")
+    return dict(
+        route_share=float(np.mean(share)) if share else nan,
+        rmse_moving=float(np.mean(rmse)) if rmse else nan,
+        max_moving=float(np.mean(mx)) if mx else nan,
+        trials=len(share),
+    )
 
 
 def control_effort(series: Sequence[Any]) -> dict[str, float]:
@@ -180,11 +224,13 @@ def add_extras(res: LoopResult, summary: dict[str, Any]) -> dict[str, Any]:
     summary["clearance"] = {name: clearance(run.trials) for name, run in runs.items()}
     summary["control"] = {}
     summary["consistency"] = {}
+    summary["motion"] = {}
     for name, run in runs.items():
         sers = [run.series[k] for k in sorted(run.series)]
         if sers:
             summary["control"][name] = control_effort(sers)
             summary["consistency"][name] = consistency(sers)
+            summary["motion"][name] = motion(sers, float(res.path.length))
     return summary
 
 
@@ -436,8 +482,15 @@ def stress_table(bench: dict[str, Any]) -> list[dict[str, Any]]:
                     max_mean=la["max_mean"],
                     max_max=la["max_max"],
                     clearance_share=s["clearance"][m]["share"],
+                    success_share=s["clearance"][m]["success_share"],
+                    route_share=s.get("motion", {}).get(m, {}).get("route_share"),
+                    rmse_moving=s.get("motion", {}).get(m, {}).get("rmse_moving"),
                     heading_mean=ms["aggregate"]["heading"]["mean"],
                     stops=ms["safety"]["stops"],
+                    time_s_mean=float(np.mean([t["time_s"] for t in ms["trials"]])),
+                    finished=int(sum(t["finished"] for t in ms["trials"])),
+                    slow_stop_s_mean=(ms["safety"]["slow_time_s"] + ms["safety"]["stop_time_s"])
+                    / max(len(ms["trials"]), 1),
                     reduction_vs_baseline_pct=None if vb is None else vb["reduction_pct"],
                     diff_vs_proposed=None if vp is None else -vp["diff_mean"],
                     diff_vs_proposed_ci95=None
@@ -464,6 +517,7 @@ def ablation_table(bench: dict[str, Any]) -> list[dict[str, Any]]:
                     delta_rmse_ci95=[-c["diff_ci95"][1], -c["diff_ci95"][0]],
                     delta_pct=100.0 * (-c["diff_mean"]) / prop["rmse"],
                     p_value=c["p_value"],
+                    wilcoxon_p=c["wilcoxon_p"],
                     worse_in=c["trials"] - c["wins"],
                 )
             rows.append(row)

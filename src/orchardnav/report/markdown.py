@@ -50,6 +50,15 @@ def reproduce_command(summary: dict[str, Any]) -> str:
     )
 
 
+def _time(m: dict[str, Any]) -> str:
+    """Mean trial time and mean time slowed or stopped by the integrity monitor [s]."""
+    tr = m["trials"]
+    n = max(len(tr), 1)
+    t = sum(x["time_s"] for x in tr) / n
+    ss = sum(x["safety"]["slow_s"] + x["safety"]["stop_s"] for x in tr) / n
+    return f"{t:.0f} ({ss:.0f})"
+
+
 # --------------------------------------------------------------------------- one run
 def run_markdown(summary: dict[str, Any], title: bool = True) -> str:
     """Markdown summary of one run: per-method statistics, paired comparisons,
@@ -78,11 +87,14 @@ def run_markdown(summary: dict[str, Any], title: bool = True) -> str:
                 f"{_f(la['rmse'])} ({_ci(la['rmse_range'])})",
                 _f(la["max_mean"], 3),
                 f"{_f(he['mean'])} ({_f(he['std'])})",
-                "–" if name not in clr else f"{clr[name]['within']}/{clr[name]['trials']}",
+                "–"
+                if name not in clr
+                else f"{clr[name]['within']}/{clr[name]['trials']} ({clr[name]['success']})",
                 "–" if name not in ctl else _f(ctl[name]["rms_yaw_accel"], 3),
                 "–"
                 if c is None
                 else f"{_pct(c['reduction_pct'])} ({_ci(c['reduction_pct_ci95'], 1)})",
+                _time(m),
             ]
         )
     lines += ["## Per method (|e_y| [m] against the true pose, across trials)", ""]
@@ -93,9 +105,10 @@ def run_markdown(summary: dict[str, Any], title: bool = True) -> str:
             "RMSE mean (per-trial range)",
             "mean max",
             "mean |e_θ| [rad] (sd)",
-            "max |e_y| ≤ 0.5 m",
+            "max |e_y| ≤ 0.5 m (and finished)",
             "RMS dω/dt [rad/s²]",
             "RMSE reduction vs baseline (95 % CI)",
+            "time [s] (slow+stop)",
         ],
         rows,
     )
@@ -284,8 +297,12 @@ def stress_markdown(bench: dict[str, Any]) -> list[str]:
     lines = [
         "## Stress scenarios (the vineyard with one thing changed)",
         "",
-        "Row clearance: the share of trials whose maximum |e_y| stays within ±0.5 m. "
-        "Δ vs proposed: RMSE(method) − RMSE(proposed), paired t 95 % CI.",
+        "Row clearance: the share of trials whose maximum |e_y| stays within ±0.5 m; "
+        "success: within ±0.5 m AND at the end of the route (the integrity monitor stops a "
+        "vehicle whose estimate is too uncertain or more than 1 m off the path; a stopped "
+        "vehicle keeps adding its standing error to the trial statistics, so read the RMSE "
+        "with the route share and the RMSE while moving). Δ vs proposed: RMSE(method) − "
+        "RMSE(proposed), paired t 95 % CI.",
         "",
     ]
     rows = []
@@ -295,10 +312,13 @@ def stress_markdown(bench: dict[str, Any]) -> list[str]:
                 r["scenario"],
                 r["method"],
                 f"{_f(r['rmse_mean'])} ({_ci(r['rmse_ci95'])})",
+                _f(r.get("rmse_moving")),
                 _f(r["max_mean"], 3),
                 _f(r["max_max"], 3),
                 f"{100 * r['clearance_share']:.0f} %",
-                r["stops"],
+                f"{100 * r.get('success_share', float('nan')):.0f} %",
+                "–" if r.get("route_share") is None else f"{100 * r['route_share']:.0f} %",
+                f"{r['time_s_mean']:.0f} ({r['slow_stop_s_mean']:.0f}); {r['stops']}",
                 _pct(r["reduction_vs_baseline_pct"]),
                 "–"
                 if r["diff_vs_proposed"] is None
@@ -310,10 +330,13 @@ def stress_markdown(bench: dict[str, Any]) -> list[str]:
             "scenario",
             "method",
             "RMSE mean (95 % CI) [m]",
+            "RMSE moving [m]",
             "mean max [m]",
             "worst max [m]",
             "within ±0.5 m",
-            "stops",
+            "success",
+            "route covered",
+            "time [s] (slow+stop); stops",
             "reduction vs baseline",
             "Δ vs proposed [m]",
         ],
@@ -333,7 +356,7 @@ def ablation_markdown(bench: dict[str, Any]) -> list[str]:
     rows = []
     for r in bench["table"]:
         if r["method"] == "proposed":
-            rows.append([r["method"], _f(r["rmse_mean"]), _f(r["max_mean"], 3), "–", "–", "–", "–"])
+            rows.append([r["method"], _f(r["rmse_mean"]), _f(r["max_mean"], 3)] + ["–"] * 4)
             continue
         rows.append(
             [
@@ -342,7 +365,7 @@ def ablation_markdown(bench: dict[str, Any]) -> list[str]:
                 _f(r["max_mean"], 3),
                 f"{_f(r['delta_rmse'])} ({_ci(r['delta_rmse_ci95'])})",
                 _pct(r["delta_pct"]),
-                _f(r["p_value"], 4),
+                f"{_f(r['p_value'], 4)} / {_f(r.get('wilcoxon_p'), 4)}",
                 f"{r['worse_in']}/{r['trials']}",
             ]
         )
@@ -353,8 +376,57 @@ def ablation_markdown(bench: dict[str, Any]) -> list[str]:
             "mean max [m]",
             "Δ RMSE [m] (95 % CI)",
             "Δ %",
-            "p (paired t)",
+            "p (paired t / Wilcoxon)",
             "trials worse or equal",
+        ],
+        rows,
+    )
+    return lines
+
+
+def consistency_markdown(bench: dict[str, Any]) -> list[str]:
+    """Filter consistency and control effort of every method in every experiment."""
+    lines = [
+        "## Filter consistency and control effort",
+        "",
+        "NEES against the true pose (position 2 dof, heading 1 dof) and NIS, as mean / dof "
+        "(1 = consistent, > 1 optimistic: the covariance is too small); the verdict uses "
+        "the chi-square 95 % bounds of the time average over all samples, 'in band' is the "
+        "share of time steps whose ensemble average over the trials lies inside its 95 % "
+        "band. Control: RMS yaw-rate command and RMS of its rate (smoothness).",
+        "",
+    ]
+    rows = []
+    for name, s in bench["experiments"].items():
+        for m, c in s.get("consistency", {}).items():
+            if not c:
+                continue
+            pn, hn, ni = c["position_nees"], c["heading_nees"], c["nis"]
+            ctl = s.get("control", {}).get(m, {})
+            rows.append(
+                [
+                    name,
+                    m,
+                    f"{_f(pn['ratio'], 2)} ({pn.get('verdict', '')})",
+                    _f(pn["ensemble"]["fraction_inside"], 2),
+                    f"{_f(hn['ratio'], 2)} ({hn.get('verdict', '')})",
+                    _f(hn["ensemble"]["fraction_inside"], 2),
+                    f"{_f(ni['ratio'], 2)} ({ni.get('verdict', '')})",
+                    _f(ctl.get("rms_yaw_rate"), 3),
+                    _f(ctl.get("rms_yaw_accel"), 3),
+                ]
+            )
+    lines += _table(
+        [
+            "experiment",
+            "method",
+            "position NEES / 2",
+            "in band",
+            "heading NEES / 1",
+            "in band",
+            "NIS / dof",
+            "RMS ω [rad/s]",
+            "RMS dω/dt [rad/s²]",
         ],
         rows,
     )
@@ -371,6 +443,7 @@ def benchmark_markdown(bench: dict[str, Any]) -> str:
         lines += stress_markdown(bench)
     elif kind == "ablation":
         lines += ablation_markdown(bench)
+    lines += ["", *consistency_markdown(bench)]
     lines += ["", f"Wall time: {bench['wall_time_s']:.1f} s.", ""]
     for name, s in bench["experiments"].items():
         lines.append(f"- {name}: `{reproduce_command(s)}` (scenario.toml in `{name}/`)")
