@@ -80,3 +80,32 @@ def test_controllers_never_output_nan(ey, eth, v, kappa, sig):
     )
     u = sprocket_speeds(np.asarray(v), np.asarray(w), VEH)
     assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= VEH.max_sprocket_speed)
+
+
+def test_dynamic_gains_keep_the_linearised_closed_loop_poles_above_v_ref():
+    """s^2 + a1 s + a0 with a1 = v dδ/de_θ / L and a0 = v^2 dδ/de_y / L (small errors)."""
+    g = ImprovedStanleyGains(dynamic=True, c_kappa=0.0)
+    L, eps = 1.0, 1e-6
+
+    def coeffs(v):
+        d_th = -improved_stanley(0.0, eps, v, 0.0, g, L) / eps
+        d_y = -improved_stanley(eps, 0.0, v, 0.0, g, L) / eps
+        return v * d_th / L, v * v * d_y / L
+
+    a1_ref, a0_ref = coeffs(1.0)
+    for v in (1.5, 2.0, 3.0):
+        a1, a0 = coeffs(v)
+        assert a1 == pytest.approx(a1_ref, rel=1e-5) and a0 == pytest.approx(a0_ref, rel=1e-5)
+    a1_slow, _ = coeffs(0.5)  # below v_ref the gains stay nominal: slower poles
+    assert a1_slow < a1_ref
+
+
+def test_curvature_speed_limit_keeps_a_yaw_rate_margin():
+    from orchardnav.control.tracks import curvature_speed_limit
+    from orchardnav.paths.routes import circle_route, straight_route
+
+    v = curvature_speed_limit(np.array([2.0]), circle_route(2.5), np.array([1.0]), 0.8)
+    assert v[0] == pytest.approx(0.7 * 0.8 * 2.5)
+    assert (
+        curvature_speed_limit(np.array([2.0]), straight_route(50.0), np.array([1.0]), 0.8)[0] == 2.0
+    )

@@ -113,10 +113,14 @@ def test_replay_real_trimble_log(trimble):
     fixed = res.fix == FixType.RTK_FIXED
     d = np.hypot(res.pose[:, 0] - res.gnss_x, res.pose[:, 1] - res.gnss_y)
     assert np.max(d[fixed]) < 0.02
-    assert np.all(np.sqrt(res.cov[fixed, 0, 0]) < 0.05)
+    # the 630 s gap exceeds the Navigator's max_gap: the filter restarts at the first fix
+    # after it with its initial sigma (0.05 m) and tightens from there
+    sig = np.sqrt(res.cov[fixed, 0, 0])
+    assert sig[0] <= 0.05 + 1e-12 and np.all(sig[1:] < 0.02)
     # DGPS: metre-level fixes, filtered (not worse than the spread of the fixes)
     assert np.median(d[res.fix == FixType.DGPS]) < 1.0
-    assert sum(res.counters.values()) == res.counters["gated_position"]
+    assert res.counters["time_jump"] == 1  # the 630 s gap
+    assert sum(res.counters.values()) == res.counters["gated_position"] + 1
 
 
 def test_replay_with_encoders_in_time_order(route):

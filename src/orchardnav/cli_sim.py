@@ -255,6 +255,11 @@ def run(
     summary["wall_time_s"] = wall
     summary["outputs"] = str(out)
     write_outputs(res, summary, out, plots=plots)
+    if plots:
+        from orchardnav.report.html import write_report
+
+        src = FsPath(scenario)
+        write_report(res, summary, out, scenario_text=src.read_text() if src.is_file() else None)
     if bag:
         from orchardnav.io.bagwriter import write_trial_bag
 

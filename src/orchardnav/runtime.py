@@ -20,7 +20,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav.control.registry import ControlInput, yaw_rate_command
-from orchardnav.control.tracks import CommandLimits, limit_yaw_rate, sprocket_speeds
+from orchardnav.control.tracks import (
+    CommandLimits,
+    curvature_speed_limit,
+    limit_yaw_rate,
+    sprocket_speeds,
+)
 from orchardnav.estimation.tracked import PoseEstimator, lateral_std
 from orchardnav.paths.path import Path
 from orchardnav.safety import integrity as ig
@@ -281,6 +286,8 @@ class Navigator:
             name for bit, name in ig.REASON_NAMES.items() if int(self._integ.reason[0]) & bit
         )
         v = np.array([self.speed]) * ig.speed_factor(self._integ.status, self.integrity)
+        if self.method.curvature_speed:
+            v = curvature_speed_limit(v, self.path, pr.s, self.limits.max_yaw_rate)
         m, veh = self.method, self.vehicle
         inp = ControlInput(
             x,

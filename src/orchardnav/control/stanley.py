@@ -9,7 +9,8 @@ Improved Stanley:  delta = -k_theta e_theta - atan(k_e e_y / (k_s + v)) + atan(k
 with kappa taken ``preview_time * v`` ahead along the path, k_psi = L_eq by default (so the
 feed-forward alone yields the yaw rate v kappa the path needs) and, when ``dynamic``,
 the gain schedule of docs/control.md:
-  k_theta(v) = k_theta0 * min(1, v_ref / |v|)        constant heading-loop bandwidth
+  k_theta(v) = k_theta0 * min(1, v_ref / |v|)        } constant closed-loop poles of the
+  k_e(v) = k_e0 * min(1, (v_ref/|v|)^2 (k_s+|v|)/(k_s+v_ref))  } linearised e_y, e_theta loop
   k_e(sigma) = k_e0 * max(g_min, s0^2 / (s0^2 + sigma_lat^2))   do not chase an uncertain fix
   k_e(kappa) = k_e * 1 / (1 + c_kappa L_eq |kappa|)  softer lateral loop inside tight turns
 """
@@ -85,7 +86,14 @@ def improved_stanley(
     k_e = np.full(np.shape(e_y), gains.k_e)
     k_th = np.full(np.shape(e_y), gains.k_theta)
     if gains.dynamic:
-        k_th = k_th * np.minimum(1.0, gains.v_ref / np.maximum(v, 1e-3))
+        # linearised loop: s^2 + (v k_th / L) s + v^2 k_e / (L (k_s + v)) = 0; scaling both
+        # gains keeps its poles (bandwidth and damping against the actuator lag) at their
+        # v_ref values above v_ref (below it the gains stay nominal: slower, safe)
+        vv = np.maximum(v, 1e-3)
+        k_th = k_th * np.minimum(1.0, gains.v_ref / vv)
+        k_e = k_e * np.minimum(
+            1.0, (gains.v_ref / vv) ** 2 * (gains.k_soft + vv) / (gains.k_soft + gains.v_ref)
+        )
         if sigma_lat is not None:
             s2 = _finite(sigma_lat) ** 2
             g = gains.sigma_ref**2 / (gains.sigma_ref**2 + s2)

@@ -51,6 +51,21 @@ def limit_yaw_rate(omega: Array, omega_prev: Array, dt: float, limits: CommandLi
     return np.clip(omega, -limits.max_yaw_rate, limits.max_yaw_rate)
 
 
+def curvature_speed_limit(
+    v: Array, path, s: Array, max_yaw_rate: float, margin: float = 0.7, horizon: float = 1.5
+) -> Array:
+    """Speed [m/s] at most ``v`` such that the tightest curvature within ``horizon`` seconds
+    ahead needs no more than ``margin`` x the yaw-rate limit (v |kappa| <= margin w_max),
+    leaving the rest for corrections."""
+    v = np.asarray(v, dtype=float)
+    kmax = np.zeros_like(v)
+    for f in (0.0, 0.25, 0.5, 0.75, 1.0):
+        kmax = np.maximum(kmax, np.abs(path.curvature_ahead(s, f * horizon * v)))
+    with np.errstate(divide="ignore"):
+        lim = np.where(kmax > 1e-9, margin * max_yaw_rate / kmax, np.inf)
+    return np.minimum(v, lim)
+
+
 def sprocket_speeds(
     v: Array,
     omega: Array,

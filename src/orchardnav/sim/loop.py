@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav.control.registry import ControlInput, yaw_rate_command
-from orchardnav.control.tracks import limit_yaw_rate, sprocket_speeds
+from orchardnav.control.tracks import curvature_speed_limit, limit_yaw_rate, sprocket_speeds
 from orchardnav.estimation.tracked import PoseEstimator, lateral_std
 from orchardnav.evaluation.stats import AbsErrorAccumulator
 from orchardnav.paths.path import Path, Projection
@@ -294,6 +294,9 @@ def run_closed_loop(
         safety["slow_s"] += dt * (active & (integ.status == ig.SLOW))
         safety["stop_s"] += dt * (active & (integ.status == ig.STOP))
         v = np.where(active, v_ref * ig.speed_factor(integ.status, scenario.integrity), 0.0)
+        for m, sl in zip(methods, slices, strict=True):
+            if m.curvature_speed:
+                v[sl] = curvature_speed_limit(v[sl], path, pe.s[sl], lim.max_yaw_rate)
         omega = np.zeros(B)
         for m, sl in zip(methods, slices, strict=True):
             inp = ControlInput(

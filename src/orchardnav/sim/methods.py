@@ -40,6 +40,7 @@ class Method:
     gains: Any  # that controller's gains (a frozen dataclass)
     slip_compensation: bool = False
     description: str = ""
+    curvature_speed: bool = False  # slow down where the path needs > 70 % of the yaw-rate limit
 
 
 # Tuned with benchmarks/tune_gains.py (seeds 100000-100003, vineyard; docs/tuning.md):
@@ -165,6 +166,7 @@ def _registry() -> dict[str, Method]:
             "improved",
             PROPOSED_STANLEY,
             slip_compensation=True,
+            curvature_speed=True,
             description="IMM-EKF + improved Stanley (feed-forward, dynamic gains)"
             " + slip compensation",
         ),
