@@ -274,7 +274,7 @@ def run(
         print_tables(summary)
         typer.echo(
             f"wrote {out}/summary.json, {out}/series/*.csv"
-            + (", PNG plots" if plots else "")
+            + (", PNG plots, report.html" if plots else "")
             + f"  ({wall:.1f} s)"
         )
 
