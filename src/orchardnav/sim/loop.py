@@ -186,7 +186,6 @@ def run_closed_loop(
             "rejected_heading",
             "invalid",
             "gnss_epochs",
-            "outage_epochs",
             "implausible_encoder",
         )
     }
@@ -241,7 +240,6 @@ def run_closed_loop(
             dens = terrain.density(meas_pose[:, 0], meas_pose[:, 1])
             gstate, batch = gn.gnss_epoch(gstate, meas_pose, dens, t, ng, uniforms, scenario.gnss)
             counts["gnss_epochs"] += active
-            counts["outage_epochs"] += active & (batch.fix == FixType.NONE)
             fix_counts[np.arange(B), np.clip(batch.fix, 0, 4)] += active
 
         # --- estimation, per method
