@@ -32,6 +32,8 @@ from numpy.typing import NDArray
 from pydantic import ConfigDict, Field, model_validator
 from pydantic.dataclasses import dataclass
 
+from orchardnav.vehicle.actuator import drive_response
+
 if TYPE_CHECKING:
     from orchardnav.vehicle.params import TrackedVehicleParams
 
@@ -149,17 +151,8 @@ def expected_speeds(
 
     Returns (mean speed over the period, which is what an encoder reads; end speed).
     """
-    h = dt / n_sub
-    a_max = vehicle.max_sprocket_accel * h
-    lag = 1.0 - np.exp(-h / vehicle.actuator_tau)
-    w_max = vehicle.max_sprocket_speed
-    tb = np.clip(np.where(np.isfinite(target), target, 0.0), -w_max, w_max)
-    om = np.asarray(omega, dtype=float)
-    total = np.zeros_like(om)
-    for _ in range(n_sub):
-        om = np.clip(om + np.clip(lag * (tb - om), -a_max, a_max), -w_max, w_max)
-        total = total + om
-    return total / n_sub, om
+    seq = drive_response(omega, target, dt, n_sub, vehicle)
+    return seq.mean(axis=1), seq[:, -1]
 
 
 def check_speeds(

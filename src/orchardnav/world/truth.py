@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav.vehicle import kinematics
+from orchardnav.vehicle.actuator import drive_response
 from orchardnav.vehicle.params import TrackedVehicleParams
 from orchardnav.world.noise import ou_step
 from orchardnav.world.params import CanopyParams, TerrainParams
@@ -120,24 +121,7 @@ def advance(
 
     r, B = vehicle.sprocket_radius, vehicle.track_gauge
     dt = dt_control / n_sub
-    a_max = vehicle.max_sprocket_accel * dt
-    lag = 1.0 - np.exp(-dt / vehicle.actuator_tau)
-    w_max = vehicle.max_sprocket_speed
-    target = np.clip(target, -w_max, w_max)
-    omega0 = world.omega
-    # first-order response in closed form; where the rate limit binds (decided per
-    # vehicle, so a trial's result does not depend on its batch) step it sequentially
-    decay = (1.0 - lag) ** np.arange(1, n_sub + 1)  # (K,)
-    omega_seq = target[:, None, :] + (omega0 - target)[:, None, :] * decay[None, :, None]
-    binds = np.any(lag * np.abs(target - omega0) > a_max, axis=-1)
-    if np.any(binds):
-        om = omega0[binds]
-        tb = target[binds]
-        seq = np.empty((om.shape[0], n_sub, 2))
-        for j in range(n_sub):
-            om = np.clip(om + np.clip(lag * (tb - om), -a_max, a_max), -w_max, w_max)
-            seq[:, j] = om
-        omega_seq[binds] = seq
+    omega_seq = drive_response(world.omega, target, dt_control, n_sub, vehicle)
     wn = r * (omega_seq[..., 1] - omega_seq[..., 0]) / B  # (B, K) nominal yaw rate
     vn = 0.5 * r * (omega_seq[..., 0] + omega_seq[..., 1])
     eta = np.empty((*omega_seq.shape[:2], 3))
