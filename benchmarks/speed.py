@@ -44,7 +44,7 @@ def bench_imm(n_steps: int) -> dict:
     from orchardnav.sim.methods import PROPOSED_IMM
     from orchardnav.vehicle.params import TrackedVehicleParams
 
-    est = PoseEstimator(PROPOSED_IMM, TrackedVehicleParams(), 0.05)
+    est = PoseEstimator(PROPOSED_IMM, TrackedVehicleParams())
     rng = np.random.default_rng(0)
 
     def ours_factory(n):

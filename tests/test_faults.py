@@ -160,7 +160,7 @@ def _turning_drive(config, faults, check, steps=400, seed=0):
     Returns (t, position error, heading error) per step and asserts covariance health.
     """
     rng = np.random.default_rng(seed)
-    est = PoseEstimator(config, VEH, DT)
+    est = PoseEstimator(config, VEH)
     pose = np.zeros((1, 3))
     u = np.array([[5.5, 7.8]])
     st = est.init(pose.copy())

@@ -117,7 +117,7 @@ def _check_state(est, state, cfg):
 )
 def test_filters_keep_an_spd_covariance_and_normalised_probabilities(name, cfg, start, steps):
     CALLS["filters"] += 1
-    est = PoseEstimator(cfg, VEH, 0.05)
+    est = PoseEstimator(cfg, VEH)
     x0 = np.array([[start[0], start[1], start[2]]])
     state = est.init(x0)
     _check_state(est, state, cfg)

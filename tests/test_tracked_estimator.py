@@ -42,16 +42,45 @@ def _drive(est, n_steps, rng, corrupt=None):
         yield st, truth
 
 
-def test_transition_from_sojourn_rows_sum_to_one():
-    Pi = transition_from_sojourn((20.0, 10.0, 5.0), 0.05)
-    np.testing.assert_allclose(Pi.sum(axis=1), 1.0)
-    assert Pi[0, 0] == pytest.approx(np.exp(-0.05 / 20.0))
+def test_transition_from_sojourn_is_the_exact_markov_chain_over_the_interval():
+    from scipy.linalg import expm
+
+    tau = (20.0, 10.0, 5.0)
+    G = np.array([[-1 / 20, 1 / 40, 1 / 40], [1 / 20, -1 / 10, 1 / 20], [0.1, 0.1, -0.2]])
+    for dt in (0.02, 0.05, 1.0):
+        Pi = transition_from_sojourn(tau, dt)
+        np.testing.assert_allclose(Pi.sum(axis=1), 1.0, atol=1e-15)
+        np.testing.assert_allclose(Pi, expm(G * dt), atol=1e-14)  # closed form
+    # the chain composes: 2.5 steps of 0.02 s are one of 0.05 s, 50 of 0.02 s one of 1 s
+    p2 = transition_from_sojourn(tau, 0.02)
+    np.testing.assert_allclose(np.linalg.matrix_power(p2, 50), transition_from_sojourn(tau, 1.0))
+    # short intervals: stay probability exp(-dt / tau) to first order
+    assert transition_from_sojourn(tau, 1e-4)[0, 0] == pytest.approx(np.exp(-1e-4 / 20), abs=1e-9)
+
+
+def test_mode_dynamics_do_not_depend_on_the_input_rate():
+    """Predicting 1 s as 20 steps of 50 ms or 50 steps of 20 ms (encoders at 20 or 50 Hz)
+    gives the same prior mode probabilities (the transition matrix follows dt)."""
+    est = PoseEstimator(PROPOSED_IMM, VEH)
+    x0 = np.array([[0.0, 0.0, 0.3]])
+    mu0 = np.array([[0.7, 0.2, 0.1]])
+    u = np.array([[6.0, 7.0]])
+    out = []
+    for n in (20, 50):
+        st = est.init(x0)
+        st = st._replace(imm=st.imm._replace(mu=mu0.copy()))
+        for _ in range(n):
+            st = est.predict(st, u, 1.0 / n)
+        out.append(st.mu[0])
+    np.testing.assert_allclose(out[0], out[1], atol=1e-12)
+    expected = mu0[0] @ transition_from_sojourn(PROPOSED_IMM.sojourn_s, 1.0)
+    np.testing.assert_allclose(out[0], expected, atol=1e-12)
 
 
 @pytest.mark.parametrize("config", [PROPOSED_IMM, BASELINE_EKF], ids=["imm", "ekf"])
 def test_long_run_keeps_covariance_spd_and_probabilities_normalised(config):
     rng = np.random.default_rng(11)
-    est = PoseEstimator(config, VEH, DT)
+    est = PoseEstimator(config, VEH)
 
     def corrupt(k, z, fix):
         if k % 97 == 0:
@@ -76,7 +105,7 @@ def test_long_run_keeps_covariance_spd_and_probabilities_normalised(config):
 
 
 def test_gate_rejects_a_multipath_jump_and_counts_it():
-    est = PoseEstimator(PROPOSED_IMM, VEH, DT)
+    est = PoseEstimator(PROPOSED_IMM, VEH)
     rng = np.random.default_rng(5)
     st = est.init(np.zeros((1, 3)))
     for _ in range(20):
@@ -90,7 +119,7 @@ def test_gate_rejects_a_multipath_jump_and_counts_it():
 
 def test_persistent_offset_is_reacquired_not_rejected_forever():
     cfg = PROPOSED_IMM
-    est = PoseEstimator(cfg, VEH, DT)
+    est = PoseEstimator(cfg, VEH)
     rng = np.random.default_rng(6)
     st = est.init(np.zeros((1, 3)))
     for _ in range(20):
@@ -107,7 +136,7 @@ def test_persistent_offset_is_reacquired_not_rejected_forever():
 
 
 def test_baseline_has_no_gate_and_fixed_noise():
-    est = PoseEstimator(BASELINE_EKF, VEH, DT)
+    est = PoseEstimator(BASELINE_EKF, VEH)
     st = est.init(np.zeros((1, 3)))
     st, cnt = est.update(st, _batch(np.array([[2.0, 0.0, 0.0]]), FixType.RTK_FLOAT, h_acc=1.0))
     assert not cnt.rejected_position[0]
@@ -129,7 +158,7 @@ def test_fix_aware_noise_follows_fix_type_and_reported_accuracy():
 
 
 def test_outage_means_predict_only_and_covariance_grows():
-    est = PoseEstimator(PROPOSED_IMM, VEH, DT)
+    est = PoseEstimator(PROPOSED_IMM, VEH)
     st = est.init(np.zeros((1, 3)))
     u = np.array([[6.7, 6.7]])
     var = []
@@ -143,7 +172,7 @@ def test_outage_means_predict_only_and_covariance_grows():
 
 
 def test_nan_position_with_a_fix_is_counted_invalid():
-    est = PoseEstimator(PROPOSED_IMM, VEH, DT)
+    est = PoseEstimator(PROPOSED_IMM, VEH)
     st = est.init(np.zeros((1, 3)))
     z = np.array([[np.nan, 0.0, 0.0]])
     st, cnt = est.update(st, _batch(z, FixType.RTK_FIXED))

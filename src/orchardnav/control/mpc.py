@@ -22,16 +22,19 @@ v tan(max_steer) / L_eq), |u_0 - u_{-1}| <= max_yaw_accel dt, |u_k - u_{k-1}| <=
 max_yaw_accel T.
 
 One small OSQP problem per vehicle (so a vehicle's command never depends on which other
-vehicles share its batch): the sparse matrices are built once per (path, gains, batch
-size), and each solve only updates q, l, u and the values of A, warm-started from the
-previous solution. ``adaptive_rho_interval`` is fixed so that runs are deterministic.
-Solve statistics: :func:`mpc_stats`.
+vehicles share its batch): the sparse matrices are built once per memory (:class:`MpcMemory`,
+owned by the navigation pipeline that uses it: one per pipeline, built for its nominal
+control period), and each solve only updates q, l, u and the values of A, warm-started
+from the previous solution. The speed-dependent cost matrices are kept in a small LRU
+cache (:data:`P_CACHE_SIZE` speeds), so a changing speed or a jittering control period
+never grows memory. ``adaptive_rho_interval`` is fixed so that runs are deterministic.
+Solve statistics: ``MpcMemory.stats`` (and :func:`mpc_stats`, the sum over this process).
 """
 
 from __future__ import annotations
 
 import time
-import weakref
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
@@ -67,19 +70,33 @@ class MpcGains:
     max_iter: int = 4000
 
 
-_STATS: dict[str, float] = {"solves": 0, "failures": 0, "solve_s": 0.0, "wall_s": 0.0}
+#: speeds whose cost matrix a memory keeps (least recently used ones are dropped)
+P_CACHE_SIZE = 16
+
+# process totals (counters only, no per-vehicle state): what mpc_stats() reports
+_TOTALS: dict[str, float] = {"solves": 0, "failures": 0, "solve_s": 0.0, "wall_s": 0.0}
+
+
+def _zero_stats() -> dict[str, float]:
+    return {"solves": 0, "failures": 0, "solve_s": 0.0, "wall_s": 0.0}
+
+
+def summarize_stats(s: dict[str, float]) -> dict[str, float]:
+    """``s`` (solves, failures, solve_s, wall_s) with the means per solve [us] added."""
+    out = dict(s)
+    n = max(out["solves"], 1)
+    out["mean_solve_us"] = 1e6 * out["solve_s"] / n
+    out["mean_wall_us"] = 1e6 * out["wall_s"] / n
+    return out
 
 
 def mpc_stats(reset: bool = False) -> dict[str, float]:
     """Solve counts and times in this process: solves, failures (fallback to the
     feed-forward), total OSQP solve time and total wall time of the updates and solves [s],
     and their means per solve [us]."""
-    s = dict(_STATS)
-    n = max(s["solves"], 1)
-    s["mean_solve_us"] = 1e6 * s["solve_s"] / n
-    s["mean_wall_us"] = 1e6 * s["wall_s"] / n
+    s = summarize_stats(_TOTALS)
     if reset:
-        _STATS.update(solves=0, failures=0, solve_s=0.0, wall_s=0.0)
+        _TOTALS.update(_zero_stats())
     return s
 
 
@@ -133,13 +150,19 @@ def _terminal(v: float, g: MpcGains, a: float, b: float) -> Array:
         return 10.0 * Q
 
 
-class _MpcBank:
-    """N vehicles' OSQP problems for one (path, gains, N)."""
+class MpcMemory:
+    """N vehicles' OSQP problems, warm starts and linearisation points for one gains set.
+
+    ``dt`` is the nominal control period [s] (the one-period latency in the lag model);
+    the rate limit of the first move uses the actual time since the last command.
+    """
 
     def __init__(self, g: MpcGains, n_veh: int, dt: float, tau: float):
         import scipy.sparse as sp
 
         self.g, self.N, self.dt = g, n_veh, dt
+        self.stats = _zero_stats()
+        self._reported = _zero_stats()
         H, T = g.horizon, g.stage_dt
         L = self.L = _Layout(H)
         tau_e = tau + dt
@@ -196,12 +219,14 @@ class _MpcBank:
         self.solvers: list[Any] = [None] * n_veh
         self.v_set: Array = np.full(n_veh, np.nan)
         self.prev_theta: Array = np.zeros((n_veh, H))
-        self._P_cache: dict[float, Any] = {}
+        self._P_cache: OrderedDict[float, Any] = OrderedDict()
 
     # ---------------------------------------------------------------- matrices
     def _P(self, v: float) -> Any:
         key = round(float(v), 6)
-        if key not in self._P_cache:
+        if key in self._P_cache:
+            self._P_cache.move_to_end(key)
+        else:
             g, L, H, T = self.g, self.L, self.g.horizon, self.g.stage_dt
             Pd = np.zeros((L.n, L.n))
             for k in range(1, H):
@@ -226,6 +251,8 @@ class _MpcBank:
             up = np.triu(pattern)
             r, c = np.nonzero(up)
             self._P_cache[key] = self._sp.csc_matrix((Pd[r, c], (r, c)), shape=Pd.shape)
+            while len(self._P_cache) > P_CACHE_SIZE:
+                self._P_cache.popitem(last=False)
         return self._P_cache[key]
 
     def _A_data(self, v: Array, kappa: Array, cbar: Array) -> Array:
@@ -263,7 +290,7 @@ class _MpcBank:
         rhs[:, 0::3] = T * v[:, None] * (sb - ebar * cb)
         rhs[:, 0] += ey0 + 0.5 * T * v * cb[:, 0] * eth0
         w_max = np.minimum(lim.max_yaw_rate, v * np.tan(lim.max_steer) / veh.wheelbase_eq)
-        du0 = lim.max_yaw_accel * self.dt
+        du0 = lim.max_yaw_accel * float(inp.dt)
         du = lim.max_yaw_accel * T
         ones = np.ones((n, H))
         lo = np.concatenate(
@@ -292,17 +319,20 @@ class _MpcBank:
                 s.update(q=q[i], l=lo[i], u=hi[i], Ax=Ax[i])
             res = _solve(s)
             x = res.x
-            _STATS["solves"] += 1
-            _STATS["solve_s"] += float(getattr(res.info, "solve_time", 0.0) or 0.0)
+            self.stats["solves"] += 1
+            self.stats["solve_s"] += float(getattr(res.info, "solve_time", 0.0) or 0.0)
             if x is not None and _solved(res) and np.all(np.isfinite(x)):
                 out[i] = x[L.u0]
                 self.prev_theta[i, 0] = eth0[i]
                 self.prev_theta[i, 1:] = x[1 : 3 * (H - 1) : 3]
             else:
-                _STATS["failures"] += 1
+                self.stats["failures"] += 1
                 out[i] = float(np.clip(u_ff[i, 0], w_prev[i] - du0, w_prev[i] + du0))
                 self.solvers[i] = None
-        _STATS["wall_s"] += time.perf_counter() - t0
+        self.stats["wall_s"] += time.perf_counter() - t0
+        for k in _TOTALS:
+            _TOTALS[k] += self.stats[k] - self._reported[k]
+        self._reported = dict(self.stats)
         return out
 
     def _sp_A(self, Ax: Array) -> Any:
@@ -325,26 +355,19 @@ def _solved(res: Any) -> bool:
     return st.startswith("solved")
 
 
-# (path id) -> (weak reference to the path, {(gains, N, dt, tau): bank})
-_BANKS: dict[int, tuple[weakref.ref, dict[tuple, _MpcBank]]] = {}
+def _memory(gains: MpcGains, n: int, control_period: float, vehicle: Any, limits: Any) -> MpcMemory:
+    return MpcMemory(gains, n, float(control_period), float(vehicle.actuator_tau))
 
 
-def _bank(gains: MpcGains, inp: ControlInput) -> _MpcBank:
-    path = inp.path
-    pid = id(path)
-    entry = _BANKS.get(pid)
-    if entry is None or entry[0]() is not path:
-        entry = (weakref.ref(path, lambda _r, pid=pid: _BANKS.pop(pid, None)), {})
-        _BANKS[pid] = entry
-    n = int(np.shape(inp.v)[0])
-    key = (gains, n, float(inp.dt), float(inp.vehicle.actuator_tau), inp.limits)
-    banks = entry[1]
-    if key not in banks:
-        banks[key] = _MpcBank(gains, n, float(inp.dt), float(inp.vehicle.actuator_tau))
-    return banks[key]
-
-
-@register("mpc")
+@register("mpc", memory=_memory)
 def mpc(gains: MpcGains, inp: ControlInput) -> Array:
-    """Yaw-rate command [rad/s] of the LTV MPC (see the module docstring)."""
-    return _bank(gains, inp).command(inp)
+    """Yaw-rate command [rad/s] of the LTV MPC (see the module docstring).
+
+    ``inp.memory`` is the :class:`MpcMemory` of these vehicles (the pipeline's); without
+    one the call is stateless (a fresh memory, cold start).
+    """
+    mem = inp.memory
+    n = int(np.shape(inp.v)[0])
+    if mem is None or mem.N != n or mem.g != gains:
+        mem = _memory(gains, n, float(inp.dt), inp.vehicle, inp.limits)
+    return mem.command(inp)

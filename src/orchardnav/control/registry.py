@@ -4,6 +4,12 @@ A controller is a function ``fn(gains, ControlInput) -> omega_cmd (N,) [rad/s]``
 the yaw-rate magnitude and rate limits, which the caller applies uniformly). Register
 new ones with ``@register("name")``; a ``Method`` names its controller and carries its
 gains (a frozen dataclass), so the simulator and the runtime need no change.
+
+A controller with memory between calls (the MPC's solvers and warm starts) registers a
+factory too, ``@register("name", memory=factory)``; ``factory(gains, n, control_period,
+vehicle, limits)`` builds the memory of n vehicles, which the navigation pipeline owns
+(one per pipeline, never shared between pipelines) and passes back as
+``ControlInput.memory``. Nothing per vehicle lives in module globals.
 """
 
 from __future__ import annotations
@@ -36,23 +42,43 @@ class ControlInput(NamedTuple):
     v: Array  # (N,) speed command [m/s]
     sigma_lat: Array  # (N,) lateral std of the estimate [m]
     omega_prev: Array  # (N,) last yaw-rate command [rad/s]
-    dt: float  # control period [s]
+    dt: float  # time since the last command [s]
     vehicle: TrackedVehicleParams
     limits: CommandLimits
+    memory: Any = None  # the controller's own memory (see the module docstring), or None
 
 
 ControllerFn = Callable[[Any, ControlInput], Array]
+MemoryFactory = Callable[[Any, int, float, TrackedVehicleParams, CommandLimits], Any]
 CONTROLLERS: dict[str, ControllerFn] = {}
+MEMORY: dict[str, MemoryFactory] = {}
 
 
-def register(name: str) -> Callable[[ControllerFn], ControllerFn]:
-    """Decorator: make ``fn`` available as controller ``name``."""
+def register(
+    name: str, memory: MemoryFactory | None = None
+) -> Callable[[ControllerFn], ControllerFn]:
+    """Decorator: make ``fn`` available as controller ``name`` (with a memory factory)."""
 
     def deco(fn: ControllerFn) -> ControllerFn:
         CONTROLLERS[name] = fn
+        if memory is not None:
+            MEMORY[name] = memory
         return fn
 
     return deco
+
+
+def make_memory(
+    controller: str,
+    gains: Any,
+    n: int,
+    control_period: float,
+    vehicle: TrackedVehicleParams,
+    limits: CommandLimits,
+) -> Any:
+    """A fresh memory for n vehicles of ``controller`` (None for memoryless controllers)."""
+    factory = MEMORY.get(controller)
+    return None if factory is None else factory(gains, n, control_period, vehicle, limits)
 
 
 def _steer_to_yaw_rate(delta: Array, inp: ControlInput) -> Array:

@@ -3,7 +3,9 @@
 Any set of models with f, F, Q plugs in (``Model``); the measurement model gives h, H.
 Shapes: ``x`` (N, r, n), ``P`` (N, r, n, n), ``mu`` (N, r) for N filters (trials) of
 r models each. The Markov transition matrix is row-stochastic with
-``Pi[i, j] = P(model i -> model j)`` per prediction step.
+``Pi[i, j] = P(model i -> model j)`` over one prediction step: either one fixed matrix
+(the textbook form, one step = one sample) or a function of the prediction interval dt,
+so that mode dynamics do not depend on the input rate (:class:`MarkovRates`).
 
 Angle components (``angle_mask``) are mixed and combined in a local chart about a
 reference model: x_ref + sum_i w_i wrap(x_i - x_ref), which is the exact Gaussian
@@ -14,7 +16,7 @@ Likelihoods are combined in log space; mode probabilities are floored at
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -155,12 +157,80 @@ class UpdateInfo(NamedTuple):
     used_mask: Array  # (N, m) components actually used
 
 
+def _check_transition(Pi: Array, r: int) -> Array:
+    Pi = np.asarray(Pi, dtype=float)
+    if Pi.shape != (r, r):
+        raise ValueError(f"transition matrix must be {r}x{r}, got {Pi.shape}")
+    if np.any(Pi < 0) or not np.allclose(Pi.sum(axis=1), 1.0):
+        raise ValueError("transition matrix rows must be probabilities summing to 1")
+    return Pi
+
+
+class MarkovRates:
+    """A continuous-time Markov chain over r modes, from the mean dwell time of each.
+
+    Mode i is left at rate 1 / tau_i, evenly towards the other modes (generator
+    ``G[i, i] = -1/tau_i``, ``G[i, j] = 1 / (tau_i (r - 1))``). :meth:`matrix` gives the
+    exact transition matrix over an interval, ``Pi(dt) = expm(G dt)``, row-stochastic with
+    ``Pi[i, j] = P(i -> j)``; ``Pi(a) @ Pi(b) = Pi(a + b)``, so the mode dynamics are the
+    same whether a second is predicted in 20 steps or in 50.
+
+    ``G`` is similar to a symmetric matrix (``S^-1 G S`` with ``S = diag(sqrt(a))``,
+    ``a_i = 1 / (tau_i (r - 1))``), so its eigen-decomposition is real and computed once;
+    each ``matrix(dt)`` is then two small products.
+    """
+
+    def __init__(self, dwell_s: Sequence[float]) -> None:
+        tau = np.asarray(dwell_s, dtype=float)
+        if tau.ndim != 1 or tau.size < 1 or np.any(~(tau > 0)):
+            raise ValueError("dwell times must be positive seconds, one per mode")
+        self.dwell_s = tau
+        r = tau.size
+        self.n_modes = r
+        if r == 1:
+            return
+        a = 1.0 / (tau * (r - 1))
+        sq = np.sqrt(a)
+        sym = np.outer(sq, sq) - np.diag(r * a)  # S^-1 G S, G = a 1^T - diag(r a)
+        lam, W = np.linalg.eigh(sym)
+        self._lam = lam
+        self._left = sq[:, None] * W  # S W
+        self._right = W.T / sq[None, :]  # W^T S^-1
+        self._last: tuple[float, Array] | None = None
+
+    @property
+    def generator(self) -> Array:
+        """The rate matrix G [1/s] (rows sum to 0)."""
+        r = self.n_modes
+        if r == 1:
+            return np.zeros((1, 1))
+        a = 1.0 / (self.dwell_s * (r - 1))
+        return np.outer(a, np.ones(r)) - np.diag(r * a)
+
+    def matrix(self, dt: float) -> Array:
+        """Transition matrix over dt [s] (one-entry cache: the control period repeats)."""
+        if self.n_modes == 1:
+            return np.ones((1, 1))
+        dt = float(dt)
+        if self._last is not None and self._last[0] == dt:
+            return self._last[1]
+        Pi = (self._left * np.exp(self._lam * dt)[None, :]) @ self._right
+        Pi = np.clip(Pi, 0.0, None)
+        Pi /= Pi.sum(axis=1, keepdims=True)
+        self._last = (dt, Pi)
+        return Pi
+
+    __call__ = matrix
+
+
 class IMM:
     """Interacting multiple model filter over a ``ModelBank``.
 
     Args:
         bank: the r models (``ModelList`` for generic models).
-        transition: (r, r) row-stochastic, ``transition[i, j] = P(i -> j)`` per step.
+        transition: (r, r) row-stochastic, ``transition[i, j] = P(i -> j)`` per
+            prediction step whatever its length; or a function ``dt -> (r, r)`` giving
+            the matrix for the interval actually predicted (e.g. :class:`MarkovRates`).
         angle_mask: (n,) which state components are angles.
         mu_floor: lower bound of every mode probability (> 0 keeps models alive).
     """
@@ -168,20 +238,28 @@ class IMM:
     def __init__(
         self,
         bank: ModelBank,
-        transition: Array,
+        transition: Array | Callable[[float], Array],
         angle_mask: Array | None = None,
         mu_floor: float = 1e-6,
     ) -> None:
-        Pi = np.asarray(transition, dtype=float)
         r = bank.n_models
-        if Pi.shape != (r, r):
-            raise ValueError(f"transition matrix must be {r}x{r}, got {Pi.shape}")
-        if np.any(Pi < 0) or not np.allclose(Pi.sum(axis=1), 1.0):
-            raise ValueError("transition matrix rows must be probabilities summing to 1")
+        if callable(transition):
+            _check_transition(transition(1.0), r)
+            self._transition: Callable[[float], Array] | None = transition
+            self.Pi: Array | None = None
+        else:
+            self._transition = None
+            self.Pi = _check_transition(transition, r)
         self.bank = bank
-        self.Pi = Pi
         self.angle_mask = None if angle_mask is None else np.asarray(angle_mask, dtype=bool)
         self.mu_floor = float(mu_floor)
+
+    def transition(self, dt: float) -> Array:
+        """The transition matrix used for a prediction over dt [s]."""
+        if self._transition is None:
+            assert self.Pi is not None
+            return self.Pi
+        return self._transition(dt)
 
     @property
     def n_models(self) -> int:
@@ -205,7 +283,7 @@ class IMM:
         if self.n_models == 1:
             x0, P0, c = state.x, state.P, state.mu
         else:
-            x0, P0, c = mix(state, self.Pi, self.angle_mask)
+            x0, P0, c = mix(state, self.transition(dt), self.angle_mask)
         xp, F, Q = self.bank.predict_all(x0, u, dt)
         xp = _wrap_state(xp, self.angle_mask)
         Pp = kalman.predict_covariance(P0, F, Q)

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav.estimation.gating import chi2_threshold, gate
-from orchardnav.estimation.imm import IMM, IMMState, LinearMeasurement, combine
+from orchardnav.estimation.imm import IMM, IMMState, LinearMeasurement, MarkovRates, combine
 from orchardnav.estimation.kalman import innovation
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.sensors.fix import FixType
@@ -175,15 +175,9 @@ def lateral_std(P: Array, heading: Array) -> Array:
 
 
 def transition_from_sojourn(sojourn_s: tuple[float, ...], dt: float) -> Array:
-    """Row-stochastic Pi[i, j] = P(i -> j) per step dt: stay with exp(-dt/tau_i), leave evenly."""
-    tau = np.asarray(sojourn_s, dtype=float)
-    r = tau.size
-    if r == 1:
-        return np.ones((1, 1))
-    stay = np.exp(-dt / tau)
-    Pi = np.repeat(((1.0 - stay) / (r - 1))[:, None], r, axis=1)
-    Pi[np.arange(r), np.arange(r)] = stay
-    return Pi
+    """Row-stochastic Pi[i, j] = P(i -> j) over dt [s] of the Markov chain with mean dwell
+    times ``sojourn_s`` [s], leaving each mode evenly (:class:`MarkovRates`)."""
+    return MarkovRates(sojourn_s).matrix(dt)
 
 
 class EstimatorState(NamedTuple):
@@ -214,15 +208,15 @@ class PoseEstimator:
     Pure in use: every method takes a state and returns a new one.
     """
 
-    def __init__(self, config: EstimatorConfig, vehicle: TrackedVehicleParams, dt: float):
+    def __init__(self, config: EstimatorConfig, vehicle: TrackedVehicleParams):
         if len(config.sojourn_s) != len(config.hypotheses):
             raise ValueError("sojourn_s needs one entry per hypothesis")
         self.config = config
         self.vehicle = vehicle
         self.bank = TrackedModelBank(config.hypotheses, vehicle)
-        self.imm = IMM(
-            self.bank, transition_from_sojourn(config.sojourn_s, dt), ANGLE_MASK, config.mu_floor
-        )
+        # the transition matrix is formed for each prediction interval from the dwell times
+        self.rates = MarkovRates(config.sojourn_s)
+        self.imm = IMM(self.bank, self.rates.matrix, ANGLE_MASK, config.mu_floor)
         self.meas = LinearMeasurement(np.eye(3), ANGLE_MASK)
         g = config.gate_prob
         self._gate = None if g is None else (chi2_threshold(g, 2), chi2_threshold(g, 1))
@@ -333,6 +327,3 @@ class PoseEstimator:
     def slip(self, state: EstimatorState, u: Array) -> Array:
         """Mode-weighted slip estimate [i_l, i_r, alpha] (N, 3) for inputs u (N, 2)."""
         return np.einsum("nr,nrk->nk", state.imm.mu, self.bank.eta(u))
-
-
-FIX_NAMES = [f.key for f in FixType]

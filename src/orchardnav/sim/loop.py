@@ -1,9 +1,17 @@
-"""The closed loop: world at 100 Hz, encoders/prediction/control at 20 Hz, GNSS at 10 Hz.
+"""The closed loop: the simulated vehicle (world at 100 Hz, encoders at 20 Hz, GNSS at 10 Hz)
+driven by the navigation pipeline the vehicle runs.
 
-All methods and trials step together as one batch (index b = method * N + trial), so
-the world, the sensors and the path projections are computed once per step for all of
-them, while each method's estimator and controller act on its own slice. Trial n of
-every method draws from the same generator (seed + n): common random numbers.
+The simulator is a vehicle: each control period the world and its sensors produce exactly
+what a vehicle's drivers deliver — encoder readings, GNSS epochs (position, heading, fix
+type, the receiver's accuracy) — and one :class:`~orchardnav.navigation.pipeline.
+NavigationPipeline` per method consumes them (encoders, then GNSS, then the command, as
+on the vehicle) and returns the sprocket commands that drive the world, with one control
+period of latency. Everything the navigator receives and sends is recorded for the trials
+asked for (:class:`TrialSeries`), enough to replay it bit for bit (``run --bag``).
+
+All trials of all methods step together as one batch for the world (index b = method * N
++ trial), so the world and the sensors are computed once per step for all of them; trial
+n of every method draws from the same generator (seed + n): common random numbers.
 """
 
 from __future__ import annotations
@@ -15,59 +23,71 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from orchardnav.control.registry import ControlInput, yaw_rate_command
-from orchardnav.control.tracks import curvature_speed_limit, limit_yaw_rate, sprocket_speeds
-from orchardnav.estimation.tracked import PoseEstimator, lateral_std
 from orchardnav.evaluation.stats import AbsErrorAccumulator
+from orchardnav.navigation.methods import Method
+from orchardnav.navigation.pipeline import CommandBatch, NavigationPipeline, PipelineParams
 from orchardnav.paths.path import Path, Projection
 from orchardnav.safety import integrity as ig
 from orchardnav.sensors import encoders as enc
 from orchardnav.sensors import gnss as gn
 from orchardnav.sensors.fix import FixType
 from orchardnav.sim.build import build_path
-from orchardnav.sim.methods import Method
 from orchardnav.sim.scenario import Scenario
 from orchardnav.world import truth
 from orchardnav.world.noise import TrialNoise
 
 Array = NDArray[np.float64]
 
-#: channels of a recorded time series, in order
+#: channels of a recorded time series, in order (one row per control period)
 SERIES_CHANNELS = (
     "t",
+    # the truth
     "x",
     "y",
     "theta",
-    "x_est",
-    "y_est",
-    "theta_est",
-    "sigma_lat",
     "s",
     "e_y",
     "e_theta",
-    "e_y_est",
-    "omega_cmd",
-    "u_left",
-    "u_right",
     "slip_left",
     "slip_right",
     "slip_angle",
-    "slip_left_est",
-    "slip_right_est",
-    "slip_angle_est",
+    # what the navigator received: encoder reading, GNSS epoch (fix -1: none this period)
+    "enc_left",
+    "enc_right",
     "fix",
     "z_x",
     "z_y",
     "z_theta",
-    "e_y_measured",
-    "active",
+    "h_acc",
+    "heading_acc",
+    # what it computed and sent
+    "x_est",
+    "y_est",
+    "theta_est",
     "cov_xx",
     "cov_xy",
     "cov_yy",
+    "cov_xth",
+    "cov_yth",
     "cov_thth",
+    "sigma_lat",
+    "e_y_est",
+    "e_theta_est",
+    "s_est",
+    "omega_cmd",
+    "v_cmd",
+    "u_left",
+    "u_right",
+    "slip_left_est",
+    "slip_right_est",
+    "slip_angle_est",
+    "status",
+    "reason",
     "nis",
     "nis_dof",
-    "status",
+    # the field test's view: the lateral error of the fix
+    "e_y_measured",
+    "active",
 )
 
 
@@ -83,10 +103,10 @@ class TrialSeries:
     mode_probs: Array  # (K, r)
 
     def to_csv(self, path: str) -> None:
-        """Write every channel and the mode probabilities as one CSV file."""
+        """Write every channel and the mode probabilities as one CSV file (full precision)."""
         cols = list(self.data) + [f"mu_{n}" for n in self.mode_names]
         mat = np.column_stack([self.data[c] for c in self.data] + [self.mode_probs])
-        np.savetxt(path, mat, delimiter=",", header=",".join(cols), comments="", fmt="%.6g")
+        np.savetxt(path, mat, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
 
 
 @dataclass
@@ -96,6 +116,7 @@ class MethodRun:
     method: Method
     trials: list[dict[str, Any]]
     series: dict[int, TrialSeries] = field(default_factory=dict)
+    controller_stats: dict[str, float] | None = None
 
 
 @dataclass
@@ -109,6 +130,147 @@ class LoopResult:
     radius_violations: list[tuple[float, float, float]]
 
 
+def pipeline_params(scenario: Scenario) -> PipelineParams:
+    """The navigation pipeline's parameters for a scenario (speed and control period)."""
+    return PipelineParams(speed=scenario.speed, control_period=1.0 / scenario.sim.control_hz)
+
+
+def make_pipeline(scenario: Scenario, method: Method, path: Path, n: int) -> NavigationPipeline:
+    """The pipeline of ``method`` for n vehicles, configured as the scenario's navigator."""
+    return NavigationPipeline(
+        method,
+        path,
+        n,
+        vehicle=scenario.vehicle,
+        limits=scenario.limits,
+        integrity=scenario.integrity,
+        params=pipeline_params(scenario),
+    )
+
+
+class _Vehicles:
+    """The simulated vehicles of a run: world, terrain and sensors for B = M x N trials."""
+
+    def __init__(self, scenario: Scenario, path: Path, seeds: list[int], n_methods: int):
+        sim = scenario.sim
+        self.sc = scenario
+        self.dt = 1.0 / sim.control_hz
+        self.n_sub = round(sim.world_hz / sim.control_hz)
+        self.gnss_every = round(sim.control_hz / scenario.gnss.rate_hz)
+        self.M, self.N = n_methods, len(seeds)
+        self.terrain = truth.Terrain(scenario.terrain, scenario.canopy)
+        n_norm = truth.N_NORMAL + enc.N_NORMAL + gn.N_NORMAL
+        self.noise = TrialNoise(seeds, n_normal=n_norm, n_uniform=gn.N_UNIFORM)
+        init_n = self.noise.initial(3 + gn.N_INITIAL)
+        init_u = self.noise.initial_uniform(1 + self.terrain.n_patches)
+        ini = scenario.initial
+        x0, y0, h0, _ = path.sample(np.zeros(self.N))
+        lat = ini.lateral_offset + ini.sigma_lateral * init_n[:, 0]
+        pose0 = np.stack(
+            [
+                x0 - lat * np.sin(h0),
+                y0 + lat * np.cos(h0),
+                h0 + ini.heading_offset + ini.sigma_heading * init_n[:, 1],
+            ],
+            axis=-1,
+        )
+        firm, patch = self.terrain.draw_trial(init_u)
+        self.world = truth.init_world(self.tile(pose0), self.tile(firm), self.tile(patch))
+        self.gstate = gn.init_state(scenario.gnss, self.tile(init_n[:, 3 : 3 + gn.N_INITIAL]))
+        lat_steps = round(scenario.gnss.latency / self.dt)
+        self.history = [self.world.pose.copy()] * (lat_steps + 1)
+        self.phi_prev = self.world.phi.copy()
+        self.u_enc: Array | None = None
+        self.pending = np.zeros((self.B, 2))  # command of the last period (one period latency)
+        self.slip = np.zeros((self.B, 3))
+
+    @property
+    def B(self) -> int:
+        return self.M * self.N
+
+    def tile(self, a: Array) -> Array:
+        return np.concatenate([a] * self.M, axis=0)
+
+    def sense(self, k: int) -> tuple[float, Array, gn.GnssBatch | None, Array]:
+        """The sensor outputs of control period k: time, encoder readings (B, 2), the GNSS
+        epoch (or None) and the world normals for the period's integration."""
+        t = k * self.dt
+        normals, uniforms = self.noise.step()
+        normals, uniforms = self.tile(normals), self.tile(uniforms)
+        nw = normals[:, : truth.N_NORMAL]
+        ne = normals[:, truth.N_NORMAL : truth.N_NORMAL + enc.N_NORMAL]
+        ng = normals[:, truth.N_NORMAL + enc.N_NORMAL :]
+        w = self.world
+        self.u_enc = enc.encoder_speeds(
+            w.phi, self.phi_prev, self.dt, ne, self.sc.encoders, t=t, last=self.u_enc
+        )
+        self.phi_prev = w.phi.copy()
+        batch = None
+        if k % self.gnss_every == 0:
+            meas_pose = self.history[0]
+            dens = self.terrain.density(meas_pose[:, 0], meas_pose[:, 1])
+            self.gstate, batch = gn.gnss_epoch(
+                self.gstate, meas_pose, dens, t, ng, uniforms, self.sc.gnss
+            )
+        return t, self.u_enc, batch, nw
+
+    def drive(self, u_cmd: Array, nw: Array) -> None:
+        """Apply last period's command, integrate one period; this period's is pending."""
+        self.world, self.slip = truth.advance(
+            self.world, self.pending, self.dt, self.n_sub, nw, self.terrain, self.sc.vehicle
+        )
+        self.pending = u_cmd
+        self.history = [*self.history[1:], self.world.pose.copy()]
+
+
+class _Recorder:
+    """Series of the trials asked for (all methods), one row per control period."""
+
+    def __init__(self, record: set[int], M: int, N: int, pipes: list[NavigationPipeline]):
+        self.idx = sorted(record)
+        self.b = np.array([m * N + i for m in range(M) for i in self.idx], dtype=int)
+        self.rows: dict[str, list[Array]] = {c: [] for c in SERIES_CHANNELS}
+        self.mu: list[list[Array]] = [[] for _ in range(M)]
+        self.pipes, self.N = pipes, N
+
+    def __bool__(self) -> bool:
+        return bool(self.b.size)
+
+    def add(self, row: dict[str, Array]) -> None:
+        for c in SERIES_CHANNELS:
+            self.rows[c].append(np.asarray(row[c])[self.b].copy())
+        for i, p in enumerate(self.pipes):
+            self.mu[i].append(p.mode_probabilities()[self.idx].copy())
+
+    def set_slip(self, slip: Array) -> None:
+        for j, c in enumerate(("slip_left", "slip_right", "slip_angle")):
+            self.rows[c][-1] = slip[self.b, j]
+
+    def series(self, i: int, m: Method, seeds: list[int]) -> dict[int, TrialSeries]:
+        out = {}
+        for j, n in enumerate(self.idx):
+            col = i * len(self.idx) + j
+            data = {c: np.array([r[col] for r in self.rows[c]]) for c in SERIES_CHANNELS}
+            mu = np.array([r[j] for r in self.mu[i]])
+            # up to the trial's own end, so that a series does not depend on its batch
+            act = np.flatnonzero(data["active"] > 0)
+            stop = act[-1] + 1 if act.size else 0
+            data = {c: v[:stop] for c, v in data.items()}
+            names = self.pipes[i].model_names
+            out[n] = TrialSeries(m.name, n, int(seeds[n]), data, names, mu[:stop])
+        return out
+
+
+def _n_steps(scenario: Scenario, path: Path) -> int:
+    sim = scenario.sim
+    dt = 1.0 / sim.control_hz
+    if sim.duration > 0:
+        t_end = sim.duration
+    else:
+        t_end = min(sim.max_time, 1.5 * path.length / scenario.speed + 30.0)
+    return round(t_end / dt)
+
+
 def run_closed_loop(
     scenario: Scenario,
     methods: list[Method],
@@ -118,338 +280,100 @@ def run_closed_loop(
 ) -> LoopResult:
     """Run every method on every seed; record time series for trial indices in ``record``."""
     path = build_path(scenario.route, scenario.source_dir)
-    sim = scenario.sim
-    dt = 1.0 / sim.control_hz
-    n_sub = round(sim.world_hz / sim.control_hz)
-    gnss_every = round(sim.control_hz / scenario.gnss.rate_hz)
-    v_ref = scenario.speed
-    length = path.length
-    if sim.duration > 0:
-        t_end = sim.duration
-    else:
-        t_end = min(sim.max_time, 1.5 * length / v_ref + 30.0)
-    n_steps = round(t_end / dt)
+    n_steps = _n_steps(scenario, path)
     M, N = len(methods), len(seeds)
-    B = M * N
-    record = set() if record is None else {i for i in record if 0 <= i < N}
-    veh, lim = scenario.vehicle, scenario.limits
-    terrain = truth.Terrain(scenario.terrain, scenario.canopy)
-
-    def tile(a: Array) -> Array:
-        return np.concatenate([a] * M, axis=0)
-
-    n_norm = truth.N_NORMAL + enc.N_NORMAL + gn.N_NORMAL
-    noise = TrialNoise(seeds, n_normal=n_norm, n_uniform=gn.N_UNIFORM)
-    init_n = noise.initial(3 + gn.N_INITIAL)
-    init_u = noise.initial_uniform(1 + terrain.n_patches)
-    ini = scenario.initial
-    x0, y0, h0, _ = path.sample(np.zeros(N))
-    lat = ini.lateral_offset + ini.sigma_lateral * init_n[:, 0]
-    pose0 = np.stack(
-        [
-            x0 - lat * np.sin(h0),
-            y0 + lat * np.cos(h0),
-            h0 + ini.heading_offset + ini.sigma_heading * init_n[:, 1],
-        ],
-        axis=-1,
-    )
-    firm, patch = terrain.draw_trial(init_u)
-    world = truth.init_world(tile(pose0), tile(firm), tile(patch))
-    gstate = gn.init_state(scenario.gnss, tile(init_n[:, 3 : 3 + gn.N_INITIAL]))
-    lat_steps = round(scenario.gnss.latency / dt)
-    history = [world.pose.copy()] * (lat_steps + 1)
-
+    veh = _Vehicles(scenario, path, list(seeds), M)
+    B, dt = veh.B, veh.dt
+    pipes = [make_pipeline(scenario, m, path, N) for m in methods]
     slices = [slice(i * N, (i + 1) * N) for i in range(M)]
-    # consecutive methods with the same estimator share one batched estimator
-    groups: list[tuple[PoseEstimator, slice, list[int]]] = []
-    for i, m in enumerate(methods):
-        if groups and methods[groups[-1][2][-1]].estimator == m.estimator:
-            est, sl, idx = groups[-1]
-            groups[-1] = (est, slice(sl.start, slices[i].stop), [*idx, i])
-        else:
-            groups.append((PoseEstimator(m.estimator, veh, dt), slices[i], [i]))
-    states: list[Any] = [None] * len(groups)
-    est_of = {i: g[0] for g in groups for i in g[2]}
+    rec = _Recorder({i for i in (record or set()) if 0 <= i < N}, M, N, pipes)
 
-    s_true = np.zeros(B)
-    s_est = np.zeros(B)
-    omega_prev = np.zeros(B)
-    pending = np.zeros((B, 2))  # command issued last period (one period of latency)
-    u_cmd_last = np.zeros((B, 2))
+    length = path.length
     active = np.ones(B, dtype=bool)
-    phi_prev = world.phi.copy()
+    s_true = np.zeros(B)
     acc = {k: AbsErrorAccumulator(B) for k in ("ey", "eth", "ey_m", "eth_m")}
-    counts = {
-        k: np.zeros(B)
-        for k in (
-            "rejected_position",
-            "rejected_heading",
-            "invalid",
-            "gnss_epochs",
-            "implausible_encoder",
-        )
-    }
+    gnss_epochs = np.zeros(B)
     fix_counts = np.zeros((B, 5))
-    # encoder plausibility: readings are checked against the drive model's response to the
-    # commands (a stuck, zero or spiking encoder is replaced by that model, and counted)
-    u_enc: Array | None = None
-    u_exp_mean = world.omega.copy()
-    u_exp_end = world.omega.copy()
-    enc_tol = np.concatenate(
-        [
-            np.full(
-                N,
-                np.inf if m.estimator.encoder_tolerance is None else m.estimator.encoder_tolerance,
-            )
-            for m in methods
-        ]
-    )
-    rec_idx = sorted(record)
-    rec_b = np.array([m * N + i for m in range(M) for i in rec_idx], dtype=int)
-    rec: dict[str, list[Array]] = {c: [] for c in SERIES_CHANNELS}
-    rec_mu: list[list[Array]] = [[] for _ in range(M)]
-    r_max = max(g[0].imm.n_models for g in groups)
-    mu_all = np.zeros((B, r_max))
-    x_hat = np.zeros((B, 3))
-    P_hat = np.zeros((B, 3, 3))
-    slip_hat = np.zeros((B, 3))
     finished_at = np.full(B, np.nan)
-    integ = ig.init_integrity(B)
-    fix_used = np.zeros(B, dtype=bool)
     departed = np.zeros(B, dtype=bool)
+    prev_status = np.zeros(B, dtype=np.int64)
     safety = {k: np.zeros(B) for k in ("departures", "stops", "slow_s", "stop_s")}
+    t = 0.0
 
     for k in range(n_steps):
-        t = k * dt
-        normals, uniforms = noise.step()
-        normals = tile(normals)
-        uniforms = tile(uniforms)
-        nw = normals[:, : truth.N_NORMAL]
-        ne = normals[:, truth.N_NORMAL : truth.N_NORMAL + enc.N_NORMAL]
-        ng = normals[:, truth.N_NORMAL + enc.N_NORMAL :]
-
-        # --- sensors
-        u_enc = enc.encoder_speeds(world.phi, phi_prev, dt, ne, scenario.encoders, t=t, last=u_enc)
-        phi_prev = world.phi.copy()
-        u_in, enc_bad = enc.check_speeds(u_enc, u_exp_mean, enc_tol)
-        counts["implausible_encoder"] += active & np.any(enc_bad, axis=1)
-        gnss_now = k % gnss_every == 0
-        batch = None
-        if gnss_now:
-            meas_pose = history[0]
-            dens = terrain.density(meas_pose[:, 0], meas_pose[:, 1])
-            gstate, batch = gn.gnss_epoch(gstate, meas_pose, dens, t, ng, uniforms, scenario.gnss)
-            counts["gnss_epochs"] += active
+        t, u_enc, batch, nw = veh.sense(k)
+        if batch is not None:
+            gnss_epochs += active
             fix_counts[np.arange(B), np.clip(batch.fix, 0, 4)] += active
 
-        # --- estimation, per method
-        nis_now = np.full(B, np.nan)
-        fix_used[:] = False
-        nis_dof = np.zeros(B)
-        for g, (est, sl, _) in enumerate(groups):
-            n_g = sl.stop - sl.start
-            if states[g] is None:
-                z0 = batch.z[sl] if batch is not None else np.full((n_g, 3), np.nan)
-                xs, ys, hs, _ = path.sample(np.zeros(n_g))
-                start = np.stack([xs, ys, hs], axis=-1)
-                z0 = np.where(np.isfinite(z0), z0, start)
-                states[g] = est.init(z0, batch.fix[sl] if batch is not None else None)
-            else:
-                states[g] = est.predict(states[g], u_in[sl], dt)
-                if batch is not None:
-                    sub = gn.GnssBatch(*(a[sl] for a in batch))
-                    states[g], cnt = est.update(states[g], sub)
-                    counts["rejected_position"][sl] += cnt.rejected_position & active[sl]
-                    counts["rejected_heading"][sl] += cnt.rejected_heading & active[sl]
-                    counts["invalid"][sl] += cnt.invalid & active[sl]
-                    nis_now[sl] = cnt.nis
-                    fix_used[sl] = sub.position_present() & ~cnt.rejected_position & ~cnt.invalid
-                    nis_dof[sl] = cnt.dof
-            x_hat[sl], P_hat[sl] = est.fused(states[g])
-            mu_all[sl, : est.imm.n_models] = states[g].mu
-            slip_hat[sl] = est.slip(states[g], u_cmd_last[sl])
-
-        # --- one projection call for the estimate, the truth and (at epochs) the fix
-        qs = [x_hat, world.pose]
-        if batch is not None:
-            has = batch.position_present()
-            zq = np.where(np.isfinite(batch.z), batch.z, world.pose)
-            qs.append(zq)
-        q = np.concatenate(qs, axis=0)
-        sg = np.concatenate([s_est, s_true] + ([s_true] if batch is not None else []))
-        # progress per control period is <= 0.1 m at 2 m/s: a 3 m window suffices; the
-        # projection falls back to a global search for anything farther
-        pr = path.project(q[:, 0], q[:, 1], q[:, 2], s_guess=sg, window_back=1.0, window_ahead=2.0)
-        pe = Projection(*(a[:B] for a in pr))
-        pt = Projection(*(a[B : 2 * B] for a in pr))
-        s_est = pe.s
-        sig_lat = lateral_std(P_hat, pe.heading_p)
-        prev_status = integ.status
-        integ = ig.integrity_step(
-            integ, t, sig_lat, fix_used, pe.e_y, pe.e_theta, scenario.integrity
-        )
-        safety["stops"] += active & (integ.status == ig.STOP) & (prev_status != ig.STOP)
-        safety["slow_s"] += dt * (active & (integ.status == ig.SLOW))
-        safety["stop_s"] += dt * (active & (integ.status == ig.STOP))
-        v = np.where(active, v_ref * ig.speed_factor(integ.status, scenario.integrity), 0.0)
-        for m, sl in zip(methods, slices, strict=True):
-            if m.curvature_speed:
-                v[sl] = curvature_speed_limit(v[sl], path, pe.s[sl], lim.max_yaw_rate)
-        omega = np.zeros(B)
-        for m, sl in zip(methods, slices, strict=True):
-            inp = ControlInput(
-                x_hat[sl],
-                Projection(*(f[sl] for f in pe)),
-                path,
-                v[sl],
-                sig_lat[sl],
-                omega_prev[sl],
-                dt,
-                veh,
-                lim,
-            )
-            omega[sl] = yaw_rate_command(m.controller, m.gains, inp)
-        omega = limit_yaw_rate(omega * (v > 0), omega_prev, dt, lim)
-        omega = np.where(active, omega, 0.0)
-        omega_prev = omega
-        comp = np.zeros((B, 3))
-        for m, sl in zip(methods, slices, strict=True):
-            if m.slip_compensation:
-                comp[sl] = slip_hat[sl]
-        u_cmd = sprocket_speeds(v, omega, veh, comp, lim)
-        u_cmd = np.where(active[:, None], u_cmd, 0.0)
-        u_cmd_last = u_cmd
+        # --- the navigators: encoders, GNSS, command (what a vehicle's node does)
+        outs: list[CommandBatch] = []
+        for pipe, sl in zip(pipes, slices, strict=True):
+            pipe.encoders(t, u_enc[sl], active[sl])
+            if batch is not None:
+                sub = gn.GnssBatch(*(a[sl] for a in batch))
+                pipe.gnss(t, sub._replace(arrived=sub.arrived & active[sl]))
+            outs.append(pipe.command(t, active[sl]))
+        u_cmd = np.concatenate([o.u for o in outs])
+        status = np.concatenate([o.status for o in outs])
+        at_end = np.concatenate([o.at_end for o in outs])
 
         # --- errors against the truth (and against the GNSS fix, what a field test sees)
+        qs = [veh.world.pose]
+        if batch is not None:
+            has = batch.position_present()
+            qs.append(np.where(np.isfinite(batch.z), batch.z, veh.world.pose))
+        q = np.concatenate(qs, axis=0)
+        sg = np.concatenate([s_true] * len(qs))
+        pr = path.project(q[:, 0], q[:, 1], q[:, 2], s_guess=sg, window_back=1.0, window_ahead=2.0)
+        pt = Projection(*(a[:B] for a in pr))
         s_true = pt.s
-        in_path = s_true < length - 1e-6
-        use = active & in_path
+        use = active & (s_true < length - 1e-6)
         acc["ey"].add(pt.e_y, use)
-        dep = use & (np.abs(pt.e_y) > 0.5) & (integ.status == ig.GO)
+        acc["eth"].add(pt.e_theta, use)
+        dep = use & (np.abs(pt.e_y) > 0.5) & (status == ig.GO)
         safety["departures"] += dep & ~departed
         departed = dep
-        acc["eth"].add(pt.e_theta, use)
+        stop_now = active & (status == ig.STOP) & ~at_end
+        safety["stops"] += stop_now & (prev_status != ig.STOP)
+        safety["slow_s"] += dt * (active & (status == ig.SLOW))
+        safety["stop_s"] += dt * stop_now
+        prev_status = np.where(active, status, prev_status)
         ey_m = np.full(B, np.nan)
         if batch is not None:
-            pm = Projection(*(a[2 * B :] for a in pr))
+            pm = Projection(*(a[B:] for a in pr))
             ey_m = np.where(has, pm.e_y, np.nan)
             acc["ey_m"].add(ey_m, use & has)
             acc["eth_m"].add(pm.e_theta, use & has & np.isfinite(batch.z[:, 2]))
 
-        if rec_b.size:
-            z = batch.z if batch is not None else np.full((B, 3), np.nan)
-            fx = batch.fix if batch is not None else np.full(B, -1)
-            row = dict(
-                t=np.full(B, t),
-                x=world.pose[:, 0],
-                y=world.pose[:, 1],
-                theta=world.pose[:, 2],
-                x_est=x_hat[:, 0],
-                y_est=x_hat[:, 1],
-                theta_est=x_hat[:, 2],
-                sigma_lat=sig_lat,
-                s=s_true,
-                e_y=pt.e_y,
-                e_theta=pt.e_theta,
-                e_y_est=pe.e_y,
-                omega_cmd=omega,
-                u_left=u_cmd[:, 0],
-                u_right=u_cmd[:, 1],
-                slip_left=np.zeros(B),
-                slip_right=np.zeros(B),
-                slip_angle=np.zeros(B),
-                slip_left_est=slip_hat[:, 0],
-                slip_right_est=slip_hat[:, 1],
-                slip_angle_est=slip_hat[:, 2],
-                fix=fx.astype(float),
-                z_x=z[:, 0],
-                z_y=z[:, 1],
-                z_theta=z[:, 2],
-                e_y_measured=ey_m,
-                active=active.astype(float),
-                cov_xx=P_hat[:, 0, 0],
-                cov_xy=P_hat[:, 0, 1],
-                cov_yy=P_hat[:, 1, 1],
-                cov_thth=P_hat[:, 2, 2],
-                nis=nis_now,
-                nis_dof=nis_dof,
-                status=integ.status.astype(float),
-            )
-            for c in SERIES_CHANNELS:
-                rec[c].append(np.asarray(row[c])[rec_b].copy())
-            for i in range(M):
-                r_i = est_of[i].imm.n_models
-                rec_mu[i].append(mu_all[slices[i]][rec_idx, :r_i].copy())
+        if rec:
+            rec.add(_row(t, veh, u_enc, batch, pipes, outs, pt, ey_m, active))
 
-        # --- end of the path: the estimate reached the end -> stop
-        done = active & (s_est >= length - 0.05)
+        # --- the end of the path: the estimate reached the end -> stopped, finished
+        done = active & at_end
         finished_at = np.where(done, t, finished_at)
         active = active & ~done
 
-        # --- world: apply last period's command, integrate one period
-        world, slip_true = truth.advance(world, pending, dt, n_sub, nw, terrain, veh)
-        u_exp_mean, u_exp_end = enc.expected_speeds(u_exp_end, pending, dt, n_sub, veh)
-        pending = u_cmd
-        if rec_b.size:
-            rec["slip_left"][-1] = slip_true[rec_b, 0]
-            rec["slip_right"][-1] = slip_true[rec_b, 1]
-            rec["slip_angle"][-1] = slip_true[rec_b, 2]
-        history = [*history[1:], world.pose.copy()]
+        veh.drive(u_cmd, nw)
+        if rec:
+            rec.set_slip(veh.slip)
         if progress is not None and k % 200 == 0:
             progress(k / n_steps)
         if not np.any(active):
             break
 
     runs: dict[str, MethodRun] = {}
-    for i, m in enumerate(methods):
-        trials = []
-        for n in range(N):
-            b = i * N + n
-            lat_s = acc["ey"].result(b)
-            head = acc["eth"].result(b)
-            trials.append(
-                dict(
-                    seed=int(seeds[n]),
-                    lateral=lat_s,
-                    heading={kk: head[kk] for kk in ("mean", "std", "max")},
-                    lateral_measured=acc["ey_m"].result(b),
-                    heading_measured={
-                        kk: acc["eth_m"].result(b)[kk] for kk in ("mean", "std", "max")
-                    },
-                    finished=bool(np.isfinite(finished_at[b])),
-                    time_s=float(finished_at[b]) if np.isfinite(finished_at[b]) else float(t),
-                    gnss=dict(
-                        epochs=int(counts["gnss_epochs"][b]),
-                        fix_types={FixType(f).key: int(fix_counts[b, f]) for f in range(5)},
-                    ),
-                    safety=dict(
-                        departures=int(safety["departures"][b]),
-                        stops=int(safety["stops"][b]),
-                        slow_s=float(safety["slow_s"][b]),
-                        stop_s=float(safety["stop_s"][b]),
-                    ),
-                    rejected=dict(
-                        position=int(counts["rejected_position"][b]),
-                        heading=int(counts["rejected_heading"][b]),
-                        invalid=int(counts["invalid"][b]),
-                        encoder=int(counts["implausible_encoder"][b]),
-                    ),
-                )
+    for i, (m, pipe) in enumerate(zip(methods, pipes, strict=True)):
+        trials = [
+            _trial(
+                i * N + n, n, seeds, acc, finished_at, t, gnss_epochs, fix_counts, safety,
+                pipe,
             )
-        run = MethodRun(m, trials)
-        if rec_b.size:
-            for j, n in enumerate(rec_idx):
-                col = i * len(rec_idx) + j
-                data = {c: np.array([r[col] for r in rec[c]]) for c in SERIES_CHANNELS}
-                mu = np.array([r[j] for r in rec_mu[i]])
-                # up to the trial's own end, so that a series does not depend on its batch
-                act = np.flatnonzero(data["active"] > 0)
-                stop = act[-1] + 1 if act.size else 0
-                data = {c: v[:stop] for c, v in data.items()}
-                mu = mu[:stop]
-                run.series[n] = TrialSeries(
-                    m.name, n, int(seeds[n]), data, est_of[i].model_names, mu
-                )
+            for n in range(N)
+        ]  # fmt: skip
+        run = MethodRun(m, trials, controller_stats=pipe.controller_stats())
+        if rec:
+            run.series = rec.series(i, m, list(seeds))
         runs[m.name] = run
     if progress is not None:
         progress(1.0)
@@ -459,3 +383,122 @@ def run_closed_loop(
         else []
     )
     return LoopResult(scenario, path, list(seeds), runs, viol)
+
+
+def _row(
+    t: float,
+    veh: _Vehicles,
+    u_enc: Array,
+    batch: gn.GnssBatch | None,
+    pipes: list[NavigationPipeline],
+    outs: list[CommandBatch],
+    pt: Projection,
+    ey_m: Array,
+    active: Array,
+) -> dict[str, Array]:
+    """One recorded row for all B vehicles."""
+    B = veh.B
+    nan = np.full(B, np.nan)
+    x_hat = np.concatenate([p.fused()[0] for p in pipes])
+    P_hat = np.concatenate([p.fused()[1] for p in pipes])
+    slip_hat = np.concatenate([p.slip() for p in pipes])
+    cat = np.concatenate
+    if batch is not None:
+        z, fx = batch.z, np.where(batch.arrived, batch.fix, -1)
+        h_acc, hd_acc = batch.h_acc, batch.heading_acc
+        nis = cat([p.last_nis for p in pipes])
+        dof = cat([p.last_dof for p in pipes])
+    else:
+        z, fx, h_acc, hd_acc = np.full((B, 3), np.nan), np.full(B, -1), nan, nan
+        nis, dof = nan, np.zeros(B)
+    w = veh.world.pose
+    return dict(
+        t=np.full(B, t),
+        x=w[:, 0],
+        y=w[:, 1],
+        theta=w[:, 2],
+        s=pt.s,
+        e_y=pt.e_y,
+        e_theta=pt.e_theta,
+        slip_left=nan,
+        slip_right=nan,
+        slip_angle=nan,
+        enc_left=u_enc[:, 0],
+        enc_right=u_enc[:, 1],
+        fix=fx.astype(float),
+        z_x=z[:, 0],
+        z_y=z[:, 1],
+        z_theta=z[:, 2],
+        h_acc=h_acc,
+        heading_acc=hd_acc,
+        x_est=x_hat[:, 0],
+        y_est=x_hat[:, 1],
+        theta_est=x_hat[:, 2],
+        cov_xx=P_hat[:, 0, 0],
+        cov_xy=P_hat[:, 0, 1],
+        cov_yy=P_hat[:, 1, 1],
+        cov_xth=P_hat[:, 0, 2],
+        cov_yth=P_hat[:, 1, 2],
+        cov_thth=P_hat[:, 2, 2],
+        sigma_lat=cat([o.sigma_lat for o in outs]),
+        e_y_est=cat([o.proj.e_y for o in outs]),
+        e_theta_est=cat([o.proj.e_theta for o in outs]),
+        s_est=cat([o.proj.s for o in outs]),
+        omega_cmd=cat([o.omega for o in outs]),
+        v_cmd=cat([o.v for o in outs]),
+        u_left=cat([o.u[:, 0] for o in outs]),
+        u_right=cat([o.u[:, 1] for o in outs]),
+        slip_left_est=slip_hat[:, 0],
+        slip_right_est=slip_hat[:, 1],
+        slip_angle_est=slip_hat[:, 2],
+        status=cat([o.status for o in outs]).astype(float),
+        reason=cat([o.reason for o in outs]).astype(float),
+        nis=nis,
+        nis_dof=dof,
+        e_y_measured=ey_m,
+        active=active.astype(float),
+    )
+
+
+def _trial(
+    b: int,
+    n: int,
+    seeds: list[int],
+    acc: dict[str, AbsErrorAccumulator],
+    finished_at: Array,
+    t_last: float,
+    gnss_epochs: Array,
+    fix_counts: Array,
+    safety: dict[str, Array],
+    pipe: NavigationPipeline,
+) -> dict[str, Any]:
+    """The statistics of trial n (batch index b) of one method."""
+    head = acc["eth"].result(b)
+    head_m = acc["eth_m"].result(b)
+    c = {k: int(v[n]) for k, v in pipe.counters.items()}
+    fin = bool(np.isfinite(finished_at[b]))
+    return dict(
+        seed=int(seeds[n]),
+        lateral=acc["ey"].result(b),
+        heading={kk: head[kk] for kk in ("mean", "std", "max")},
+        lateral_measured=acc["ey_m"].result(b),
+        heading_measured={kk: head_m[kk] for kk in ("mean", "std", "max")},
+        finished=fin,
+        time_s=float(finished_at[b]) if fin else float(t_last),
+        gnss=dict(
+            epochs=int(gnss_epochs[b]),
+            fix_types={FixType(f).key: int(fix_counts[b, f]) for f in range(5)},
+        ),
+        safety=dict(
+            departures=int(safety["departures"][b]),
+            stops=int(safety["stops"][b]),
+            slow_s=float(safety["slow_s"][b]),
+            stop_s=float(safety["stop_s"][b]),
+        ),
+        rejected=dict(
+            position=c["gated_position"],
+            heading=c["gated_heading"],
+            invalid=c["non_finite"],
+            encoder=c["implausible_encoder"],
+        ),
+    )

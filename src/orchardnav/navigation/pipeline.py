@@ -1,0 +1,482 @@
+"""The navigation pipeline: one batched step that the simulator and the vehicle both run.
+
+A :class:`NavigationPipeline` owns everything per vehicle that navigation needs between
+inputs — estimator state, filter time, the held encoder reading, the path-projection hint,
+the integrity monitor, the controller's memory (MPC warm starts), the commands issued and
+the drive model of the encoder check — for N vehicles of one method (N = 1 on a vehicle,
+N trials in a Monte Carlo run). Three events feed it, each batched with a mask of the
+vehicles it concerns:
+
+``encoders(t, u, arrived)``
+    sprocket speeds [rad/s] measured at t. A reading is the mean speed since the previous
+    reading (differenced counts), so the estimate is predicted from the filter time to t
+    *with this reading*; it is then held as the input until the next one. Before use it
+    is checked against the drive model's response to the commands this pipeline issued
+    (first-order lag, rate limit, saturation, ``drive_latency``): one implausible side is
+    a sensor fault and is replaced by the model (counted); both sides implausible means
+    the drive is not following the commands (e-stop, manual driving, stall), and the
+    readings are trusted. Without a command issued yet the check is off.
+``gnss(t, batch)``
+    a GNSS epoch at t: predicted to t with the held reading, then a (partial, gated,
+    fix-aware) update. An epoch up to ``late_tolerance`` older than the filter time is
+    applied at the filter time (receiver latency); older ones are out of order. The first
+    valid fix starts the filter (heading from the receiver, else the path's direction).
+``command(t)``
+    predicts to t, projects the fused estimate onto the path (windowed around the last
+    projection), runs the integrity monitor, the speed (integrity factor, curvature speed
+    limit), the controller, the yaw-rate limits and the sprocket mapping (slip
+    compensation with the slip estimated for the held reading). No estimate, the end of
+    the path or an integrity STOP give exactly zero on both tracks (no rate-limited
+    unwinding of the yaw rate, so a stopped vehicle never counter-rotates its tracks).
+
+Events for one time stamp are applied in the order encoders, GNSS, command (the simulator
+does so; replay sorts recorded inputs the same way). Time stamps are float seconds, the
+caller's clock; nothing reads a wall clock. Inputs that are not finite, out of order or
+duplicated are rejected and counted (:attr:`NavigationPipeline.counters`), never raised;
+every command is finite.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import ConfigDict, Field
+from pydantic.dataclasses import dataclass
+
+from orchardnav.control.registry import ControlInput, make_memory, yaw_rate_command
+from orchardnav.control.tracks import (
+    CommandLimits,
+    curvature_speed_limit,
+    limit_yaw_rate,
+    sprocket_speeds,
+)
+from orchardnav.estimation.tracked import EstimatorState, PoseEstimator, lateral_std
+from orchardnav.navigation.methods import Method
+from orchardnav.paths.path import Path, Projection
+from orchardnav.safety import integrity as ig
+from orchardnav.sensors.encoders import check_speeds
+from orchardnav.sensors.measurements import GnssBatch
+from orchardnav.vehicle.actuator import drive_response
+from orchardnav.vehicle.params import TrackedVehicleParams
+
+Array = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+Pos = Annotated[float, Field(gt=0)]
+NonNeg = Annotated[float, Field(ge=0)]
+
+#: counters kept per vehicle (the rejected or replaced inputs, by reason)
+COUNTER_NAMES = (
+    "out_of_order",
+    "duplicate",
+    "non_finite",
+    "gated_position",
+    "gated_heading",
+    "implausible_encoder",
+    "time_jump",
+)
+_CMD_HISTORY = 4  # commands remembered for the drive model of the encoder check
+_DRIVE_STEP = 0.01  # [s] step of the drive model
+
+
+@dataclass(config=ConfigDict(extra="forbid", frozen=True))
+class PipelineParams:
+    """How the pipeline runs (one set of defaults for the simulator and the vehicle).
+
+    Attributes:
+        speed: cruise speed [m/s].
+        control_period: nominal time between commands [s] (the first command's rate-limit
+            interval and the MPC's model; later commands use the actual interval).
+        max_step: longest single prediction step [s]; longer intervals are split.
+        late_tolerance: a GNSS epoch up to this much older than the filter time [s] is
+            applied at the filter time; older ones are out of order.
+        max_gap: a forward jump of the time stamps longer than this [s] is not
+            dead-reckoned: the estimate is dropped (``time_jump``) until the next fix.
+        drive_latency: command-to-drive latency the encoder check assumes [s].
+        end_margin: the vehicle stops when the estimate is this close to the end [m].
+        window_back, window_ahead: projection search window about the last projection [m]
+            (a global search takes over for anything farther, see ``Path.project``).
+    """
+
+    speed: Annotated[float, Field(gt=0, le=5)] = 1.0
+    control_period: Annotated[float, Field(gt=0, le=1)] = 0.05
+    max_step: Annotated[float, Field(gt=0, le=1)] = 0.05
+    late_tolerance: NonNeg = 0.1
+    max_gap: Pos = 2.0
+    drive_latency: NonNeg = 0.05
+    end_margin: NonNeg = 0.05
+    window_back: Pos = 1.0
+    window_ahead: Pos = 2.0
+
+
+class CommandBatch(NamedTuple):
+    """What :meth:`NavigationPipeline.command` returns for N vehicles."""
+
+    u: Array  # (N, 2) sprocket command [left, right] [rad/s]
+    v: Array  # (N,) speed command [m/s]
+    omega: Array  # (N,) yaw-rate command [rad/s]
+    proj: Projection  # the fused estimate projected onto the path (NaN without estimate)
+    sigma_lat: Array  # (N,) lateral std of the estimate [m]
+    status: NDArray[np.int64]  # (N,) integrity GO/SLOW/STOP (STOP without estimate or at end)
+    reason: NDArray[np.int64]  # (N,) integrity reason bits
+    has_estimate: BoolArray  # (N,)
+    at_end: BoolArray  # (N,) the estimate reached the end of the path
+
+
+def _take(state: EstimatorState, idx: NDArray[np.intp]) -> EstimatorState:
+    imm = state.imm
+    return EstimatorState(
+        imm._replace(x=imm.x[idx], P=imm.P[idx], mu=imm.mu[idx]),
+        state.reject_run[idx],
+        state.last_fix[idx],
+    )
+
+
+def _put(state: EstimatorState, idx: NDArray[np.intp], part: EstimatorState) -> EstimatorState:
+    imm, pi = state.imm, part.imm
+    x, P, mu = imm.x.copy(), imm.P.copy(), imm.mu.copy()
+    x[idx], P[idx], mu[idx] = pi.x, pi.P, pi.mu
+    run, last = state.reject_run.copy(), state.last_fix.copy()
+    run[idx], last[idx] = part.reject_run, part.last_fix
+    return EstimatorState(imm._replace(x=x, P=P, mu=mu), run, last)
+
+
+class NavigationPipeline:
+    """Estimator + integrity + controller state and step for N vehicles of one method.
+
+    Args:
+        method: the estimator/controller combination.
+        path: the reference path.
+        n: number of vehicles.
+        vehicle, limits, integrity, params: chassis, command limits, integrity monitor and
+            pipeline parameters (defaults when None).
+    """
+
+    def __init__(
+        self,
+        method: Method,
+        path: Path,
+        n: int = 1,
+        vehicle: TrackedVehicleParams | None = None,
+        limits: CommandLimits | None = None,
+        integrity: ig.IntegrityParams | None = None,
+        params: PipelineParams | None = None,
+    ) -> None:
+        self.method = method
+        self.path = path
+        self.n = int(n)
+        self.vehicle = vehicle or TrackedVehicleParams()
+        self.limits = limits or CommandLimits()
+        self.integrity = integrity or ig.IntegrityParams()
+        self.params = params or PipelineParams()
+        self.estimator = PoseEstimator(method.estimator, self.vehicle)
+        n = self.n
+        self.state: EstimatorState | None = None  # rows of vehicles without estimate: unused
+        self.has_estimate = np.zeros(n, dtype=bool)
+        self.t_filter = np.full(n, np.nan)  # time of the estimate [s] (NaN: none yet)
+        self.t_enc = np.full(n, -np.inf)  # last accepted encoder reading [s]
+        self.t_gnss = np.full(n, -np.inf)  # last GNSS epoch taken [s]
+        self.t_cmd = np.full(n, np.nan)  # last command [s]
+        self.u = np.zeros((n, 2))  # held encoder reading [rad/s]
+        self.s_hint = np.full(n, np.nan)  # last projection [m] (NaN: global search)
+        self.integ = ig.init_integrity(n)
+        self.fix_used = np.zeros(n, dtype=bool)  # a fix was accepted since the last command
+        self.omega_prev = np.zeros(n)
+        self.drive = np.zeros((n, 2))  # drive model's sprocket speeds [rad/s]
+        self.cmd_t = np.full((n, _CMD_HISTORY), np.nan)  # newest last
+        self.cmd_u = np.zeros((n, _CMD_HISTORY, 2))
+        self.last_nis = np.full(n, np.nan)
+        self.last_dof = np.zeros(n)
+        self.counters = {k: np.zeros(n, dtype=np.int64) for k in COUNTER_NAMES}
+        self.memory = make_memory(
+            method.controller, method.gains, n, self.params.control_period, self.vehicle,
+            self.limits,
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def model_names(self) -> list[str]:
+        return self.estimator.model_names
+
+    def _count(self, name: str, mask: BoolArray) -> None:
+        self.counters[name] += mask
+
+    def _stale(self, t: Array, last: Array, mask: BoolArray) -> BoolArray:
+        """Count and return the elements of ``mask`` whose t is not after ``last``."""
+        stale = mask & (t <= last)
+        self._count("duplicate", stale & (t == last))
+        self._count("out_of_order", stale & (t < last))
+        return stale
+
+    def _advance(self, t: Array, mask: BoolArray, u: Array) -> BoolArray:
+        """Predict the estimate of the vehicles in ``mask`` to t with input u; returns the
+        vehicles whose time moved to t (the others were out of order and are counted)."""
+        tf = self.t_filter
+        back = mask & np.isfinite(tf) & (t < tf)
+        self._count("out_of_order", back)
+        ok = mask & ~back
+        dt = np.where(ok & np.isfinite(tf), t - np.where(np.isfinite(tf), tf, t), 0.0)
+        jump = ok & self.has_estimate & (dt > self.params.max_gap)
+        if np.any(jump):  # do not dead-reckon across a long jump: drop the estimate
+            self.has_estimate = self.has_estimate & ~jump
+            self.s_hint = np.where(jump, np.nan, self.s_hint)
+            self._count("time_jump", jump)
+            dt = np.where(jump, 0.0, dt)
+        go = ok & self.has_estimate & (dt > 0)
+        if np.any(go):
+            assert self.state is not None
+            steps = np.ceil(dt / self.params.max_step - 1e-9).astype(int)
+            for val in np.unique(dt[go]):
+                sel = go & (dt == val)
+                k = int(steps[sel][0])
+                h = float(val) / k
+                if np.all(sel):
+                    for _ in range(k):
+                        self.state = self.estimator.predict(self.state, u, h)
+                else:
+                    idx = np.flatnonzero(sel)
+                    part = _take(self.state, idx)
+                    for _ in range(k):
+                        part = self.estimator.predict(part, u[idx], h)
+                    self.state = _put(self.state, idx, part)
+        self.t_filter = np.where(ok, t, self.t_filter)
+        return ok
+
+    def _drive_expected(self, t0: Array, t1: Array, sel: BoolArray) -> Array:
+        """Drive model's mean sprocket speeds over [t0, t1] for the vehicles in ``sel``,
+        from the commands issued (``drive_latency``); updates the model state."""
+        idx = np.flatnonzero(sel)
+        h = t1[idx] - t0[idx]
+        lat = self.params.drive_latency
+        ct, cu = self.cmd_t[idx], self.cmd_u[idx]
+        eff = ct + lat  # when each command takes effect
+        n_sub = np.maximum(1, np.rint(h / _DRIVE_STEP).astype(int))
+
+        def target_at(tau: Array) -> Array:
+            on = np.isfinite(eff) & (eff <= tau[:, None] + 1e-9)
+            j = np.where(on.any(axis=1), _CMD_HISTORY - 1 - np.argmax(on[:, ::-1], axis=1), -1)
+            got = cu[np.arange(idx.size), np.maximum(j, 0)]
+            return np.where((j >= 0)[:, None], got, 0.0)
+
+        omega0 = self.drive[idx]
+        start = target_at(t0[idx])
+        changes = np.isfinite(eff) & (eff > t0[idx, None] + 1e-9) & (eff < t1[idx, None] - 1e-9)
+        mean = np.empty((idx.size, 2))
+        end = np.empty((idx.size, 2))
+        for k in np.unique(n_sub):
+            g = n_sub == k
+            const = g & ~changes.any(axis=1)
+            if np.any(const):
+                for hv in np.unique(h[const]):
+                    c = const & (h == hv)
+                    seq = drive_response(omega0[c], start[c], float(hv), int(k), self.vehicle)
+                    mean[c], end[c] = seq.mean(axis=1), seq[:, -1]
+            var = g & ~const
+            for i in np.flatnonzero(var):  # a command took effect inside the interval
+                om = omega0[i : i + 1]
+                step = h[i] / k
+                acc = np.zeros((1, 2))
+                for j in range(k):
+                    tgt = self._target_row(i, idx, t0[idx[i]] + j * step)
+                    om = drive_response(om, tgt, step, 1, self.vehicle)[:, -1]
+                    acc += om
+                mean[i], end[i] = acc[0] / k, om[0]
+        self.drive[idx] = end
+        return mean
+
+    def _target_row(self, i: int, idx: NDArray[np.intp], tau: float) -> Array:
+        eff = self.cmd_t[idx[i]] + self.params.drive_latency
+        on = np.flatnonzero(np.isfinite(eff) & (eff <= tau + 1e-9))
+        return self.cmd_u[idx[i], on[-1]][None, :] if on.size else np.zeros((1, 2))
+
+    # ------------------------------------------------------------------ events
+    def encoders(self, t: float | Array, u: Array, arrived: BoolArray | None = None) -> BoolArray:
+        """Sprocket speeds u (N, 2) [rad/s] measured at t [s] (scalar or (N,)) for the
+        vehicles in ``arrived`` (default all). Returns the readings accepted."""
+        n = self.n
+        t = np.broadcast_to(np.asarray(t, dtype=float), (n,))
+        u = np.asarray(u, dtype=float).reshape(n, 2)
+        m = np.ones(n, dtype=bool) if arrived is None else np.asarray(arrived, dtype=bool)
+        bad_t = m & ~np.isfinite(t)
+        bad_u = m & np.isfinite(t) & ~np.all(np.isfinite(u), axis=1)
+        self._count("non_finite", bad_t | bad_u)
+        m = m & ~bad_t & ~bad_u
+        m = m & ~self._stale(t, self.t_enc, m)
+        tol = self.method.estimator.encoder_tolerance
+        if tol is not None:
+            chk = m & np.isfinite(self.t_enc) & np.isfinite(self.cmd_t[:, -1])
+            if np.any(chk):
+                exp = np.zeros((n, 2))
+                exp[chk] = self._drive_expected(self.t_enc, t, chk)
+                checked, bad = check_speeds(u, exp, tol)
+                one = chk & (np.sum(bad, axis=1) == 1)
+                u = np.where(one[:, None], checked, u)
+                self._count("implausible_encoder", one)
+        ok = self._advance(t, m, u)
+        self.u = np.where(ok[:, None], u, self.u)
+        self.t_enc = np.where(ok, t, self.t_enc)
+        return ok
+
+    def gnss(self, t: float | Array, batch: GnssBatch) -> BoolArray:
+        """A GNSS epoch at t [s] for the vehicles where ``batch.arrived``. Returns the
+        vehicles whose position was used (not gated, valid)."""
+        n = self.n
+        t = np.broadcast_to(np.asarray(t, dtype=float), (n,)).copy()
+        m = np.asarray(batch.arrived, dtype=bool).copy()
+        bad_t = m & ~np.isfinite(t)
+        self._count("non_finite", bad_t)
+        m = m & ~bad_t
+        m = m & ~self._stale(t, self.t_gnss, m)
+        tf = self.t_filter
+        late = m & np.isfinite(tf) & (tf - self.params.late_tolerance <= t) & (t < tf)
+        t = np.where(late, tf, t)  # slightly late epoch: applied now
+        ok = self._advance(t, m, self.u)
+        self.t_gnss = np.where(ok, t, self.t_gnss)
+        self.last_nis = np.full(n, np.nan)
+        self.last_dof = np.zeros(n)
+        used = np.zeros(n, dtype=bool)
+        pos_ok = batch.position_present()
+        invalid = ok & (batch.fix > 0) & ~np.all(np.isfinite(batch.z[:, :2]), axis=1)
+        self._count("non_finite", invalid)
+        start = ok & ~self.has_estimate & pos_ok
+        if np.any(start):
+            self._start(start, batch)
+            used |= start
+        upd = ok & self.has_estimate & ~start
+        if np.any(upd):
+            assert self.state is not None
+            sub = batch._replace(arrived=batch.arrived & upd)
+            self.state, cnt = self.estimator.update(self.state, sub)
+            self._count("gated_position", upd & cnt.rejected_position)
+            self._count("gated_heading", upd & cnt.rejected_heading)
+            good = upd & sub.position_present() & ~cnt.rejected_position & ~cnt.invalid
+            used |= good
+            self.last_nis = np.where(upd, cnt.nis, np.nan)
+            self.last_dof = np.where(upd, cnt.dof, 0.0)
+        self.fix_used |= used
+        return used
+
+    def _start(self, sel: BoolArray, batch: GnssBatch) -> None:
+        """Start the filters of ``sel`` at their fixes (heading: receiver, else path)."""
+        idx = np.flatnonzero(sel)
+        z = batch.z[idx]
+        pr = self.path.project(z[:, 0], z[:, 1], np.zeros(idx.size))
+        th = np.where(np.isfinite(z[:, 2]), z[:, 2], pr.heading_p)
+        x0 = np.stack([z[:, 0], z[:, 1], th], axis=-1)
+        part = self.estimator.init(x0, batch.fix[idx], batch.h_acc[idx])
+        if self.state is None:
+            full = self.estimator.init(np.zeros((self.n, 3)))
+            self.state = _put(full, idx, part)
+        else:
+            self.state = _put(self.state, idx, part)
+        self.has_estimate = self.has_estimate | sel
+        self.s_hint[idx] = self.path.project(x0[:, 0], x0[:, 1], x0[:, 2]).s
+        self.integ = self.integ._replace(
+            t_last_fix=np.where(sel, self.t_filter, self.integ.t_last_fix)
+        )
+
+    def command(self, t: float | Array, active: BoolArray | None = None) -> CommandBatch:
+        """Commands at t [s] for the vehicles in ``active`` (default all; the others get
+        zero and keep their state)."""
+        n = self.n
+        t = np.broadcast_to(np.asarray(t, dtype=float), (n,))
+        act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+        act = act & np.isfinite(t)
+        ahead = act & self.has_estimate & (t > self.t_filter)
+        if np.any(ahead):
+            self._advance(t, ahead, self.u)
+        est = act & self.has_estimate
+        nan = np.full(n, np.nan)
+        if self.state is not None:
+            x, P = self.estimator.fused(self.state)
+        else:
+            x, P = np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1))
+        p = self.params
+        pr = self.path.project(
+            x[:, 0], x[:, 1], x[:, 2], s_guess=self.s_hint,
+            window_back=p.window_back, window_ahead=p.window_ahead,
+        )  # fmt: skip
+        self.s_hint = np.where(est, pr.s, self.s_hint)
+        sig = lateral_std(P, pr.heading_p)
+        at_end = est & (pr.s >= self.path.length - p.end_margin)
+        run = est & ~at_end
+        new = ig.integrity_step(
+            self.integ, np.where(run, t, 0.0), sig, self.fix_used & run, pr.e_y, pr.e_theta,
+            self.integrity,
+        )  # fmt: skip
+        self.integ = ig.IntegrityState(
+            *(np.where(run, a, b) for a, b in zip(new, self.integ, strict=True))
+        )
+        self.fix_used = np.where(act, False, self.fix_used)
+        status = np.where(run, self.integ.status, ig.STOP)
+        v = np.where(run, p.speed * ig.speed_factor(status, self.integrity), 0.0)
+        if self.method.curvature_speed:
+            v = np.where(
+                v > 0, curvature_speed_limit(v, self.path, pr.s, self.limits.max_yaw_rate), 0.0
+            )
+        # the time since the last command (rate limits); vehicles of one batch share it
+        since = np.where(np.isfinite(self.t_cmd), np.maximum(t - self.t_cmd, 1e-3), np.nan)
+        since = since[act & np.isfinite(since)]
+        dt_cmd = float(since.max()) if since.size else p.control_period
+        m = self.method
+        inp = ControlInput(
+            x, pr, self.path, v, sig, self.omega_prev, dt_cmd, self.vehicle, self.limits,
+            self.memory,
+        )  # fmt: skip
+        w = yaw_rate_command(m.controller, m.gains, inp)
+        w = limit_yaw_rate(w, self.omega_prev, dt_cmd, self.limits)
+        w = np.where(v > 0, w, 0.0)  # stopped: no yaw rate, no counter-rotating tracks
+        slip = self.estimator.slip(self.state, self.u) if (
+            m.slip_compensation and self.state is not None
+        ) else None  # fmt: skip
+        u = sprocket_speeds(v, w, self.vehicle, slip, self.limits)
+        u = np.where((v > 0)[:, None] & np.isfinite(u), u, 0.0)
+        self.omega_prev = np.where(act, w, self.omega_prev)
+        self.t_cmd = np.where(act, t, self.t_cmd)
+        if np.any(act):
+            self.cmd_t[act] = np.concatenate([self.cmd_t[act, 1:], t[act, None]], axis=1)
+            self.cmd_u[act] = np.concatenate([self.cmd_u[act, 1:], u[act, None, :]], axis=1)
+        proj = Projection(*(np.where(est, f, nan) if f.dtype.kind == "f" else f for f in pr))
+        return CommandBatch(
+            u=np.where(act[:, None], u, 0.0),
+            v=v,
+            omega=w,
+            proj=proj,
+            sigma_lat=np.where(est, sig, nan),
+            status=np.where(act, status, ig.STOP).astype(np.int64),
+            reason=np.where(run, self.integ.reason, 0).astype(np.int64),
+            has_estimate=est,
+            at_end=at_end,
+        )
+
+    # ------------------------------------------------------------------ outputs
+    def fused(self) -> tuple[Array, Array]:
+        """Fused pose (N, 3) and covariance (N, 3, 3) (NaN rows without estimate)."""
+        if self.state is None:
+            return np.full((self.n, 3), np.nan), np.full((self.n, 3, 3), np.nan)
+        x, P = self.estimator.fused(self.state)
+        h = self.has_estimate
+        return np.where(h[:, None], x, np.nan), np.where(h[:, None, None], P, np.nan)
+
+    def mode_probabilities(self) -> Array:
+        """(N, r) mode probabilities (NaN rows without estimate)."""
+        r = self.estimator.imm.n_models
+        if self.state is None:
+            return np.full((self.n, r), np.nan)
+        return np.where(self.has_estimate[:, None], self.state.mu, np.nan)
+
+    def slip(self) -> Array:
+        """(N, 3) mode-weighted slip [i_l, i_r, alpha] for the held reading."""
+        if self.state is None:
+            return np.full((self.n, 3), np.nan)
+        s = self.estimator.slip(self.state, self.u)
+        return np.where(self.has_estimate[:, None], s, np.nan)
+
+    def controller_stats(self) -> dict[str, float] | None:
+        """The controller memory's statistics (the MPC's solve counts), if it keeps any."""
+        st = getattr(self.memory, "stats", None)
+        return None if st is None else dict(st)
+
+
+__all__ = ["COUNTER_NAMES", "CommandBatch", "NavigationPipeline", "PipelineParams"]
