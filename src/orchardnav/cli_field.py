@@ -156,8 +156,17 @@ def _write_route(
     lines = _violation_lines(path, r_min)
     if strict and lines:
         path.require_min_radius(r_min)
+    import sys
+
+    from orchardnav.cli_sim import _Progress
+
     prefix = _prefix(out)
-    files = [write_route_csv(path, prefix.with_name(prefix.name + ".csv"), datum)]
+    prog = _Progress(f"writing {len(path)} samples", enabled=sys.stderr.isatty())
+    try:
+        csv_file = write_route_csv(path, prefix.with_name(prefix.name + ".csv"), datum, prog)
+    finally:
+        prog.close()
+    files = [csv_file]
     if datum is not None:
         files.append(
             write_route_geojson(
@@ -187,6 +196,29 @@ def _write_route(
     else:
         typer.echo(f"minimum radius {r_min:g} m respected")
     typer.echo("wrote " + ", ".join(str(f) for f in files))
+
+
+def _check_route_size(
+    rows: int,
+    length: float,
+    spacing: float,
+    r_min: float,
+    headland: float,
+    lead_in: float,
+    lead_out: float,
+    ds: float,
+) -> None:
+    """Refuse a route above the size limits (orchardnav.limits) before generating it."""
+    import math
+
+    from orchardnav import limits
+
+    limits.check(rows, limits.ROWS, "--rows")
+    limits.check(length, limits.ROW_LENGTH, "--length")
+    sizes = (rows, length, spacing, r_min, headland, lead_in, lead_out, ds)
+    if all(math.isfinite(v) for v in sizes) and min(rows, length, spacing, r_min, ds) > 0:
+        total = limits.route_length(rows, length, spacing, r_min, headland, lead_in, lead_out)
+        limits.check_path(total, ds, "route length (--rows x --length, turns, leads)")
 
 
 @route_app.command("generate")
@@ -244,6 +276,7 @@ def route_generate(
         if not math.isfinite(azimuth):
             raise _user_error("--azimuth must be a finite number of degrees")
         datum = check_datum(origin_lat, origin_lon)
+        _check_route_size(rows, length, spacing, r_min, headland, lead_in, lead_out, ds)
         try:
             base = row_route(
                 n_rows=rows,

@@ -233,6 +233,11 @@ def run(
         raise UserError(f"--out {out}: exists and is not a directory")
     seeds = list(range(seed, seed + trials))
     k = min(trials, 20) if series is None else min(series, trials)
+    from orchardnav.limits import check_run_size
+
+    k, note = check_run_size(sc, trials, len(meths), k, series is not None)
+    if note:
+        typer.echo(note, err=True)
     prog = _Progress(
         f"{sc.name}: {trials} trials x {len(meths)} methods", enabled=sys.stderr.isatty()
     )

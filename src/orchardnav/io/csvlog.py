@@ -34,6 +34,7 @@ from collections import Counter
 from collections.abc import Mapping
 from pathlib import Path
 
+from orchardnav import limits
 from orchardnav.errors import UserError
 from orchardnav.io.record import ARRAY_FIELDS, TIME_BASES, GnssLog
 from orchardnav.sensors.fix import GGA_QUALITY_TO_FIX, FixType
@@ -97,6 +98,8 @@ def read_csv(
         default_fix = _FIX_NAMES[default_fix.lower()]
     default_fix = FixType(int(default_fix))
 
+    if path.is_file():
+        limits.check_file(path, limits.LOG_FILE)
     try:
         text = path.read_bytes().decode("utf-8-sig", errors="replace")
     except IsADirectoryError:
@@ -114,6 +117,7 @@ def read_csv(
         delimiter = max((",", ";", "\t"), key=head.count)
         if head.count(delimiter) == 0:
             delimiter = ","
+    limits.check(lines[0].count(delimiter) + 1, limits.CSV_COLUMNS, "header", str(path))
     rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=delimiter))
     header = [h.strip() for h in rows[0]]
 

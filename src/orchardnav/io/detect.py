@@ -24,6 +24,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+from orchardnav import limits
 from orchardnav.errors import UserError
 from orchardnav.io.record import GnssLog, require_position
 
@@ -104,6 +105,7 @@ def read_log(path: str | os.PathLike[str], *, fmt: str | None = None, **options:
     """
     path = Path(path)
     found = detect_format(path)
+    limits.check_file(path, limits.LOG_FILE)
     fmt = found if fmt is None else fmt.lower()
     read, signature_of = _reader(fmt)
     opts = {k: v for k, v in options.items() if v is not None}

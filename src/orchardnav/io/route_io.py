@@ -28,13 +28,14 @@ import io
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from orchardnav import limits
 from orchardnav.errors import UserError
 from orchardnav.paths.path import Path
 
@@ -153,33 +154,40 @@ def _r(v: float) -> str:
     return "" if not math.isfinite(v) else repr(float(v))
 
 
-def write_route_csv(path: Path, out: str | os.PathLike[str], datum: Datum | None = None) -> FsPath:
-    """Write ``path`` as a route CSV (columns :data:`ROUTE_COLUMNS`); lat/lon need ``datum``."""
+def write_route_csv(
+    path: Path,
+    out: str | os.PathLike[str],
+    datum: Datum | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> FsPath:
+    """Write ``path`` as a route CSV (columns :data:`ROUTE_COLUMNS`); lat/lon need ``datum``.
+
+    Written in blocks of rows, so memory stays at the path plus one block; ``progress``
+    (fraction done, 0-1) is called after each block.
+    """
     out = FsPath(out)
     n = len(path)
-    if datum is not None:
-        lat, lon = to_geodetic(path.x, path.y, datum)
-    else:
-        lat = lon = np.full(n, np.nan)
     kinds = path.segment_kinds
+    block = 50_000
     with open(out, "w", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(ROUTE_COLUMNS)
-        for i in range(n):
-            seg = int(path.segment[i])
-            w.writerow(
-                [
-                    _r(lat[i]),
-                    _r(lon[i]),
-                    _r(path.x[i]),
-                    _r(path.y[i]),
-                    _r(path.heading[i]),
-                    _r(path.curvature[i]),
-                    _r(path.s[i]),
-                    seg,
-                    kinds[seg],
-                ]
-            )
+        for a in range(0, n, block):
+            b = min(a + block, n)
+            if datum is not None:
+                lat, lon = to_geodetic(path.x[a:b], path.y[a:b], datum)
+                lat_s = [_r(v) for v in lat.tolist()]
+                lon_s = [_r(v) for v in lon.tolist()]
+            else:
+                lat_s = lon_s = [""] * (b - a)
+            seg = path.segment[a:b].tolist()
+            cols = [
+                [_r(v) for v in getattr(path, c)[a:b].tolist()]
+                for c in ("x", "y", "heading", "curvature", "s")
+            ]
+            w.writerows(zip(lat_s, lon_s, *cols, seg, [kinds[i] for i in seg], strict=True))
+            if progress is not None:
+                progress(b / n)
     return out
 
 
@@ -231,12 +239,22 @@ def plot_route(
         2, 1, figsize=(10, 8), gridspec_kw={"height_ratios": [3, 1]}, layout="constrained"
     )
     seen: set[str] = set()
+    # one run of samples per segment id (ids are contiguous along a route): linear in the
+    # samples, not segments x samples
+    seg = np.asarray(path.segment)
+    cut = np.flatnonzero(np.diff(seg)) + 1
+    run_lo = np.r_[0, cut]
+    run_hi = np.r_[cut, seg.size]  # exclusive
+    first: dict[int, int] = {}
+    last: dict[int, int] = {}
+    for a, b in zip(run_lo.tolist(), run_hi.tolist(), strict=True):
+        sid = int(seg[a])
+        first.setdefault(sid, a)
+        last[sid] = b - 1
     for sid, kind in enumerate(path.segment_kinds):
-        m = path.segment == sid
-        if not m.any():
+        if sid not in first:
             continue
-        idx = np.flatnonzero(m)
-        lo, hi = idx[0], min(idx[-1] + 2, len(path))  # close the gap to the next segment
+        lo, hi = first[sid], min(last[sid] + 2, len(path))  # close the gap to the next segment
         ax.plot(
             path.x[lo:hi],
             path.y[lo:hi],
@@ -275,6 +293,8 @@ def plot_route(
 
 # ------------------------------------------------------------------------------ readers
 def _read_text(path: FsPath, what: str) -> str:
+    if path.is_file():
+        limits.check_file(path, limits.ROUTE_FILE)
     try:
         data = path.read_bytes()
     except IsADirectoryError:
@@ -334,36 +354,74 @@ class Waypoints:
         return 0 if a is None else int(a.shape[0])
 
 
-def _csv_rows(text: str, path: FsPath) -> tuple[list[str], list[tuple[int, list[str]]]]:
-    numbered = [
-        (i + 1, ln)
-        for i, ln in enumerate(text.splitlines())
-        if ln.strip() and not ln.lstrip().startswith("#")
-    ]
-    if not numbered:
-        raise UserError(f"{path}: empty file (only comments)")
-    head = numbered[0][1]
-    delim = max((",", ";", "\t"), key=head.count)
-    if head.count(delim) == 0:
-        raise UserError(
-            f"{path}: not a CSV with a header naming lat,lon or x,y columns "
-            f"(first line: {head[:40]!r})"
-        )
-    parsed = list(csv.reader(io.StringIO("\n".join(ln for _, ln in numbered)), delimiter=delim))
-    header = [h.strip() for h in parsed[0]]
-    rows = [(numbered[k][0], r) for k, r in enumerate(parsed) if k > 0]
-    return header, rows
+def _data_lines(text: str) -> Iterator[tuple[int, str]]:
+    """(line number, line) of the non-blank, non-comment lines, without a list of them."""
+    for i, ln in enumerate(io.StringIO(text, newline=None), start=1):
+        ln = ln.rstrip("\n")
+        if ln.strip() and not ln.lstrip().startswith("#"):
+            yield i, ln
 
 
-def _column(
-    rows: list[tuple[int, list[str]]], i: int, name: str, path: FsPath, ncol: int
-) -> NDArray[np.float64]:
-    out = np.empty(len(rows))
-    for k, (line, r) in enumerate(rows):
-        if len(r) != ncol:
-            raise UserError(f"{path}: line {line}: {len(r)} cells, the header has {ncol}")
-        out[k] = _num(r[i], path, line, name)
-    return out
+class _Table:
+    """A delimited text table read lazily: the header now, the rows on each pass.
+
+    The header's column count is checked against :data:`orchardnav.limits.CSV_COLUMNS`
+    and the number of data rows against ``max_rows`` before any cell is parsed, so a
+    hostile file is refused in one cheap scan; the rows are then parsed in one streaming
+    pass per call of :meth:`rows` (memory: the text plus the columns asked for).
+    """
+
+    def __init__(self, text: str, path: FsPath, max_rows: limits.Limit, what: str) -> None:
+        first = next(_data_lines(text), None)
+        if first is None:
+            raise UserError(f"{path}: empty file (only comments)")
+        head = first[1]
+        delim = max((",", ";", "\t"), key=head.count)
+        if head.count(delim) == 0:
+            raise UserError(
+                f"{path}: not a CSV with a header naming lat,lon or x,y columns "
+                f"(first line: {head[:40]!r})"
+            )
+        limits.check(head.count(delim) + 1, limits.CSV_COLUMNS, "header", str(path))
+        self.text, self.path, self.delim = text, path, delim
+        self.header = [h.strip() for h in next(csv.reader([head], delimiter=delim))]
+        self.n = sum(1 for _ in _data_lines(text)) - 1
+        limits.check(self.n, max_rows, what, str(path))
+
+    def rows(self) -> Iterator[tuple[int, list[str]]]:
+        """(line number, cells) of every data row, parsed as the pass goes."""
+        line = [0]
+
+        def feed() -> Iterator[str]:
+            for i, ln in _data_lines(self.text):
+                line[0] = i
+                yield ln
+
+        reader = csv.reader(feed(), delimiter=self.delim)
+        next(reader, None)  # the header
+        for r in reader:
+            yield line[0], r
+
+    def columns(
+        self, wanted: dict[str, int], strings: dict[str, int] | None = None
+    ) -> tuple[dict[str, NDArray[np.float64]], dict[str, list[str]], NDArray[np.intp]]:
+        """Numeric columns ``wanted`` (name -> index), string columns ``strings`` and the
+        line number of every row, in one pass. One-line UserError for a row whose cell
+        count differs from the header's or a non-numeric cell."""
+        ncol = len(self.header)
+        num = {k: np.empty(self.n) for k in wanted}
+        txt: dict[str, list[str]] = {k: [] for k in (strings or {})}
+        lines = np.empty(self.n, dtype=np.intp)
+        k = 0
+        for k, (ln, r) in enumerate(self.rows()):
+            if len(r) != ncol:
+                raise UserError(f"{self.path}: line {ln}: {len(r)} cells, the header has {ncol}")
+            lines[k] = ln
+            for name, i in wanted.items():
+                num[name][k] = _num(r[i], self.path, ln, name)
+            for name, i in (strings or {}).items():
+                txt[name].append(r[i].strip())
+        return num, txt, lines
 
 
 def _is_route_csv(header: Sequence[str]) -> bool:
@@ -408,14 +466,14 @@ def read_waypoints(path: str | os.PathLike[str]) -> Waypoints:
     text = _read_text(path, "waypoint CSV or GeoJSON file")
     if path.suffix.lower() in (".geojson", ".json") or text.lstrip().startswith("{"):
         return _read_geojson(text, path)
-    header, rows = _csv_rows(text, path)
+    table = _Table(text, path, limits.WAYPOINTS, "waypoints")
+    header = table.header
     ilat, ilon = _find(header, _LAT), _find(header, _LON)
     ix, iy = _find(header, _X), _find(header, _Y)
-    ncol = len(header)
     has_xy = ix is not None and iy is not None
     if ilat is not None and ilon is not None:
-        lat = _column(rows, ilat, header[ilat], path, ncol)
-        lon = _column(rows, ilon, header[ilon], path, ncol)
+        got, _, _ = table.columns({header[ilat]: ilat, header[ilon]: ilon})
+        lat, lon = got[header[ilat]], got[header[ilon]]
         # lat/lon win, unless they are empty and x/y are there (a route without a datum)
         if not has_xy or np.any(np.isfinite(lat)):
             pts = np.column_stack([lat, lon])
@@ -424,12 +482,8 @@ def read_waypoints(path: str | os.PathLike[str]) -> Waypoints:
             return Waypoints(str(path), latlon=pts)
     if has_xy:
         assert ix is not None and iy is not None
-        pts = np.column_stack(
-            [
-                _column(rows, ix, header[ix], path, ncol),
-                _column(rows, iy, header[iy], path, ncol),
-            ]
-        )
+        got, _, _ = table.columns({header[ix]: ix, header[iy]: iy})
+        pts = np.column_stack([got[header[ix]], got[header[iy]]])
         _check_waypoints(pts, path)
         return Waypoints(str(path), xy=pts)
     raise UserError(f"{path}: no lat,lon or x,y columns (columns: {', '.join(header) or 'none'})")
@@ -445,6 +499,8 @@ def _read_geojson(text: str, path: FsPath) -> Waypoints:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:
         raise UserError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except RecursionError:
+        raise UserError(f"{path}: JSON nested too deeply to be GeoJSON") from None
     coords: list[Any] = []
 
     def geometry(g: Any) -> None:
@@ -509,29 +565,31 @@ def _read_geojson(text: str, path: FsPath) -> Waypoints:
 def _read_route_csv(
     text: str, path: FsPath, datum: Datum | None, ds: float | None
 ) -> tuple[Path, Datum | None]:
-    header, rows = _csv_rows(text, path)
-    ncol = len(header)
-    low = [h.strip().lower() for h in header]
-    cols = {}
-    for name in ("lat", "lon", "x", "y", "heading", "curvature", "s", "segment"):
-        if name in low:
-            cols[name] = _column(rows, low.index(name), name, path, ncol)
-    n = len(rows)
+    table = _Table(text, path, limits.PATH_SAMPLES, "route samples")
+    low = [h.strip().lower() for h in table.header]
+    wanted = {
+        name: low.index(name)
+        for name in ("lat", "lon", "x", "y", "heading", "curvature", "s", "segment")
+        if name in low
+    }
+    cols, txt, lines = table.columns(wanted, {"kind": low.index("kind")} if "kind" in low else None)
+    n = table.n
     if n < 2:
         raise UserError(f"{path}: a route needs at least 2 samples, got {n}")
     for name in ("x", "y", "heading", "curvature", "s"):
         if not np.all(np.isfinite(cols[name])):
             k = int(np.flatnonzero(~np.isfinite(cols[name]))[0])
-            raise UserError(f"{path}: line {rows[k][0]}: column {name!r} is empty or not finite")
+            raise UserError(f"{path}: line {lines[k]}: column {name!r} is empty or not finite")
     seg = cols.get("segment", np.zeros(n))
     if not np.all(np.isfinite(seg)) or np.any(seg < 0) or np.any(seg != np.round(seg)):
         raise UserError(f"{path}: column 'segment' must hold non-negative integer ids")
     seg = seg.astype(np.intp)
-    kinds_col = [r[low.index("kind")].strip() for _, r in rows] if "kind" in low else None
+    kinds_col = txt.get("kind")
     n_seg = int(seg.max()) + 1
+    limits.check(n_seg, limits.PATH_SAMPLES, "segment ids", str(path))
     kinds = ["path"] * n_seg
     if kinds_col is not None:
-        for sid, k in zip(seg, kinds_col, strict=True):
+        for sid, k in zip(seg.tolist(), kinds_col, strict=True):
             kinds[sid] = k or "path"
     from orchardnav.paths.path import SEGMENT_KINDS
 
@@ -607,7 +665,7 @@ def read_route(
     fp = FsPath(path)
     text = _read_text(fp, "route CSV, waypoint CSV or GeoJSON file")
     if fp.suffix.lower() not in (".geojson", ".json") and not text.lstrip().startswith("{"):
-        header, _ = _csv_rows(text, fp)
+        header = _Table(text, fp, limits.PATH_SAMPLES, "route samples").header
         if _is_route_csv(header):
             return _read_route_csv(text, fp, datum, ds)
     wp = read_waypoints(fp)

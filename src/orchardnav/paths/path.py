@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 from scipy.spatial import cKDTree
 
+from orchardnav import limits
 from orchardnav.errors import UserError
 from orchardnav.geometry.angles import wrap_angle
 
@@ -55,7 +56,12 @@ class Projection(NamedTuple):
 
 
 def _uniform_grid(length: float, ds: float) -> FloatArray:
-    """Uniform arc-length grid from 0 to ``length`` [m] with spacing <= ``ds`` [m]."""
+    """Uniform arc-length grid from 0 to ``length`` [m] with spacing <= ``ds`` [m].
+
+    Refuses (one-line :class:`UserError`) a path above :data:`orchardnav.limits.PATH_LENGTH`
+    or :data:`~orchardnav.limits.PATH_SAMPLES` before allocating it.
+    """
+    limits.check_path(length, ds, "path length")
     n = max(1, int(np.ceil(length / ds - 1e-9)))
     return np.linspace(0.0, length, n + 1)
 
@@ -105,14 +111,23 @@ class Path:
             raise ValueError("a Path needs at least 2 samples in a 1-D arc-length array")
         for name in ("s", "x", "y", "heading", "curvature", "segment"):
             dtype = np.intp if name == "segment" else np.float64
-            arr = np.array(getattr(self, name), dtype=dtype)
+            given = getattr(self, name)
+            if isinstance(given, np.ndarray) and given.dtype == dtype and not given.flags.writeable:
+                arr = given  # already read-only: share it (no copy of a long path)
+            else:
+                arr = np.array(given, dtype=dtype)
             if arr.shape != (m,):
                 raise ValueError(f"Path.{name} has shape {arr.shape}, expected ({m},)")
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
+        # uniform spacing, as np.allclose(step, step[0], rtol=1e-9) but with one temporary
         step = np.diff(self.s)
-        if self.s[0] != 0.0 or not (step[0] > 0.0 and np.allclose(step, step[0], rtol=1e-9)):
+        step0 = float(step[0])
+        step -= step0
+        np.abs(step, out=step)
+        if self.s[0] != 0.0 or not (step0 > 0.0 and step.max() <= 1e-8 + 1e-9 * abs(step0)):
             raise ValueError("Path.s must start at 0 and be uniformly spaced (use from_samples)")
+        del step
         kinds = tuple(str(k) for k in self.segment_kinds)
         if self.segment.min() < 0 or self.segment.max() >= len(kinds):
             raise ValueError("Path.segment ids must index into Path.segment_kinds")
@@ -166,6 +181,8 @@ class Path:
             raise UserError(f"a path needs at least 2 distinct waypoints, got {pts.shape[0]}")
 
         chord = np.hypot(*np.diff(pts, axis=0).T)
+        limits.check(pts.shape[0], limits.WAYPOINTS, "waypoints")
+        limits.check_path(float(chord.sum()), ds, "path length (waypoint chords)")
         t_knots = np.r_[0.0, np.cumsum(chord)]
         k = min(3, pts.shape[0] - 1)
         if k == 3:

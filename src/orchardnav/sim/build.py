@@ -34,12 +34,24 @@ def build_path(route: RouteSpec, source_dir: str = ".") -> Path:
         raise UserError(f"route.file: {file}: no such file")
     import csv
 
+    from orchardnav import limits
+
+    limits.check_file(file, limits.ROUTE_FILE)
     with file.open(newline="", encoding="utf-8") as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows or not {"x", "y"} <= set(rows[0]):
+        n_lines = sum(1 for _ in fh) - 1  # cheap scan before parsing
+        limits.check(n_lines, limits.WAYPOINTS, "waypoints", str(file))
+        fh.seek(0)
+        reader = csv.reader(fh)
+        header = next(reader, [])
+        limits.check(len(header), limits.CSV_COLUMNS, "header", str(file))
+        cols = [h.strip() for h in header]
+        if not {"x", "y"} <= set(cols):
+            raise UserError(f"{file}: needs columns x,y (ENU metres)")
+        ix, iy = cols.index("x"), cols.index("y")
+        try:
+            xy = np.array([[float(r[ix]), float(r[iy])] for r in reader if r])
+        except (ValueError, IndexError) as exc:
+            raise UserError(f"{file}: {exc}") from None
+    if xy.shape[0] == 0:
         raise UserError(f"{file}: needs columns x,y (ENU metres)")
-    try:
-        xy = np.array([[float(r["x"]), float(r["y"])] for r in rows])
-    except ValueError as exc:
-        raise UserError(f"{file}: {exc}") from None
     return Path.from_waypoints(xy)

@@ -35,7 +35,7 @@ class RouteSpec:
     fitted with the cubic B-spline (path relative to the scenario file)."""
 
     kind: Literal["rows", "straight", "circle", "waypoints"] = "rows"
-    n_rows: Annotated[int, Field(ge=1, le=200)] = 4
+    n_rows: Annotated[int, Field(ge=1)] = 4  # upper bound: orchardnav.limits.ROWS
     row_length: Pos = 100.0
     spacing: Pos = 3.75
     r_min: Pos = 2.5
@@ -146,9 +146,34 @@ def parse_scenario(data: dict[str, Any], source: str, source_dir: str = ".") -> 
     data = dict(data)
     data.setdefault("source_dir", source_dir)
     try:
-        return _ADAPTER.validate_python(data)
+        sc = _ADAPTER.validate_python(data)
     except ValidationError as err:
         raise UserError(_format_error(source, err)) from None
+    check_scenario_limits(sc, source)
+    return sc
+
+
+def check_scenario_limits(sc: Scenario, source: str) -> None:
+    """Refuse sizes above :mod:`orchardnav.limits` (route length, rows, trial duration)
+    with one line naming ``source`` and the field, before anything is built."""
+    import math
+
+    from orchardnav import limits
+
+    r = sc.route
+    if r.kind == "rows":
+        limits.check(r.n_rows, limits.ROWS, "route.n_rows", source)
+        limits.check(r.row_length, limits.ROW_LENGTH, "route.row_length", source)
+        total = limits.route_length(
+            r.n_rows, r.row_length, r.spacing, r.r_min, r.headland, r.lead_in, r.lead_out
+        )
+        limits.check_path(total, 0.05, "route (n_rows x row_length, turns, leads)", source)
+    elif r.kind == "straight":
+        limits.check_path(r.length, 0.05, "route.length", source)
+    elif r.kind == "circle":
+        limits.check_path(2.0 * math.pi * r.radius * r.laps, 0.05, "route (radius, laps)", source)
+    limits.check(sc.sim.duration, limits.SIM_DURATION, "sim.duration", source)
+    limits.check(sc.sim.max_time, limits.SIM_DURATION, "sim.max_time", source)
 
 
 def load_scenario(name_or_path: str) -> Scenario:
