@@ -266,6 +266,14 @@ CASES: list[tuple[str, list[str]]] = [
     ),
     ("replay-unknown-method", ["replay", "{track.csv}", "--method", "nope", "--out", "{out}"]),
     ("replay-out-is-a-file", ["replay", "{track.csv}", "--out", "{line.csv}"]),
+    # ---- calibrate
+    ("calibrate-missing", ["calibrate", "{missing.log}"]),
+    ("calibrate-directory", ["calibrate", "{adir.log}"]),
+    ("calibrate-binary", ["calibrate", "{binary.log}"]),
+    ("calibrate-no-fix", ["calibrate", "{nofix.nmea}", "--encoders", "{missing.csv}"]),
+    ("calibrate-no-encoders", ["calibrate", "{track.csv}"]),
+    ("calibrate-missing-encoders", ["calibrate", "{track.csv}", "--encoders", "{missing.csv}"]),
+    ("calibrate-check-missing", ["calibrate", "{track.csv}", "--check", "{missing.toml}"]),
     # ---- benchmark (when the build has it)
     ("benchmark-unknown-scenario", ["benchmark", "stress", "--scenarios", "nope"]),
     ("benchmark-missing-scenario-file", ["benchmark", "stress", "--scenarios", "{missing.toml}"]),

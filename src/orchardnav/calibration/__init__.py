@@ -1,0 +1,1 @@
+"""Vehicle calibration from one logged drive (``orchardnav calibrate``, docs/calibration.md)."""

@@ -1,0 +1,346 @@
+"""``orchardnav calibrate`` and ``orchardnav route calibration`` (docs/calibration.md).
+
+    orchardnav calibrate LOG [--encoders CSV] [--commands CSV] [--out vehicle.toml] [--json]
+    orchardnav calibrate --check vehicle.toml LOG [--encoders CSV] ...
+    orchardnav route calibration --out PREFIX [--straight 25] [--radius 4] [--speed 1]
+
+Heavy imports happen inside the commands (``orchardnav --help`` stays instant). Bad input
+is one line ``error: ...`` on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+
+def _fail(msg: str) -> None:
+    typer.echo(f"error: {' '.join(str(msg).split())}", err=True)
+    raise typer.Exit(code=2)
+
+
+def _guard(fn: Any, what: str) -> Any:
+    from orchardnav.errors import UserError
+
+    try:
+        return fn()
+    except typer.Exit:
+        raise
+    except UserError as exc:
+        _fail(str(exc))
+    except (ValueError, OSError) as exc:
+        _fail(f"{what}: {exc}")
+    except Exception as exc:  # one line, never a traceback
+        _fail(f"{what}: {type(exc).__name__}: {exc}")
+    return None
+
+
+def _fmt(v: float | None, unit: str, name: str) -> str:
+    if v is None:
+        return "-"
+    if unit == "rad":
+        return f"{v:.5f} rad ({math.degrees(v):.3f}°)"
+    if name.startswith(("radius", "sprocket", "gauge")):
+        return f"{v:.5f} {unit}"
+    return f"{v:.4f} {unit}"
+
+
+def _print_result(res: Any) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    d = res.to_dict()
+    t = Table(title=f"calibration of {res.source}", title_justify="left")
+    for col in ("parameter", "value", "std error", "3σ", "status"):
+        t.add_column(col, justify="left" if col in ("parameter", "status") else "right")
+    for e in res.estimates():
+        status = e.status
+        three = None if e.std is None else 3 * e.std
+        t.add_row(
+            e.name,
+            _fmt(e.value, e.unit, e.name),
+            _fmt(e.std, e.unit, e.name),
+            _fmt(three, e.unit, e.name),
+            status,
+        )
+    con = Console()
+    con.print(t)
+    for e in res.estimates():
+        if e.reason and e.status in ("unobservable", "held", "assumed"):
+            con.print(f"{e.name}: {e.status}, {e.reason}")
+    rms = d["residual_rms"]
+    line = (
+        f"residual RMS: position {1000 * rms['position_m']:.1f} mm, heading "
+        f"{math.degrees(rms['heading_rad']):.3f}°"
+        if rms["heading_rad"] == rms["heading_rad"]
+        else f"residual RMS: position {1000 * rms['position_m']:.1f} mm"
+    )
+    if rms["encoder_rad_s"] is not None:
+        line += f", encoders {rms['encoder_rad_s']:.4f} rad/s"
+    con.print(f"{line}; {d['fixes']} fixes, {d['headings']} headings, {d['windows']} windows")
+    names, corr = res.correlation()
+    big = [
+        (names[i], names[j], corr[i, j])
+        for i in range(len(names))
+        for j in range(i + 1, len(names))
+        if abs(corr[i, j]) > 0.5
+    ]
+    for a, b, c in big:
+        con.print(f"correlation {a} / {b}: {c:+.2f}")
+
+
+def _print_check(rep: dict[str, Any], vehicle: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"second drive against {vehicle}", title_justify="left")
+    for col in ("parameter", "file", "this drive", "difference", "in σ"):
+        t.add_column(col, justify="left" if col == "parameter" else "right")
+    for r in rep["parameters"]:
+        t.add_row(
+            r["name"],
+            _fmt(r["file"], r["unit"], r["name"]),
+            _fmt(r["drive"], r["unit"], r["name"]),
+            _fmt(r["diff"], r["unit"], r["name"]),
+            "-" if r["sigmas"] is None else f"{r['sigmas']:.1f}",
+        )
+    con = Console()
+    con.print(t)
+    u, o = rep["residual_rms_under_file"], rep["residual_rms_own_fit"]
+    con.print(
+        f"position residual RMS of this drive: {1000 * u['position_m']:.1f} mm under the "
+        f"file's calibration, {1000 * o['position_m']:.1f} mm under its own"
+    )
+
+
+def calibrate_files(
+    log: Path,
+    encoders: Path | None = None,
+    commands: Path | None = None,
+    base: Path | None = None,
+    partial: bool = False,
+    nominal_slip: float = 0.03,
+    window: float = 5.0,
+    gnss_latency: bool = False,
+    encoder_model: str = "mean",
+    fmt: str | None = None,
+    topics: dict[str, str] | None = None,
+) -> Any:
+    """Read, check and calibrate one drive; returns the :class:`CalibrationResult`."""
+    from orchardnav.calibration.calibrate import calibrate
+    from orchardnav.calibration.inputs import BagTopics, check_drive, load_drive
+    from orchardnav.calibration.model import FitOptions
+    from orchardnav.errors import UserError
+    from orchardnav.vehicle.file import VehicleFile, load_vehicle_file
+
+    if not (0.0 <= nominal_slip < 1.0):
+        raise UserError(f"--nominal-slip must be in [0, 1), got {nominal_slip}")
+    if not (window > 0.5):
+        raise UserError(f"--window must be more than 0.5 s, got {window}")
+    if encoder_model not in ("mean", "instant"):
+        raise UserError(f"--encoder-model must be 'mean' or 'instant', not {encoder_model!r}")
+    vf = load_vehicle_file(base) if base is not None else VehicleFile()
+    tp = BagTopics(**{k: v for k, v in (topics or {}).items() if v is not None})
+    data = load_drive(log, encoders, commands, fmt=fmt, topics=tp)
+    checks = check_drive(
+        data, partial=partial, radius=vf.vehicle.sprocket_radius, gauge=vf.vehicle.track_gauge
+    )
+    opts = FitOptions(window=window, fit_gnss_latency=gnss_latency)
+    try:
+        return calibrate(
+            data,
+            base=vf,
+            nominal_slip=nominal_slip,
+            options=opts,
+            encoder_model=encoder_model,
+            checks=checks,
+        )
+    except ValueError as exc:
+        raise UserError(f"{log}: {exc}") from None
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``calibrate`` to ``app`` and ``calibration`` to the ``route`` group."""
+
+    @app.command("calibrate")
+    def calibrate_cmd(
+        log: Annotated[
+            Path,
+            typer.Argument(
+                help="GNSS log (NMEA, UBX, CSV) or a ROS 2 bag with GNSS, joint states and "
+                "commands.",
+                show_default=False,
+            ),
+        ],
+        encoders: Annotated[
+            Path | None,
+            typer.Option(
+                "--encoders", help="Encoder CSV: t, omega_left, omega_right [s, rad/s] (or a bag)."
+            ),
+        ] = None,
+        commands: Annotated[
+            Path | None,
+            typer.Option(
+                "--commands", help="Command CSV: t, left, right [s, rad/s] (actuator lag)."
+            ),
+        ] = None,
+        out: Annotated[
+            Path | None,
+            typer.Option("--out", help="Write the calibrated vehicle file (vehicle.toml)."),
+        ] = None,
+        as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+        check: Annotated[
+            Path | None,
+            typer.Option("--check", help="A vehicle.toml to compare this (second) drive with."),
+        ] = None,
+        base: Annotated[
+            Path | None,
+            typer.Option(
+                "--base", help="Vehicle file with the prior values (default: built-in vehicle)."
+            ),
+        ] = None,
+        partial: Annotated[
+            bool,
+            typer.Option(
+                "--partial",
+                help="Accept a drive without turns; report what it cannot excite as unobservable.",
+            ),
+        ] = False,
+        nominal_slip: Annotated[
+            float,
+            typer.Option(
+                "--nominal-slip",
+                help="Assumed firm-ground slip (radius = rolling radius / (1 - slip)).",
+            ),
+        ] = 0.03,
+        window: Annotated[
+            float, typer.Option("--window", help="Multiple-shooting window [s].")
+        ] = 5.0,
+        gnss_latency: Annotated[
+            bool, typer.Option("--gnss-latency", help="Also estimate the GNSS latency.")
+        ] = False,
+        encoder_model: Annotated[
+            str,
+            typer.Option(
+                "--encoder-model", help="mean (count difference over the period) or instant."
+            ),
+        ] = "mean",
+        fmt: Annotated[
+            str | None,
+            typer.Option("--format", help="nmea, ubx, rosbag or csv (default: detected)."),
+        ] = None,
+        fix_topic: Annotated[str | None, typer.Option("--fix-topic")] = None,
+        heading_topic: Annotated[str | None, typer.Option("--heading-topic")] = None,
+        joint_topic: Annotated[str | None, typer.Option("--joint-topic")] = None,
+        command_topic: Annotated[str | None, typer.Option("--command-topic")] = None,
+        left_joint: Annotated[str | None, typer.Option("--left-joint")] = None,
+        right_joint: Annotated[str | None, typer.Option("--right-joint")] = None,
+    ) -> None:
+        """Estimate radius, gauge, lever arm, heading offset and actuator lag from one drive."""
+
+        def run() -> None:
+            from orchardnav.calibration.calibrate import check_against
+            from orchardnav.vehicle.file import load_vehicle_file, write_vehicle_file
+
+            vf = load_vehicle_file(check) if check is not None else None
+            res = calibrate_files(
+                log,
+                encoders,
+                commands,
+                base if base is not None else check,
+                partial,
+                nominal_slip,
+                window,
+                gnss_latency,
+                encoder_model,
+                fmt,
+                {
+                    "fix": fix_topic,
+                    "heading": heading_topic,
+                    "joints": joint_topic,
+                    "commands": command_topic,
+                    "left_joint": left_joint,
+                    "right_joint": right_joint,
+                },
+            )
+            rep = None
+            if vf is not None:
+                from orchardnav.calibration.inputs import load_drive
+
+                data = load_drive(log, encoders, commands, fmt=fmt)
+                rep = check_against(vf, res, data)
+            if out is not None:
+                write_vehicle_file(
+                    res.vehicle_file(),
+                    out,
+                    header=f"orchardnav calibrate {log}\n(docs/calibration.md)",
+                )
+            if as_json:
+                doc = res.to_dict()
+                if rep is not None:
+                    doc["check"] = rep
+                typer.echo(json.dumps(doc, indent=2, default=float))
+                return
+            _print_result(res)
+            if rep is not None:
+                _print_check(rep, check)  # type: ignore[arg-type]
+            if out is not None:
+                typer.echo(f"wrote {out}")
+
+        _guard(run, str(log))
+
+    try:
+        from orchardnav.cli_field import _write_route, route_app
+    except ImportError:  # field tools not built
+        return
+
+    @route_app.command("calibration")
+    def route_calibration(
+        out: Annotated[
+            Path,
+            typer.Option(
+                "--out",
+                help="Output prefix: PREFIX.csv, PREFIX.geojson (with a datum), PREFIX.png, "
+                "PREFIX.txt (how to drive it).",
+                show_default=False,
+            ),
+        ],
+        straight: Annotated[float, typer.Option("--straight", help="Straight length [m].")] = 25.0,
+        radius: Annotated[
+            float, typer.Option("--radius", help="Turn radius [m] (>= the vehicle's minimum).")
+        ] = 4.0,
+        speed: Annotated[float, typer.Option("--speed", help="Drive speed [m/s].")] = 1.0,
+        origin_lat: Annotated[
+            float | None,
+            typer.Option("--origin-lat", help="Latitude of the start [deg] (the datum)."),
+        ] = None,
+        origin_lon: Annotated[
+            float | None, typer.Option("--origin-lon", help="Longitude of the start [deg].")
+        ] = None,
+    ) -> None:
+        """A short drive that makes every calibrated parameter observable."""
+
+        def run() -> None:
+            from orchardnav.calibration.route import calibration_route
+            from orchardnav.io.route_io import check_datum
+
+            datum = check_datum(origin_lat, origin_lon)
+            route = calibration_route(straight=straight, radius=radius, speed=speed)
+            title = (
+                f"calibration route: straights {straight:g} m both ways, U-turns and a "
+                f"figure-eight of radius {radius:g} m"
+            )
+            _write_route(route.path, out, datum, radius, False, title)
+            note = out.with_name(out.name + ".txt")
+            note.write_text(route.note() + "\n", encoding="utf-8")
+            typer.echo(route.note())
+            typer.echo(f"wrote {note}")
+
+        _guard(run, "route calibration")
+
+
+__all__ = ["calibrate_files", "register"]
