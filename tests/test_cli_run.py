@@ -124,7 +124,22 @@ def test_run_bag_writes_readable_mcap(tmp_path, short_scenario):
         "proposed",
     )
     assert r.returncode == 0, r.stderr
-    topics = bag_topics(out / "bags" / "proposed_trial0.mcap")
-    assert topics["/orchardnav/odometry"] == ("nav_msgs/msg/Odometry", 160)
-    assert topics["/orchardnav/fix"][0] == "sensor_msgs/msg/NavSatFix"
-    assert topics["/orchardnav/reference"][1] == 1
+    bag = out / "bags" / "proposed_trial0.mcap"
+    topics = bag_topics(bag)
+    n = topics["/track_controller/commands"][1]
+    assert n == 160  # one command per control period
+    assert topics["/odometry/filtered"] == ("nav_msgs/msg/Odometry", n)
+    assert topics["/joint_states"] == ("sensor_msgs/msg/JointState", n)
+    assert topics["/track_controller/commands"][0] == "std_msgs/msg/Float64MultiArray"
+    assert topics["/gnss/fix"][0] == "sensor_msgs/msg/NavSatFix"
+    assert topics["/gnss/fix_type"] == ("std_msgs/msg/UInt8", topics["/gnss/fix"][1])
+    assert topics["/gnss/heading"][0] == "sensor_msgs/msg/Imu"
+    assert topics["/diagnostics"][0] == "diagnostic_msgs/msg/DiagnosticArray"
+    assert topics["/orchardnav/path"][1] == topics["/orchardnav/meta"][1] == 1
+    assert topics["/orchardnav/truth"][1] == n
+    # replay = vehicle: the CLI replay of the bag gives its commands and estimates back
+    r = _cli("replay", str(bag), "--out", str(tmp_path / "rp"), "--json")
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["compared"] == n and s["path"] == "meta route"
+    assert s["max_command_diff"] < 1e-6 and s["max_pose_diff"] < 1e-6

@@ -22,8 +22,11 @@ from orchardnav.evaluation.replay import (
 )
 from orchardnav.io import read_log
 from orchardnav.io.bagwriter import (
+    TOPIC_COMMANDS,
     TOPIC_FIX,
+    TOPIC_FIX_TYPE,
     TOPIC_HEADING,
+    TOPIC_JOINTS,
     TOPIC_ODOMETRY,
     TOPIC_REFERENCE,
     TOPIC_TRUTH,
@@ -152,14 +155,19 @@ def test_replay_bag_reads_back(tmp_path, route, gnss_file):
     bag = write_replay_bag(res, tmp_path / "replay.mcap", reference=route)
     assert bag.is_file()  # one MCAP file
     msgs = read_bag_messages(bag)
-    assert set(msgs) == {TOPIC_ODOMETRY, TOPIC_FIX, TOPIC_HEADING, TOPIC_REFERENCE}
     types = {topic: {m[1] for m in v} for topic, v in msgs.items()}
     assert types == {
         TOPIC_ODOMETRY: {"nav_msgs/msg/Odometry"},
         TOPIC_FIX: {"sensor_msgs/msg/NavSatFix"},
-        TOPIC_HEADING: {"geometry_msgs/msg/QuaternionStamped"},
+        TOPIC_FIX_TYPE: {"std_msgs/msg/UInt8"},
+        TOPIC_HEADING: {"sensor_msgs/msg/Imu"},
         TOPIC_REFERENCE: {"nav_msgs/msg/Path"},
+        TOPIC_COMMANDS: {"std_msgs/msg/Float64MultiArray"},
     }
+    # with a reference the replay commands at 20 Hz, as the vehicle does
+    assert res.commands is not None and len(msgs[TOPIC_COMMANDS]) == res.commands.shape[0]
+    span = res.commands[-1, 0] - res.commands[0, 0]
+    assert res.commands.shape[0] == round(span * 20) + 1 and np.all(np.isfinite(res.commands))
     assert len(msgs[TOPIC_ODOMETRY]) == len(res)
     assert len(msgs[TOPIC_FIX]) == len(log)
     assert len(msgs[TOPIC_HEADING]) == len(log)
@@ -203,7 +211,7 @@ def test_replay_bag_of_the_real_log(tmp_path, trimble):
     log, res = trimble
     bag = write_replay_bag(res, tmp_path / "trimble.mcap")
     msgs = read_bag_messages(bag)
-    assert set(msgs) == {TOPIC_ODOMETRY, TOPIC_FIX}  # no heading, no reference
+    assert set(msgs) == {TOPIC_ODOMETRY, TOPIC_FIX, TOPIC_FIX_TYPE}  # no heading, no path
     assert len(msgs[TOPIC_ODOMETRY]) == 122 and len(msgs[TOPIC_FIX]) == 122
     back = read_log(bag)
     assert back.summary()["fix_types"] == log.summary()["fix_types"]
@@ -229,19 +237,74 @@ def test_trial_bag_from_a_simulated_run(tmp_path):
     assert 0 < epochs < n
     assert len(msgs[TOPIC_ODOMETRY]) == n
     assert len(msgs[TOPIC_TRUTH]) == n
-    assert len(msgs[TOPIC_FIX]) == epochs
+    assert len(msgs[TOPIC_JOINTS]) == len(msgs[TOPIC_COMMANDS]) == n
+    assert len(msgs[TOPIC_FIX]) == len(msgs[TOPIC_FIX_TYPE]) == epochs
     assert len(msgs[TOPIC_HEADING]) == int(np.sum(np.isfinite(d["z_theta"])))
     assert len(msgs[TOPIC_REFERENCE]) == 1
     odo = msgs[TOPIC_ODOMETRY][-1][2]
     assert odo.pose.pose.position.x == pytest.approx(d["x_est"][-1])
+    cmd = msgs[TOPIC_COMMANDS][-1][2]
+    assert list(cmd.data) == [d["u_left"][-1], d["u_right"][-1]]  # full precision
+    js = msgs[TOPIC_JOINTS][3][2]
+    assert list(js.name) == ["left_sprocket_joint", "right_sprocket_joint"]
+    assert list(js.velocity) == [d["enc_left"][3], d["enc_right"][3]]
     back = read_log(bag)
     assert len(back) == epochs
     fixes = d["fix"][d["fix"] >= 0].astype(int)
-    assert np.array_equal(back.fix, fixes)
+    assert np.array_equal(back.fix, fixes)  # exact, through /gnss/fix_type
     e, n_, _ = back.to_enu(*(46.0, 11.0, 200.0))  # the placeholder SIM_DATUM
     ok = fixes > 0
     assert np.allclose(e[ok], d["z_x"][d["fix"] >= 0][ok], atol=1e-3)
     assert np.allclose(n_[ok], d["z_y"][d["fix"] >= 0][ok], atol=1e-3)
+
+
+def test_run_bag_replays_to_its_own_commands_and_estimates(tmp_path):
+    """Replay = vehicle: a record of a simulated trial (run --bag) read back and replayed
+    through a fresh Navigator gives /odometry/filtered and /track_controller/commands to
+    1e-6 at every stamp (m, rad, rad/s), for a stateless and a stateful controller."""
+    import dataclasses
+
+    from orchardnav.evaluation.replay import replay_record
+    from orchardnav.io.navrecord import read_nav_record
+    from orchardnav.sim.loop import run_closed_loop
+    from orchardnav.sim.methods import get_methods
+    from orchardnav.sim.record import write_run_bags
+    from orchardnav.sim.scenario import load_scenario
+
+    sc = load_scenario("circle")  # turning all the time
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=30.0))
+    res = run_closed_loop(sc, get_methods(["proposed", "mpc"]), [7], record={0})
+    for bag in write_run_bags(res, tmp_path / "bags"):
+        rec = read_nav_record(bag)
+        d = res.runs[rec.meta["method"]].series[0].data
+        assert rec.commands.shape[0] == d["t"].size == rec.encoders.shape[0]
+        assert rec.gnss.shape[0] == int(np.sum(d["fix"] >= 0))
+        np.testing.assert_array_equal(rec.gnss[:, 4], d["fix"][d["fix"] >= 0])
+        np.testing.assert_allclose(rec.gnss[:, 5], d["h_acc"][d["fix"] >= 0], rtol=1e-15)
+        rr = replay_record(rec)
+        assert rr.path_source == "meta route" and rr.compared == d["t"].size
+        assert rr.max_command_diff < 1e-6 and rr.max_pose_diff < 1e-6
+        assert np.median(rr.commands[:, 1] - rr.commands[:, 0]) > 0.3  # it turned left
+
+
+def test_legacy_topic_names_still_read(tmp_path):
+    """Bags of earlier versions (/orchardnav/fix, /orchardnav/odometry, ...) read."""
+    from orchardnav.io.bagwriter import BagWriter
+    from orchardnav.io.navrecord import read_nav_record
+
+    with BagWriter(tmp_path / "old.mcap") as bw:
+        for k in range(5):
+            t = 1.0 + 0.1 * k
+            bw.navsatfix(t, 46.0, 11.0 + 1e-6 * k, 200.0, 4, 0.01, topic="/orchardnav/fix")
+            bw.heading(t, 0.3, topic="/orchardnav/heading")
+            bw.odometry(t, 0.08 * k, 0.0, 0.3, np.eye(3) * 1e-4, topic="/orchardnav/odometry")
+            bw.joint_states(t, 6.0, 6.0)
+    rec = read_nav_record(tmp_path / "old.mcap")
+    assert rec.gnss.shape[0] == 5 and rec.odometry.shape[0] == 5
+    assert np.allclose(rec.gnss[:, 3], 0.3) and np.all(rec.gnss[:, 4] == FixType.RTK_FIXED)
+    assert np.allclose(np.diff(rec.gnss[:, 1]), 0.0775, rtol=0.01)  # 1e-6 deg of longitude
+    back = read_log(tmp_path / "old.mcap")
+    assert len(back) == 5
 
 
 def test_read_encoder_csv(tmp_path):

@@ -494,15 +494,21 @@ def replay_files(
     datum_lat: float | None = None,
     datum_lon: float | None = None,
     fmt: str | None = None,
-    method: str = "proposed",
+    method: str | None = None,
 ) -> dict[str, Any]:
     """Replay a log file; writes DIR/estimate.csv, DIR/replay.mcap, DIR/summary.json."""
     from orchardnav.evaluation.replay import replay_log
     from orchardnav.io.bagwriter import write_replay_bag
-    from orchardnav.io.detect import read_log
+    from orchardnav.io.detect import detect_format, read_log
     from orchardnav.io.route_io import check_datum, read_route
 
     datum = check_datum(datum_lat, datum_lon)
+    if encoders is None and log_path.exists() and detect_format(log_path) == "rosbag":
+        from orchardnav.io.navrecord import is_nav_record
+
+        if is_nav_record(log_path):
+            return _replay_record_files(log_path, out, reference, datum, method)
+    method = method or "proposed"
     path = None
     if reference is not None:
         path, datum = read_route(reference, datum)
@@ -530,6 +536,56 @@ def replay_files(
     return summary
 
 
+def _replay_record_files(
+    log_path: Path, out: Path, reference: Path | None, datum: Any, method: str | None
+) -> dict[str, Any]:
+    """Replay a navigation record (``run --bag``, the node's ``--record``) as the vehicle."""
+    import math
+
+    from orchardnav.evaluation.replay import replay_record
+    from orchardnav.io.bagwriter import write_record_bag
+    from orchardnav.io.navrecord import read_nav_record
+    from orchardnav.io.route_io import read_route
+
+    rec = read_nav_record(log_path)
+    path = None
+    if reference is not None:
+        path, _ = read_route(reference, datum or rec.datum)
+    res = replay_record(rec, reference=path, method=method)
+    if out.exists() and not out.is_dir():
+        raise _user_error(f"--out {out}: exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    est = out / "estimate.csv"
+    with est.open("w") as fh:
+        cols = ["t", "x", "y", "theta", "cov_xx", "cov_xy", "cov_yy", "cov_thth",
+                "cmd_left", "cmd_right", *(f"mu_{n}" for n in res.mode_names)]  # fmt: skip
+        fh.write(",".join(cols) + "\n")
+        for k in range(res.t.size):
+            P = res.cov[k]
+            vals = [res.t[k], *res.pose[k], P[0, 0], P[0, 1], P[1, 1], P[2, 2],
+                    *res.commands[k], *res.mode_probs[k]]  # fmt: skip
+            fh.write(",".join("" if not math.isfinite(v) else repr(float(v)) for v in vals))
+            fh.write("\n")
+    meta = dict(rec.meta, source="orchardnav replay", replayed=str(log_path), method=res.method)
+    bag = write_record_bag(
+        out / "replay.mcap",
+        gnss=rec.gnss,
+        encoders=rec.encoders,
+        t=res.t,
+        commands=res.commands,
+        pose=res.pose,
+        cov=res.cov,
+        datum=rec.datum,
+        reference=path,
+        meta=meta,
+        overwrite=True,
+    )
+    summary = res.summary()
+    summary["files"] = [str(f) for f in (est, bag, out / "summary.json")]
+    _write_json(summary, out / "summary.json")
+    return summary
+
+
 def _print_replay(s: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -538,6 +594,16 @@ def _print_replay(s: dict[str, Any]) -> None:
     t.add_column("item")
     t.add_column("value", justify="right")
     t.add_row("method", s["method"])
+    if s.get("kind") == "navigation record":
+        t.add_row("path", s["path"])
+        for k in ("gnss_epochs", "encoder_samples", "commands", "compared"):
+            t.add_row(k.replace("_", " "), str(s[k]))
+        for k in ("max_command_diff", "max_pose_diff"):
+            v = s[k]
+            t.add_row(k.replace("_", " "), "-" if v is None else f"{v:.3g}")
+        Console().print(t)
+        typer.echo("wrote " + ", ".join(s["files"]))
+        return
     enc = s["encoders"]
     if s["encoder_samples"]:
         enc = f"{enc} ({s['encoder_samples']} samples used)"
@@ -725,11 +791,18 @@ def register(app: typer.Typer) -> None:
             str | None, typer.Option("--format", help="Log format (default: detected).")
         ] = None,
         method: Annotated[
-            str, typer.Option("--method", help="Estimator of this method (proposed, baseline).")
-        ] = "proposed",
+            str | None,
+            typer.Option(
+                "--method",
+                help="Method to run (default: the record's own for a navigation record, "
+                "else proposed).",
+                show_default=False,
+            ),
+        ] = None,
         as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     ) -> None:
-        """Run the on-vehicle estimator over a log: estimate.csv and a ROS 2 bag (MCAP)."""
+        """Run the on-vehicle pipeline over a log or a navigation record (run --bag): the
+        estimate, commands where a path is known, estimate.csv and a ROS 2 bag (MCAP)."""
 
         def run() -> None:
             target = out if out is not None else Path.cwd() / f"{log.stem or 'log'}_replay"

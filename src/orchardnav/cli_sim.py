@@ -266,13 +266,9 @@ def run(
         src = FsPath(scenario)
         write_report(res, summary, out, scenario_text=src.read_text() if src.is_file() else None)
     if bag:
-        from orchardnav.io.bagwriter import write_trial_bag
+        from orchardnav.sim.record import write_run_bags
 
-        (out / "bags").mkdir(exist_ok=True)
-        for name, run_ in res.runs.items():
-            for n, ser in run_.series.items():
-                p = out / "bags" / f"{name.replace('+', '_')}_trial{n}.mcap"
-                write_trial_bag(ser, p, reference=res.path, gnss_params=sc.gnss, overwrite=True)
+        write_run_bags(res, out / "bags")
     if json_out:
         typer.echo(json.dumps(summary, indent=2))
     else:

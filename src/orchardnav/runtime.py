@@ -77,7 +77,7 @@ class Navigator:
     """Estimator + controller for one vehicle (the pipeline step with N = 1).
 
     Args:
-        path: the reference path.
+        path: the reference path; None estimates only (``command`` then says "no path").
         method: a ``Method`` or a registered name (default ``proposed``).
         vehicle, limits: chassis parameters and command limits.
         speed: cruise speed [m/s].
@@ -94,7 +94,7 @@ class Navigator:
 
     def __init__(
         self,
-        path: Path,
+        path: Path | None,
         method: Method | str = "proposed",
         vehicle: TrackedVehicleParams | None = None,
         limits: CommandLimits | None = None,
@@ -183,6 +183,8 @@ class Navigator:
         c = self.pipeline.command(float(t))
         if not c.has_estimate[0]:
             return Command(t, 0.0, 0.0, 0.0, 0.0, nan, nan, nan, "stop", "no fix yet")
+        if self.path is None:
+            return Command(t, 0.0, 0.0, 0.0, 0.0, nan, nan, nan, "stop", "no path")
         pr = c.proj
         if c.at_end[0]:
             reason = "end of path"

@@ -328,10 +328,11 @@ def run_experiment(
     text = scenario_toml(sc)
     summary["scenario_toml"] = src if src is not None else text
     summary["scenario_toml_effective"] = text
-    if "mpc" in methods:
-        from orchardnav.control.mpc import mpc_stats
+    mpc_run = res.runs.get("mpc")
+    if mpc_run is not None and mpc_run.controller_stats is not None:
+        from orchardnav.control.mpc import summarize_stats
 
-        summary["mpc_solver"] = mpc_stats(reset=True)
+        summary["mpc_solver"] = summarize_stats(mpc_run.controller_stats)
     return Experiment(label or sc.name, res, summary, summary["scenario_toml"])
 
 

@@ -27,7 +27,9 @@ heading topic is left out and noted in ``skipped["heading_topic_ambiguous"]``):
   ===============================  =================================================
 
   ``h_acc = sqrt(cov_xx + cov_yy)`` when the covariance is known, else NaN; ``height``
-  is ``altitude`` (above the WGS-84 ellipsoid per the message definition).
+  is ``altitude`` (above the WGS-84 ellipsoid per the message definition). A
+  ``std_msgs/msg/UInt8`` topic named ``<fix topic>_type`` (orchardnav's ``/gnss/fix_type``,
+  SPEC section 11) gives the exact FixType code of the fix with the same time stamp.
 * heading: ``geometry_msgs/msg/QuaternionStamped`` (preferred when auto-detecting) or
   ``sensor_msgs/msg/Imu`` orientation, taken as ENU (REP-103/REP-145): yaw =
   atan2(2(wz + xy), 1 - 2(y^2 + z^2)), plus ``heading_offset``. An Imu whose
@@ -187,8 +189,13 @@ def read_bag(
                 skipped["heading_topic_ambiguous"] += 1
         if encoders:
             j_topic = _pick(topics, joint_topic, (JOINT_STATE,), "JointState", path)
-        wanted = {t for t in (f_topic, h_topic, j_topic) if t is not None}
+        ft_topic = f"{f_topic}_type" if f_topic is not None else None
+        if topics.get(ft_topic or "") != "std_msgs/msg/UInt8":
+            ft_topic = None
+        wanted = {t for t in (f_topic, h_topic, j_topic, ft_topic) if t is not None}
         conns = [c for c in reader.connections if c.topic in wanted]
+        fix_codes: dict[int, int] = {}
+        fix_ns: list[int] = []
         fixes: list[tuple[float, ...]] = []
         heads: list[tuple[float, float]] = []
         joints: list[tuple[float, list[str], list[float]]] = []
@@ -198,8 +205,13 @@ def read_bag(
             except Exception:  # one broken message is skipped, not fatal
                 (enc_skipped if conn.topic == j_topic else skipped)["undecodable"] += 1
                 continue
-            if conn.topic == f_topic:
+            if conn.topic == ft_topic:
+                fix_codes[int(bag_ns)] = int(msg.data)
+            elif conn.topic == f_topic:
                 fixes.append(_fix_row(msg, bag_ns, float_sigma_threshold))
+                st = msg.header.stamp
+                ns = int(st.sec) * 10**9 + int(st.nanosec)
+                fix_ns.append(ns if ns else int(bag_ns))
             elif conn.topic == h_topic:
                 row = _heading_row(msg, bag_ns, conn.msgtype, heading_offset)
                 if row is None:
@@ -216,6 +228,11 @@ def read_bag(
     finally:
         reader.close()
 
+    if fix_codes:  # the exact fix type, where the fix has a position
+        fixes = [
+            (*r[:4], float(fix_codes.get(ns, r[4])) if r[4] > 0 else r[4], *r[5:])
+            for r, ns in zip(fixes, fix_ns, strict=True)
+        ]
     log = None
     if f_topic is not None or h_topic is not None:
         log = _merge(fixes, heads, heading_tolerance, skipped, str(path))

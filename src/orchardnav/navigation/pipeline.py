@@ -147,7 +147,8 @@ class NavigationPipeline:
 
     Args:
         method: the estimator/controller combination.
-        path: the reference path.
+        path: the reference path, or None to estimate only (commands are then zero and
+            a filter without a receiver heading starts at ``default_heading``).
         n: number of vehicles.
         vehicle, limits, integrity, params: chassis, command limits, integrity monitor and
             pipeline parameters (defaults when None).
@@ -156,7 +157,7 @@ class NavigationPipeline:
     def __init__(
         self,
         method: Method,
-        path: Path,
+        path: Path | None,
         n: int = 1,
         vehicle: TrackedVehicleParams | None = None,
         limits: CommandLimits | None = None,
@@ -189,6 +190,7 @@ class NavigationPipeline:
         self.last_nis = np.full(n, np.nan)
         self.last_dof = np.zeros(n)
         self.counters = {k: np.zeros(n, dtype=np.int64) for k in COUNTER_NAMES}
+        self.default_heading = np.zeros(n)  # [rad] start heading without receiver or path
         self.memory = make_memory(
             method.controller, method.gains, n, self.params.control_period, self.vehicle,
             self.limits,
@@ -361,8 +363,11 @@ class NavigationPipeline:
         """Start the filters of ``sel`` at their fixes (heading: receiver, else path)."""
         idx = np.flatnonzero(sel)
         z = batch.z[idx]
-        pr = self.path.project(z[:, 0], z[:, 1], np.zeros(idx.size))
-        th = np.where(np.isfinite(z[:, 2]), z[:, 2], pr.heading_p)
+        if self.path is not None:
+            guess = self.path.project(z[:, 0], z[:, 1], np.zeros(idx.size)).heading_p
+        else:
+            guess = self.default_heading[idx]
+        th = np.where(np.isfinite(z[:, 2]), z[:, 2], guess)
         x0 = np.stack([z[:, 0], z[:, 1], th], axis=-1)
         part = self.estimator.init(x0, batch.fix[idx], batch.h_acc[idx])
         if self.state is None:
@@ -371,7 +376,14 @@ class NavigationPipeline:
         else:
             self.state = _put(self.state, idx, part)
         self.has_estimate = self.has_estimate | sel
-        self.s_hint[idx] = self.path.project(x0[:, 0], x0[:, 1], x0[:, 2]).s
+        if self.path is not None:
+            # from the route's start when the vehicle is near it (a closed route's start
+            # and end coincide), else the nearest point (Path.project's global fallback)
+            pr0 = self.path.project(
+                x0[:, 0], x0[:, 1], x0[:, 2], s_guess=np.zeros(idx.size),
+                window_back=0.0, window_ahead=self.params.window_ahead,
+            )  # fmt: skip
+            self.s_hint[idx] = pr0.s
         self.integ = self.integ._replace(
             t_last_fix=np.where(sel, self.t_filter, self.integ.t_last_fix)
         )
@@ -392,6 +404,8 @@ class NavigationPipeline:
             x, P = self.estimator.fused(self.state)
         else:
             x, P = np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1))
+        if self.path is None:
+            return self._no_path(t, act, est)
         p = self.params
         pr = self.path.project(
             x[:, 0], x[:, 1], x[:, 2], s_guess=self.s_hint,
@@ -449,6 +463,17 @@ class NavigationPipeline:
             has_estimate=est,
             at_end=at_end,
         )
+
+    def _no_path(self, t: Array, act: BoolArray, est: BoolArray) -> CommandBatch:
+        """Estimation only: zero commands, STOP (no path to follow)."""
+        n = self.n
+        nan = np.full(n, np.nan)
+        proj = Projection(nan, nan, nan, nan, nan, nan, nan, np.zeros(n, dtype=np.intp), nan)
+        self.t_cmd = np.where(act, t, self.t_cmd)
+        z = np.zeros(n)
+        stop = np.full(n, ig.STOP, dtype=np.int64)
+        no = np.zeros(n, dtype=bool)
+        return CommandBatch(np.zeros((n, 2)), z, z, proj, nan, stop, z.astype(np.int64), est, no)
 
     # ------------------------------------------------------------------ outputs
     def fused(self) -> tuple[Array, Array]:

@@ -40,7 +40,11 @@ def _merge(parts: list[tuple[range, LoopResult]], seeds: list[int]) -> LoopResul
             for j, ser in run.series.items():
                 ser.trial = rng.start + j
                 series[rng.start + j] = ser
-        runs[name] = MethodRun(run0.method, trials, series)
+        stats = [res.runs[name].controller_stats for _, res in parts]
+        total = None
+        if all(st is not None for st in stats):
+            total = {k: sum(st[k] for st in stats) for k in stats[0]}  # type: ignore[index]
+        runs[name] = MethodRun(run0.method, trials, series, controller_stats=total)
     return LoopResult(first.scenario, first.path, list(seeds), runs, first.radius_violations)
 
 
