@@ -13,9 +13,10 @@ import numpy as np
 from orchardnav.sim.loop import run_closed_loop
 from orchardnav.sim.methods import METHODS
 from orchardnav.sim.scenario import load_scenario
+from orchardnav.sim.seeds import require_tuning_seeds
 
 sc = load_scenario("vineyard")
-seeds = list(range(100000, 100004))
+seeds = require_tuning_seeds(range(100000, 100004), "tune_bracket")
 base = METHODS["proposed"]
 grid = list(itertools.product([5.0, 8.0, 12.0, 16.0, 20.0], [2.5, 4.0, 6.0]))
 v = [replace(base, name=f"p_{a}_{b}", gains=replace(base.gains, k_e=a, k_theta=b)) for a, b in grid]

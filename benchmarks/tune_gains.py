@@ -24,6 +24,7 @@ import numpy as np
 from orchardnav.sim.loop import run_closed_loop
 from orchardnav.sim.methods import METHODS, Method
 from orchardnav.sim.scenario import load_scenario
+from orchardnav.sim.seeds import require_tuning_seeds
 
 
 def score(scenario, variants: list[Method], seeds: list[int]) -> list[float]:
@@ -88,7 +89,7 @@ def main() -> None:
     ap.add_argument("--only", choices=["baseline", "proposed"], default=None)
     a = ap.parse_args()
     sc = load_scenario(a.scenario)
-    seeds = list(range(a.seed, a.seed + a.trials))
+    seeds = require_tuning_seeds(range(a.seed, a.seed + a.trials), "tune_gains")
     out = {"scenario": a.scenario, "tuning_seeds": seeds}
     for fam, fn in (("baseline", tune_baseline), ("proposed", tune_proposed)):
         if a.only and a.only != fam:
@@ -109,4 +110,12 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from orchardnav.errors import UserError
+
+    try:
+        main()
+    except UserError as exc:  # e.g. evaluation seeds: one line, exit code 2
+        import sys
+
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None

@@ -27,6 +27,7 @@ import numpy as np
 from orchardnav.sim.methods import METHODS, Method
 from orchardnav.sim.parallel import run_trials
 from orchardnav.sim.scenario import load_scenario
+from orchardnav.sim.seeds import require_tuning_seeds
 
 #: Per peer, the tuning runs: the stage-1 controller grid (two gain names, 5 x 3 values),
 #: the stage-2 estimator grid (4 inflations x 3 process-noise scales) and the estimator
@@ -135,7 +136,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     a = ap.parse_args()
     sc = load_scenario(a.scenario)
-    seeds = list(range(a.seed, a.seed + a.trials))
+    seeds = require_tuning_seeds(range(a.seed, a.seed + a.trials), "tune_peers")
     out: dict = {"scenario": a.scenario, "tuning_seeds": seeds}
     for name, runs in RUNS.items():
         if a.only and a.only != name:
@@ -165,4 +166,12 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from orchardnav.errors import UserError
+
+    try:
+        main()
+    except UserError as exc:  # e.g. evaluation seeds: one line, exit code 2
+        import sys
+
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None

@@ -86,7 +86,7 @@ def test_stress_scenarios_change_only_what_they_are_about(name):
 
 def test_stress_scenario_values():
     assert load_scenario("vineyard-2ms").speed == 2.0
-    assert all(p.slip == (0.30, 0.45) for p in load_scenario("severe-slip").terrain.patches)
+    assert all(p.soil == "very-soft" for p in load_scenario("severe-slip").terrain.patches)
     t = load_scenario("side-slope").terrain
     assert t.side_slope_deg == 10.0 and t.downhill_yaw_deg == -90.0  # across the E-W rows
     assert [z.density for z in load_scenario("dense-canopy").canopy.zones] == [0.7]

@@ -14,6 +14,7 @@ from pydantic import ValidationError
 
 from orchardnav.estimation.tracked import PoseEstimator
 from orchardnav.geometry.angles import wrap_angle
+from orchardnav.navigation.drive import DriveModel
 from orchardnav.paths.routes import straight_route
 from orchardnav.runtime import Navigator
 from orchardnav.sensors import encoders as enc
@@ -27,6 +28,7 @@ from orchardnav.sim.scenario import builtin_text, load_scenario, parse_scenario
 from orchardnav.vehicle import kinematics
 from orchardnav.vehicle.params import TrackedVehicleParams
 from orchardnav.world import truth
+from orchardnav.world.actuator import actuator_response
 from orchardnav.world.params import CanopyParams, TerrainParams
 
 VEH = TrackedVehicleParams()
@@ -120,12 +122,17 @@ def test_spike_fault_period_magnitude_and_alternating_sign():
     np.testing.assert_allclose(vals, [20.0, -20.0, 20.0, -20.0, 20.0])
 
 
-def test_drive_model_reproduces_the_worlds_sprocket_speeds():
-    """expected_speeds is the world's actuator: an encoder without faults reads it."""
-    rng = np.random.default_rng(3)
+def _world(n):
     terrain = truth.Terrain(TerrainParams(), CanopyParams())
+    soil = terrain.draw_trial(np.full((n, terrain.n_uniform), 0.5))
+    return terrain, truth.init_world(np.zeros((n, 3)), soil)
+
+
+def test_the_world_drives_its_own_actuator_and_the_encoders_read_it():
+    """The world's sprockets follow world.actuator (lag, rate limit, saturation)."""
+    rng = np.random.default_rng(3)
     n = 6
-    world = truth.init_world(np.zeros((n, 3)), np.full(n, 0.03), np.zeros((n, 0)))
+    terrain, world = _world(n)
     om = world.omega.copy()
     for _ in range(80):
         # steps that make the rate limit bind, saturation and ordinary cruise
@@ -134,9 +141,51 @@ def test_drive_model_reproduces_the_worlds_sprocket_speeds():
         world, _ = truth.advance(
             world, target, DT, 5, rng.normal(size=(n, truth.N_NORMAL)), terrain, VEH
         )
-        mean, om = enc.expected_speeds(om, target, DT, 5, VEH)
-        np.testing.assert_allclose((world.phi - phi0) / DT, mean, atol=1e-9)
-        np.testing.assert_allclose(world.omega, om, atol=1e-9)
+        seq = actuator_response(om, target, DT, 5, VEH)
+        np.testing.assert_allclose((world.phi - phi0) / DT, seq.mean(axis=1), atol=1e-9)
+        np.testing.assert_allclose(world.omega, seq[:, -1], atol=1e-9)
+        om = seq[:, -1]
+
+
+@pytest.mark.parametrize(
+    "world_drive",
+    [
+        VEH,
+        dataclasses.replace(VEH, actuator_tau=0.06, max_sprocket_accel=10.0),
+        dataclasses.replace(VEH, actuator_tau=0.15, max_sprocket_accel=15.0),
+    ],
+    ids=["default", "faster-lag-weaker-motor", "slower-lag"],
+)
+def test_navigator_drive_model_is_not_the_world_but_within_the_check_tolerance(world_drive):
+    """The encoder check's drive model (navigation.drive) is a different, simpler model
+    with its own parameters; in ordinary driving (start from rest, cruise, steering
+    changes at the command-rate limit, a stop) against worlds whose actuators differ from
+    it never puts one side outside the check's tolerance (a one-sided miss is what the
+    pipeline treats as a sensor fault; both sides off, as in a rate-limited start from
+    rest, means the drive is not following and the readings are trusted)."""
+    drive = DriveModel()
+    assert drive.max_accel != VEH.max_sprocket_accel  # its own parameters, not the world's
+    n = 1
+    om_w = np.zeros((n, 2))
+    om_m = np.zeros((n, 2))
+    one_sided = 0
+    cruise = 1.0 / VEH.sprocket_radius
+    diff_max = 0.0
+    w_cmd = 0.0
+    for k in range(400):
+        t = k * DT
+        if t < 15.0:  # a headland-like turn: yaw rate ramps at 2 rad/s^2 to +-0.4 rad/s
+            w_cmd = np.clip(0.4 * np.sin(0.5 * t) * 1.5, -0.4, 0.4)
+        d = w_cmd * VEH.track_gauge / 2 / VEH.sprocket_radius
+        target = np.array([[cruise - d, cruise + d]]) if t < 18.0 else np.zeros((n, 2))
+        seq_w = actuator_response(om_w, target, DT, 5, world_drive)
+        mean_m, om_m = enc.expected_speeds(om_m, target, DT, 5, drive)
+        _, bad = enc.check_speeds(seq_w.mean(axis=1), mean_m, PROPOSED_IMM.encoder_tolerance)
+        one_sided += int(bad.sum() == 1)  # what the pipeline would replace as a fault
+        diff_max = max(diff_max, float(np.max(np.abs(seq_w[:, -1] - om_m))))
+        om_w = seq_w[:, -1]
+    assert one_sided == 0
+    assert diff_max > 0.05  # the two models do differ
 
 
 def test_plausibility_check_flags_zero_stuck_spikes_and_nan():

@@ -33,7 +33,9 @@ def test_vineyard_builtin_is_the_papers_route():
         ("[gnss]\nsigma_fixed = -1", "gnss.sigma_fixed"),
         ("[route]\nkind = 'spiral'", "route.kind"),
         ("[sim]\nworld_hz = 33", "sim"),
-        ("[[terrain.patches]]\nx = [5, 1]\ny = [0, 1]\nslip = [0.1, 0.2]", "terrain.patches.0"),
+        ("[[terrain.patches]]\nx = [5, 1]\ny = [0, 1]\nsoil = 'wet'", "terrain.patches.0"),
+        ("[[terrain.patches]]\nx = [0, 1]\ny = [0, 1]\nsoil = 'mud'", "terrain.patches.0.soil"),
+        ("[terrain]\nground = 'sand'", "terrain.ground"),
     ],
 )
 def test_bad_values_name_the_file_and_field(tmp_path, toml, needle):

@@ -106,7 +106,7 @@ def paper(
         typer.Option(
             "--methods",
             "-m",
-            help="methods (default proposed,baseline,pure-pursuit,mpc,ekf-robust)",
+            help="methods (default paper,proposed,baseline,ekf-robust)",
         ),
     ] = None,
     seed: Seed = 0,

@@ -21,9 +21,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav.control.stanley import (
+    FrontAxleStanleyGains,
     ImprovedStanleyGains,
+    PaperGains,
     StanleyGains,
+    front_axle_stanley,
     improved_stanley,
+    paper_law,
     stanley,
 )
 from orchardnav.control.tracks import CommandLimits, yaw_rate_from_steer
@@ -97,6 +101,35 @@ def _improved(gains: ImprovedStanleyGains, inp: ControlInput) -> Array:
     delta = improved_stanley(
         inp.proj.e_y, inp.proj.e_theta, inp.v, ka, gains, inp.vehicle.wheelbase_eq, inp.sigma_lat
     )
+    return _steer_to_yaw_rate(delta, inp)
+
+
+@register("stanley-front")
+def _stanley_front(gains: FrontAxleStanleyGains, inp: ControlInput) -> Array:
+    """Hoffmann et al. (2007): the cross-track error of the point ``front_distance`` (L_eq)
+    ahead of the centre, projected onto the path near s + d; the heading error at that
+    foot point; the yaw-rate damping term with the last yaw-rate command as the measured
+    yaw rate (the estimate carries no yaw rate) and v kappa at the foot point as the path's."""
+    d = inp.vehicle.wheelbase_eq if gains.front_distance is None else gains.front_distance
+    x, y, th = inp.pose[:, 0], inp.pose[:, 1], inp.pose[:, 2]
+    guess = np.asarray(inp.proj.s, dtype=float) + d
+    pf = inp.path.project(
+        x + d * np.cos(th), y + d * np.sin(th), th, s_guess=guess, window_back=1.0,
+        window_ahead=2.0,
+    )  # fmt: skip
+    delta = front_axle_stanley(
+        pf.e_y, pf.e_theta, inp.v, gains, inp.omega_prev, inp.v * pf.curvature
+    )
+    return _steer_to_yaw_rate(delta, inp)
+
+
+@register("paper")
+def _paper(gains: PaperGains, inp: ControlInput) -> Array:
+    """The paper's eq. (20)-(21) at the foot point of the estimate (no preview)."""
+    delta = paper_law(
+        inp.proj.e_y, inp.proj.e_theta, inp.v, inp.proj.curvature, gains,
+        inp.vehicle.wheelbase_eq,
+    )  # fmt: skip
     return _steer_to_yaw_rate(delta, inp)
 
 

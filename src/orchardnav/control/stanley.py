@@ -60,6 +60,44 @@ class ImprovedStanleyGains:
     feedforward: bool = True
 
 
+@dataclass(frozen=True)
+class FrontAxleStanleyGains:
+    """Hoffmann et al. (2007) Stanley on a front-axle-equivalent point (the baseline).
+
+    Attributes:
+        k: cross-track gain [1/s]. k_soft: softening speed [m/s].
+        front_distance: distance of the reference point ahead of the centre [m]; None means
+            L_eq (the front axle of the bicycle that omega = v tan(delta) / L_eq describes).
+        k_yaw_damping: gain of Hoffmann's yaw-rate damping term [s] (0: off).
+    """
+
+    k: float = 3.0
+    k_soft: float = 0.3
+    front_distance: float | None = None
+    k_yaw_damping: float = 0.0
+
+
+@dataclass(frozen=True)
+class PaperGains:
+    """The paper's improved Stanley, eq. (20)-(21), as printed (method ``paper``).
+
+    Attributes:
+        k_e: lateral gain of arctan(k_e e_y / v) [1/s] (no softening constant).
+        k_theta: heading gain [-].
+        k_psi: feed-forward coefficient of arctan(k_psi / g) [m]; None means L_eq.
+        k1, k2: gains of eq. (19), delta = k1 e_y + k2 e_theta, ADDED to eq. (20) [rad/m,
+            -]. 0 (default): ``paper`` reads eq. (19) as the small-error form of (20)'s
+            feedback on the filter-corrected errors (k1 = k_e / v, k2 = k_theta), so it is
+            not added a second time (docs/paper.md).
+    """
+
+    k_e: float = 5.0 / 1.5
+    k_theta: float = 2.5
+    k_psi: float | None = None
+    k1: float = 0.0
+    k2: float = 0.0
+
+
 def _finite(a: Array) -> Array:
     a = np.asarray(a, dtype=float)
     return np.where(np.isfinite(a), a, 0.0)
@@ -103,4 +141,56 @@ def improved_stanley(
     if gains.feedforward:
         k_psi = wheelbase_eq if gains.k_psi is None else gains.k_psi
         delta = delta + np.arctan(k_psi * kappa)
+    return delta
+
+
+def front_axle_stanley(
+    e_fa: Array,
+    e_theta_fa: Array,
+    v: Array,
+    gains: FrontAxleStanleyGains,
+    yaw_rate: Array | None = None,
+    yaw_rate_path: Array | None = None,
+) -> Array:
+    """Hoffmann et al. (2007) steering angle [rad] from the front point's cross-track error
+    e_fa [m] and the heading error at its foot point e_theta_fa [rad], signs of SPEC s. 1:
+    delta = -e_theta_fa - atan(k e_fa / (k_s + v)) - k_d (yaw_rate - yaw_rate_path)."""
+    e, th, v = _finite(e_fa), _finite(e_theta_fa), np.abs(_finite(v))
+    delta = -th - np.arctan(gains.k * e / (gains.k_soft + v))
+    if gains.k_yaw_damping and yaw_rate is not None and yaw_rate_path is not None:
+        delta = delta - gains.k_yaw_damping * (_finite(yaw_rate) - _finite(yaw_rate_path))
+    return delta
+
+
+def pose_compensation(e_y_hat: Array, e_theta_hat: Array, k1: float, k2: float) -> Array:
+    """The paper's eq. (19), delta = k1 e_y + k2 e_theta on the filter-corrected errors of
+    eq. (17)-(18), with the signs of SPEC section 1 (both terms oppose the error):
+    delta = -k1 e_y - k2 e_theta."""
+    return -k1 * _finite(e_y_hat) - k2 * _finite(e_theta_hat)
+
+
+def paper_law(
+    e_y_hat: Array,
+    e_theta_hat: Array,
+    v: Array,
+    curvature: Array,
+    gains: PaperGains,
+    wheelbase_eq: float,
+) -> Array:
+    """The paper's eq. (20)-(21) as printed, on the filter-corrected errors ê_y, ê_theta:
+
+        delta = arctan(k_e e_y / v) + k_theta e_theta + psi,   psi = arctan(k_psi / g),
+
+    mapped to SPEC section 1 (e_y > 0 left of the path, e_theta = theta - theta_path,
+    delta > 0 turns left): both feedback terms change sign so that they oppose the error,
+    and 1 / g is the signed curvature kappa at the foot point (g the radius of curvature,
+    + for a left turn), so delta = -arctan(k_e e_y / v) - k_theta e_theta +
+    arctan(k_psi kappa). No softening constant: at v = 0 the lateral term is -pi/2 sgn(e_y)
+    (arctan2). Plus eq. (19) with gains k1, k2 (0 by default, see :class:`PaperGains`)."""
+    e, th, v = _finite(e_y_hat), _finite(e_theta_hat), np.abs(_finite(v))
+    k_psi = wheelbase_eq if gains.k_psi is None else gains.k_psi
+    delta = -np.arctan2(gains.k_e * e, v) - gains.k_theta * th
+    delta = delta + np.arctan(k_psi * _finite(curvature))
+    if gains.k1 or gains.k2:
+        delta = delta + pose_compensation(e, th, gains.k1, gains.k2)
     return delta

@@ -31,12 +31,22 @@ class SlipHypothesis:
     """One motion model: a slip hypothesis and its process noise.
 
     Slip of the model given the sprocket input (nominal yaw rate w_n = r (w_r - w_l) / B,
-    nominal speed v_n):  i_l = slip - turn_slip * w_n,  i_r = slip + turn_slip * w_n
-    (the outer track slips more, the inner one skids), alpha = -turn_slip_angle * v_n * w_n.
+    nominal speed v_n, nominal curvature k_n = w_n / max(|v_n|, 0.1 m/s)):
+
+        i_l,r = slip -/+ (1 - slip) (1 - steer_efficiency) B k_n / 2  -/+ turn_slip * w_n,
+        alpha = -turn_slip_angle * v_n * w_n.
+
+    ``steer_efficiency`` chi is the kinematic skid-steer hypothesis (instantaneous centres
+    of rotation of the tracks outside the track lines, Martinez et al. 2005): the chassis
+    turns at chi times the nominal yaw rate, at any speed, which is what those slips give
+    (an effective gauge B / chi, which a calibration circle measures). ``turn_slip`` (a
+    differential slip per rad/s) and ``turn_slip_angle`` are kept for user-defined models;
+    the default models do not use them (docs/estimation.md).
 
     Attributes:
         name: label used in outputs.
         slip: longitudinal slip ratio of both tracks [-].
+        steer_efficiency: yaw rate / nominal yaw rate in a turn [-] (1: no skid loss).
         turn_slip: differential slip per unit nominal yaw rate [s/rad].
         turn_slip_angle: slip angle per unit lateral acceleration v*w [s^2/m].
         sigma_u: sprocket-speed noise std [rad/s] (input noise).
@@ -45,22 +55,27 @@ class SlipHypothesis:
 
     name: str
     slip: float = 0.03
+    steer_efficiency: float = 1.0
     turn_slip: float = 0.0
     turn_slip_angle: float = 0.0
     sigma_u: float = 0.15
     q_add: tuple[float, float, float] = (2e-4, 2e-4, 1e-4)
 
 
-#: Tuned process noise (benchmarks/tune_gains.py stage 2: 0.3 x the initial guesses
-#: sigma_u 0.1/0.3/0.3 rad/s and q_add 1e-4.../4e-4...).
+#: The default bank, from what a user can know about a tracked vehicle (docs/estimation.md,
+#: "Where the hypotheses come from"), never from the simulated world's model or values:
+#: firm ground slip 0.02-0.05 and wet or loose ground 0.10-0.20 (field ranges of tracked
+#: vehicles, SPEC section 3) give the middles 0.03 and 0.15; a skid-steer turn loses yaw
+#: rate, steering efficiency 0.8 (an effective gauge B / 0.8, as a calibration circle
+#: measures it). Process noise: benchmarks/tune_gains.py stage 2 (0.3 x the initial
+#: guesses sigma_u 0.1/0.3/0.3 rad/s and q_add 1e-4.../4e-4...).
 DEFAULT_HYPOTHESES: tuple[SlipHypothesis, ...] = (
     SlipHypothesis("firm", slip=0.03, sigma_u=0.03, q_add=(3e-5, 3e-5, 1.5e-5)),
     SlipHypothesis("soft", slip=0.15, sigma_u=0.09, q_add=(1.2e-4, 1.2e-4, 6e-5)),
     SlipHypothesis(
         "turn-skid",
-        slip=0.05,
-        turn_slip=0.15,
-        turn_slip_angle=0.05,
+        slip=0.03,
+        steer_efficiency=0.8,
         sigma_u=0.09,
         q_add=(1.2e-4, 1.2e-4, 1.2e-4),
     ),
@@ -76,6 +91,7 @@ class TrackedModelBank:
         self.n_models = len(hypotheses)
         self._slip = np.array([h.slip for h in hypotheses])
         self._turn = np.array([h.turn_slip for h in hypotheses])
+        self._skid = np.array([(1.0 - h.slip) * (1.0 - h.steer_efficiency) for h in hypotheses])
         self._turn_a = np.array([h.turn_slip_angle for h in hypotheses])
         self._sigma_u = np.array([[h.sigma_u, h.sigma_u] for h in hypotheses])  # (r, 2)
         self._q_add = np.array([h.q_add for h in hypotheses])  # (r, 3)
@@ -85,9 +101,11 @@ class TrackedModelBank:
         r, B = self.vehicle.sprocket_radius, self.vehicle.track_gauge
         wn = r * (u[:, 1] - u[:, 0]) / B  # (N,)
         vn = 0.5 * r * (u[:, 0] + u[:, 1])
+        half = np.clip(0.5 * B * wn / np.maximum(np.abs(vn), 0.1), -1.0, 1.0)  # B k_n / 2
+        diff = self._skid * half[:, None] + self._turn * wn[:, None]  # (N, r)
         eta = np.empty((u.shape[0], self.n_models, 3))
-        eta[..., 0] = self._slip - self._turn * wn[:, None]
-        eta[..., 1] = self._slip + self._turn * wn[:, None]
+        eta[..., 0] = self._slip - diff
+        eta[..., 1] = self._slip + diff
         eta[..., 2] = -self._turn_a * (vn * wn)[:, None]
         return eta
 

@@ -32,6 +32,7 @@ import numpy as np
 from orchardnav.evaluation.consistency import consistency
 from orchardnav.evaluation.stats import mean_ci, paired_reduction
 from orchardnav.evaluation.summary import build_summary
+from orchardnav.io.toml_text import toml_value
 from orchardnav.sim.loop import LoopResult
 from orchardnav.sim.methods import ABLATION_NAMES, get_methods
 from orchardnav.sim.parallel import run_trials
@@ -68,7 +69,7 @@ PAPER: dict[str, dict[str, Any]] = {
 }
 
 PAPER_EXPERIMENTS: dict[str, int] = {"straight": 20, "circle": 20, "vineyard": 6}
-PAPER_METHODS = ("proposed", "baseline", "pure-pursuit", "mpc", "ekf-robust")
+PAPER_METHODS = ("paper", "proposed", "baseline", "ekf-robust")
 STRESS_SCENARIOS = ("vineyard-2ms", "severe-slip", "side-slope", "outage", "dense-canopy")
 STRESS_METHODS = (
     "proposed",
@@ -235,22 +236,7 @@ def add_extras(res: LoopResult, summary: dict[str, Any]) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- scenarios
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if np.isnan(v):
-            return "nan"
-        if np.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+_toml_value = toml_value
 
 
 def _toml_table(d: dict[str, Any], prefix: str, lines: list[str]) -> None:
@@ -434,6 +420,7 @@ def paper_table(bench: dict[str, Any]) -> list[dict[str, Any]]:
                 rmse_range=pl.get("rmse_range"),
                 rmse_mean=pl.get("rmse"),
                 max_mean=pl.get("max_mean"),
+                rmse_measured_mean=None,
                 reduction_pct=p.get("lateral_rmse_reduction_pct"),
                 reduction_pct_ci95=None,
             )
@@ -441,6 +428,7 @@ def paper_table(bench: dict[str, Any]) -> list[dict[str, Any]]:
         vs_b = s.get("paired", {}).get("vs_baseline", {})
         for m, ms in s["methods"].items():
             la, he = ms["aggregate"]["lateral"], ms["aggregate"]["heading"]
+            lm = ms["aggregate"].get("lateral_measured", {})
             c = vs_b.get(m)
             rows.append(
                 dict(
@@ -457,6 +445,8 @@ def paper_table(bench: dict[str, Any]) -> list[dict[str, Any]]:
                     rmse_range=la["rmse_range"],
                     rmse_mean=la["rmse"],
                     max_mean=la["max_mean"],
+                    rmse_measured_mean=lm.get("rmse"),
+                    mean_measured=lm.get("mean"),
                     reduction_pct=None if c is None else c["reduction_pct"],
                     reduction_pct_ci95=None if c is None else c["reduction_pct_ci95"],
                 )

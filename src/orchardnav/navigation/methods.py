@@ -1,10 +1,17 @@
 """The methods compared in the closed loop: an estimator, a controller and their options.
 
+``paper``     the paper's method exactly (docs/paper.md): its IMM-EKF (three slip
+              hypotheses, fixed measurement noise, no gating) + eq. (20)-(21) as printed
+              on the filter-corrected errors, constant speed, no preview, no softening,
+              no slip compensation, no integrity slow-downs.
 ``proposed``  IMM-EKF (three slip hypotheses, fix-aware noise, chi-square gating) +
               improved Stanley (preview curvature feed-forward, dynamic gains) + slip
-              compensation of the sprocket commands.
+              compensation of the sprocket commands + curvature speed limit.
 ``baseline``  single-model EKF (nominal slip, fixed measurement noise, no gating) +
-              original Stanley (the paper's comparison).
+              Hoffmann et al.'s Stanley on a front-axle-equivalent point (the paper's
+              comparison, at full strength), constant speed.
+``baseline-centre``  the former ``baseline``: the same EKF + Stanley on the centre's
+              cross-track error (no curvature handling), kept for old scripts.
 ``imm+stanley``, ``ekf+improved``  the two cross ablations.
 ``proposed-no-imm``, ``-no-ff``, ``-no-preview``, ``-no-dynamic``, ``-no-slipcomp``
               the proposed method with one part switched off (docs/benchmark.md).
@@ -25,9 +32,19 @@ from typing import Any
 
 from orchardnav.control.mpc import MpcGains
 from orchardnav.control.pure_pursuit import PurePursuitGains
-from orchardnav.control.stanley import ImprovedStanleyGains, StanleyGains
+from orchardnav.control.stanley import (
+    FrontAxleStanleyGains,
+    ImprovedStanleyGains,
+    PaperGains,
+    StanleyGains,
+)
 from orchardnav.errors import UserError
-from orchardnav.estimation.tracked import EstimatorConfig, GnssNoise, SlipHypothesis
+from orchardnav.estimation.tracked import (
+    DEFAULT_HYPOTHESES,
+    EstimatorConfig,
+    GnssNoise,
+    SlipHypothesis,
+)
 
 
 @dataclass(frozen=True)
@@ -41,6 +58,7 @@ class Method:
     slip_compensation: bool = False
     description: str = ""
     curvature_speed: bool = False  # slow down where the path needs > 70 % of the yaw-rate limit
+    integrity_speed: bool = True  # the integrity monitor may slow down (it always may stop)
 
 
 # Tuned with benchmarks/tune_gains.py (seeds 100000-100003, vineyard; docs/tuning.md):
@@ -58,6 +76,28 @@ BASELINE_EKF = EstimatorConfig(
 # inflation 3.0 and 0.3 x the initial process noise (the defaults of estimation.tracked).
 PROPOSED_IMM = EstimatorConfig()
 BASELINE_STANLEY = StanleyGains(k=3.0, k_soft=0.3)
+# Hoffmann et al.'s Stanley on the front-axle-equivalent point L_eq ahead: k and k_soft
+# are the centre variant's tuned values, not yet retuned (equal-budget retuning: issue 11
+# part 2); yaw-rate damping off (an option: FrontAxleStanleyGains.k_yaw_damping).
+BASELINE_FRONT_STANLEY = FrontAxleStanleyGains(k=3.0, k_soft=0.3)
+
+# paper: the paper's IMM-EKF. The paper gives the model structure (state, input, slip
+# parameters, H = I), not the bank, the transition matrix or R: the bank and the dwell
+# times are orchardnav's (DEFAULT_HYPOTHESES, 20/10/5 s); R is fixed (the paper adapts
+# nothing to the fix type; the baseline EKF's sigma_pos 0.1 m, sigma_theta 0.005 rad, so
+# that paper and baseline differ only in IMM vs EKF and the control law); no gating,
+# re-acquisition, fix-upgrade inflation or encoder check (the paper has none).
+PAPER_IMM = EstimatorConfig(
+    hypotheses=DEFAULT_HYPOTHESES,
+    noise=GnssNoise(fix_aware=False, sigma_pos=0.1, sigma_heading=0.005),
+    gate_prob=None,
+    reacquire_after=None,
+    inflate_on_fix_upgrade=False,
+    encoder_tolerance=None,
+)
+# eq. (20)-(21): k_e, k_theta are not given by the paper; these are the proposed method's
+# tuned gains at 1 m/s (k_e = 5 / (k_soft 0.5 + v 1.0), k_theta = 2.5), untuned for paper.
+PAPER_GAINS = PaperGains(k_e=5.0 / 1.5, k_theta=2.5)
 PROPOSED_STANLEY = ImprovedStanleyGains(k_e=5.0, k_theta=2.5)
 
 
@@ -170,19 +210,39 @@ def _registry() -> dict[str, Method]:
             description="IMM-EKF + improved Stanley (feed-forward, dynamic gains)"
             " + slip compensation",
         ),
+        "paper": Method(
+            "paper",
+            PAPER_IMM,
+            "paper",
+            PAPER_GAINS,
+            slip_compensation=False,
+            curvature_speed=False,
+            integrity_speed=False,
+            description="the paper's method: IMM-EKF + eq. (20)-(21) as printed, constant speed",
+        ),
         "baseline": Method(
             "baseline",
             BASELINE_EKF,
+            "stanley-front",
+            BASELINE_FRONT_STANLEY,
+            integrity_speed=False,
+            description="single-model EKF + Hoffmann et al.'s Stanley on the front-axle point"
+            " (the paper's baseline), constant speed",
+        ),
+        "baseline-centre": Method(
+            "baseline-centre",
+            BASELINE_EKF,
             "stanley",
             BASELINE_STANLEY,
-            description="single-model EKF + original Stanley (the paper's baseline)",
+            description="the former 'baseline': single-model EKF + Stanley on the centre's"
+            " cross-track error",
         ),
         "imm+stanley": Method(
             "imm+stanley",
             PROPOSED_IMM,
-            "stanley",
-            BASELINE_STANLEY,
-            description="ablation: IMM-EKF + original Stanley",
+            "stanley-front",
+            BASELINE_FRONT_STANLEY,
+            description="ablation: IMM-EKF + original (front-axle) Stanley",
         ),
         "ekf+improved": Method(
             "ekf+improved",
@@ -215,8 +275,11 @@ def get_methods(names: list[str]) -> list[Method]:
 __all__ = [
     "ABLATION_NAMES",
     "BASELINE_EKF",
+    "BASELINE_FRONT_STANLEY",
     "BASELINE_STANLEY",
     "METHODS",
+    "PAPER_GAINS",
+    "PAPER_IMM",
     "PEER_MPC",
     "PEER_NAMES",
     "PEER_PURE_PURSUIT",

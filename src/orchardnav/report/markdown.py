@@ -198,7 +198,8 @@ def paper_markdown(bench: dict[str, Any]) -> list[str]:
     lines = [
         "## The paper's experiments: published numbers beside orchardnav's",
         "",
-        "|e_y| [m] against the true pose; sd and CI across trials (Student t, 95 %); "
+        "|e_y| [m] against the true pose (RMSE vs GNSS: against the GNSS-measured pose at "
+        "10 Hz, what a field test measures); sd and CI across trials (Student t, 95 %); "
         "reduction = lower mean lateral RMSE than the baseline, CI from the paired t-test "
         "on the per-trial RMSE differences.",
         "",
@@ -222,6 +223,7 @@ def paper_markdown(bench: dict[str, Any]) -> list[str]:
                 _ci(r["rmse_range"]),
                 _f(r["rmse_mean"]),
                 _f(r["max_mean"], 3),
+                _f(r.get("rmse_measured_mean")),
                 (
                     f"{_pct(r['reduction_pct'])} ({_ci(r['reduction_pct_ci95'], 1)})"
                     if r["reduction_pct_ci95"]
@@ -242,6 +244,7 @@ def paper_markdown(bench: dict[str, Any]) -> list[str]:
             "RMSE range",
             "RMSE mean",
             "mean max",
+            "RMSE vs GNSS",
             "RMSE reduction",
         ],
         rows,

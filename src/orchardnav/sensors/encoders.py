@@ -17,10 +17,11 @@ Faults are deterministic functions of the time, so every method and trial of a r
 the same fault (common random numbers are kept: no extra random draws).
 
 Plausibility check (for the estimator side, :func:`expected_speeds`, :func:`check_speeds`):
-a sprocket's speed follows its command through the drive (first-order lag, rate limit,
-saturation; the same nominal model the world uses), whatever the track slip, so a
-reading far from the drive model's prediction is a sensor fault, not slip. The check
-replaces such a reading by the prediction.
+a sprocket's speed follows its command through the drive whatever the track slip, so a
+reading far from the prediction of the navigator's drive model
+(``navigation.drive.DriveModel``: its own nominal lag and saturation, not the simulated
+world's actuator) is a sensor fault, not slip. The check replaces such a reading by the
+prediction.
 """
 
 from __future__ import annotations
@@ -32,10 +33,8 @@ from numpy.typing import NDArray
 from pydantic import ConfigDict, Field, model_validator
 from pydantic.dataclasses import dataclass
 
-from orchardnav.vehicle.actuator import drive_response
-
 if TYPE_CHECKING:
-    from orchardnav.vehicle.params import TrackedVehicleParams
+    from orchardnav.navigation.drive import DriveModel
 
 Array = NDArray[np.float64]
 STRICT = ConfigDict(extra="forbid", frozen=True)
@@ -144,14 +143,14 @@ DEFAULT_TOLERANCE = 1.5
 
 
 def expected_speeds(
-    omega: Array, target: Array, dt: float, n_sub: int, vehicle: TrackedVehicleParams
+    omega: Array, target: Array, dt: float, n_sub: int, drive: DriveModel
 ) -> tuple[Array, Array]:
-    """Drive model: sprocket speeds (B, 2) [rad/s] from ``omega`` towards the command
-    ``target`` over dt [s] in n_sub steps (first-order lag, rate limit, saturation).
+    """The navigator's drive model: sprocket speeds (B, 2) [rad/s] from ``omega`` towards
+    the command ``target`` over dt [s] in n_sub steps.
 
     Returns (mean speed over the period, which is what an encoder reads; end speed).
     """
-    seq = drive_response(omega, target, dt, n_sub, vehicle)
+    seq = drive.response(omega, target, dt, n_sub)
     return seq.mean(axis=1), seq[:, -1]
 
 

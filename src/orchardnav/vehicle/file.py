@@ -43,6 +43,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from orchardnav.errors import UserError
+from orchardnav.io.toml_text import toml_value
 from orchardnav.vehicle.params import TrackedVehicleParams
 
 _ANTENNA_KEYS = ("lever_forward", "lever_left", "heading_offset", "latency")
@@ -149,23 +150,7 @@ def load_vehicle_file(path: str | os.PathLike[str]) -> VehicleFile:
 
 
 # ---------------------------------------------------------------------------- writing
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        esc = v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
-        return f'"{esc}"'
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+_toml_value = toml_value
 
 
 def _key(k: str) -> str:

@@ -22,6 +22,14 @@ class TrackedVehicleParams:
         max_sprocket_speed: sprocket speed saturation [rad/s].
         max_sprocket_accel: sprocket speed rate limit [rad/s^2].
         actuator_tau: first-order lag time constant of the drive [s].
+        mass: vehicle mass [kg] (the world's terramechanics).
+        track_width: width b of one track [m].
+        contact_length: ground contact length L of a track [m].
+        cg_height: height of the centre of gravity [m] (load transfer on a cross slope).
+
+    The drive fields (``max_sprocket_*``, ``actuator_tau``) and the last four are the
+    simulated world's truth; the navigator's encoder check uses its own drive model
+    (``navigation.drive.DriveModel``), and no estimator reads mass or contact geometry.
     """
 
     sprocket_radius: Pos = 0.15
@@ -30,3 +38,7 @@ class TrackedVehicleParams:
     max_sprocket_speed: Pos = 20.0
     max_sprocket_accel: Pos = 15.0
     actuator_tau: Pos = 0.10
+    mass: Pos = 450.0
+    track_width: Pos = 0.18
+    contact_length: Pos = 0.90
+    cg_height: Pos = 0.45

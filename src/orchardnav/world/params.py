@@ -1,4 +1,4 @@
-"""Parameters of the simulated world (terrain, slip, canopy). Sources: docs/world-parameters.md.
+"""Parameters of the simulated world (terrain and soil, canopy). Sources: docs/world-parameters.md.
 
 Pydantic dataclasses: typed, frozen, validated once when a scenario is loaded.
 """
@@ -7,14 +7,13 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import AfterValidator, ConfigDict, Field, model_validator
 from pydantic.dataclasses import dataclass
 
 STRICT = ConfigDict(extra="forbid", frozen=True)
 
 Pos = Annotated[float, Field(gt=0)]
 NonNeg = Annotated[float, Field(ge=0)]
-Ratio = Annotated[float, Field(ge=-0.5, le=0.9)]
 
 
 @dataclass(config=STRICT)
@@ -31,52 +30,55 @@ class Box:
         return self
 
 
+def _known_soil(name: str) -> str:
+    from orchardnav.world.soil import soil_class
+
+    soil_class(name)  # ValueError naming the known classes
+    return name
+
+
+SoilName = Annotated[str, AfterValidator(_known_soil)]
+
+
 @dataclass(config=STRICT)
 class SoilPatch:
-    """A patch of soil with its own base slip, drawn per trial from ``slip`` = [lo, hi]."""
+    """A patch of ground of one soil class (``world.soil.SOIL_CLASSES``) over an ENU
+    rectangle; where patches overlap, the last one listed wins."""
 
     x: tuple[float, float]
     y: tuple[float, float]
-    slip: tuple[Ratio, Ratio]
+    soil: SoilName
 
     @model_validator(mode="after")
     def _ordered(self) -> SoilPatch:
         Box(self.x, self.y)
-        if self.slip[0] > self.slip[1]:
-            raise ValueError("slip range must be [lo, hi] with lo <= hi")
         return self
 
 
 @dataclass(config=STRICT)
 class TerrainParams:
-    """Slip of the ground truth (unknown to the estimators).
+    """The ground of the simulated truth (unknown to the estimators); slip follows from it
+    through the terramechanics model (``world.terramechanics``, docs/world-parameters.md).
 
     Attributes:
-        firm_slip: base slip ratio range of firm ground, drawn per trial [-].
-        patches: wet/loose/severe soil patches.
-        turn_slip_gain: differential slip per rad/s of yaw rate (outer +, inner -) [s/rad].
-        turn_slip_angle_gain: slip angle per m/s^2 of lateral acceleration, outward [s^2/m].
-        side_slope_deg: cross slope [deg]; downhill_yaw_deg: ENU direction of downhill [deg].
-        slope_slip_angle_gain: slip angle per rad of lateral slope [-].
-        slope_slip_gain: extra longitudinal slip per rad of lateral slope [-].
-        ou_slip_sigma / ou_slip_tau: Ornstein-Uhlenbeck variation of the slip common to both
-            tracks (the same soil lies under both) [-], [s].
-        ou_slip_diff_sigma: OU variation of each track's own slip (left/right differ) [-].
-        ou_alpha_sigma / ou_alpha_tau: OU variation of the slip angle [rad], [s].
-        yaw_disturbance_sigma / yaw_disturbance_tau: OU yaw-rate disturbance [rad/s], [s].
+        ground: soil class everywhere outside the patches.
+        patches: regions of other soil classes.
+        side_slope_deg: slope angle [deg]; downhill_yaw_deg: ENU direction of downhill [deg].
+        strength_sigma / strength_tau: Ornstein-Uhlenbeck variation of the log shear
+            strength common to both tracks (the same soil lies under both) [-], [s].
+        strength_diff_sigma: OU variation of each track's own log shear strength [-].
+        ou_alpha_sigma / ou_alpha_tau: OU slip-angle wander from uneven ground [rad], [s].
+        yaw_disturbance_sigma / yaw_disturbance_tau: OU yaw-rate disturbance (weeds, ruts,
+            clods) [rad/s], [s].
     """
 
-    firm_slip: tuple[Ratio, Ratio] = (0.02, 0.05)
+    ground: SoilName = "firm"
     patches: tuple[SoilPatch, ...] = ()
-    turn_slip_gain: NonNeg = 0.12
-    turn_slip_angle_gain: NonNeg = 0.04
     side_slope_deg: Annotated[float, Field(ge=0, le=30)] = 0.0
     downhill_yaw_deg: float = -90.0
-    slope_slip_angle_gain: NonNeg = 0.35
-    slope_slip_gain: NonNeg = 0.2
-    ou_slip_sigma: NonNeg = 0.01
-    ou_slip_tau: Pos = 5.0
-    ou_slip_diff_sigma: NonNeg = 0.003
+    strength_sigma: NonNeg = 0.10
+    strength_tau: Pos = 5.0
+    strength_diff_sigma: NonNeg = 0.03
     ou_alpha_sigma: NonNeg = 0.004
     ou_alpha_tau: Pos = 3.0
     yaw_disturbance_sigma: NonNeg = 0.01

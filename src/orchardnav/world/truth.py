@@ -1,10 +1,14 @@
-"""The simulated truth: a tracked vehicle on slipping ground with a lagging drive.
+"""The simulated truth: a tracked vehicle on deformable ground with a lagging drive.
 
 Between two control instants the world integrates the kinematics at the world rate
-(100 Hz by default) with the actuator lag, rate limit and saturation; the slow random
-processes (Ornstein-Uhlenbeck slip and slip-angle variation, yaw disturbance) and the
-soil lookup are sampled once per control period (exact OU discretisation), since their
-time constants (>= 0.5 s) are much longer than the 50 ms period.
+(100 Hz by default) with the drive's lag, rate limit and saturation
+(``world.actuator``); the slip of every world step follows from the thrust each track
+must develop on the soil under it (``world.terramechanics``: Janosi-Hanamoto thrust-slip,
+skid-steer turning resistance, side slip on a cross slope). The slow random processes
+(Ornstein-Uhlenbeck variation of the soil's shear strength, slip-angle wander, yaw
+disturbance) and the soil lookup are sampled once per control period (exact OU
+discretisation), since their time constants (>= 0.5 s) are much longer than the 50 ms
+period.
 """
 
 from __future__ import annotations
@@ -15,15 +19,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav.vehicle import kinematics
-from orchardnav.vehicle.actuator import drive_response
 from orchardnav.vehicle.params import TrackedVehicleParams
+from orchardnav.world.actuator import actuator_response
 from orchardnav.world.noise import ou_step
 from orchardnav.world.params import CanopyParams, TerrainParams
+from orchardnav.world.soil import N_SOIL_PARAMS, draw_soil, soil_class
+from orchardnav.world.terramechanics import slip_from_physics
 
 Array = NDArray[np.float64]
 
-#: Normals one control period of the world consumes: OU common slip, slip l, slip r,
-#: slip angle, yaw disturbance.
+#: Normals one control period of the world consumes: OU common soil strength, strength
+#: of the left and right track, slip angle, yaw disturbance.
 N_NORMAL = 5
 
 
@@ -33,9 +39,8 @@ class WorldState(NamedTuple):
     pose: Array  # (B, 3) [m, m, rad]
     omega: Array  # (B, 2) actual sprocket speeds [rad/s]
     phi: Array  # (B, 2) sprocket angles [rad] (for the encoders)
-    ou: Array  # (B, 5) OU states: common slip, slip l, slip r, slip angle, yaw disturbance
-    firm_slip: Array  # (B,) this trial's firm-ground slip
-    patch_slip: Array  # (B, K) this trial's slip of each patch
+    ou: Array  # (B, 5) OU states: common strength, strength l, r, slip angle, yaw disturbance
+    soil: Array  # (B, 1 + K, N_SOIL_PARAMS) this trial's soil: the ground, then each patch
 
 
 class Terrain:
@@ -45,7 +50,8 @@ class Terrain:
         self.params = terrain
         self.canopy = canopy
         self._patch_box = np.array([[*p.x, *p.y] for p in terrain.patches]).reshape(-1, 4)
-        self._patch_range = np.array([p.slip for p in terrain.patches]).reshape(-1, 2)
+        self._classes = [soil_class(terrain.ground)]
+        self._classes += [soil_class(p.soil) for p in terrain.patches]
         self._zone_box = np.array([[*z.x, *z.y] for z in canopy.zones]).reshape(-1, 4)
         self._zone_density = np.array([z.density for z in canopy.zones])
         self.slope = np.radians(terrain.side_slope_deg)
@@ -64,21 +70,26 @@ class Terrain:
             & (y[:, None] <= box[:, 3])
         )
 
-    def draw_trial(self, uniforms: Array) -> tuple[Array, Array]:
-        """Per-trial firm slip (B,) and patch slips (B, K) from uniforms (B, 1 + K)."""
-        lo, hi = self.params.firm_slip
-        firm = lo + (hi - lo) * uniforms[:, 0]
-        r = self._patch_range
-        patch = r[:, 0] + (r[:, 1] - r[:, 0]) * uniforms[:, 1 : 1 + self.n_patches]
-        return firm, patch
+    @property
+    def n_uniform(self) -> int:
+        """Uniforms one trial's soil draw consumes (ground and every patch)."""
+        return (1 + self.n_patches) * N_SOIL_PARAMS
 
-    def base_slip(self, x: Array, y: Array, firm: Array, patch: Array) -> Array:
-        """Base slip ratio at positions (B,): the firm value, or the largest patch slip."""
+    def draw_trial(self, uniforms: Array) -> Array:
+        """This trial's soil (B, 1 + K, N_SOIL_PARAMS) from uniforms (B, n_uniform): every
+        parameter of the ground and of each patch uniform in its class's range."""
+        u = uniforms[:, : self.n_uniform].reshape(-1, 1 + self.n_patches, N_SOIL_PARAMS)
+        return np.stack([draw_soil(c, u[:, j]) for j, c in enumerate(self._classes)], axis=1)
+
+    def soil_at(self, x: Array, y: Array, soil: Array) -> Array:
+        """Soil parameters (B, N_SOIL_PARAMS) at positions (B,): the last patch containing
+        the point, else the ground."""
         if self.n_patches == 0:
-            return firm
-        inside = self._inside(x, y, self._patch_box)
-        val = np.where(inside, patch, -np.inf).max(axis=-1)
-        return np.where(np.isfinite(val), val, firm)
+            return soil[:, 0]
+        inside = self._inside(x, y, self._patch_box)  # (B, K)
+        k = self.n_patches - np.argmax(inside[:, ::-1], axis=1)  # last containing patch
+        j = np.where(inside.any(axis=1), k, 0)
+        return soil[np.arange(soil.shape[0]), j]
 
     def density(self, x: Array, y: Array) -> Array:
         """Canopy density (B,) at positions."""
@@ -90,11 +101,9 @@ class Terrain:
         return np.maximum(base, np.where(np.isfinite(val), val, 0.0))
 
 
-def init_world(pose0: Array, firm: Array, patch: Array) -> WorldState:
+def init_world(pose0: Array, soil: Array) -> WorldState:
     b = pose0.shape[0]
-    return WorldState(
-        pose0.copy(), np.zeros((b, 2)), np.zeros((b, 2)), np.zeros((b, 5)), firm, patch
-    )
+    return WorldState(pose0.copy(), np.zeros((b, 2)), np.zeros((b, 2)), np.zeros((b, 5)), soil)
 
 
 def advance(
@@ -109,28 +118,43 @@ def advance(
     """Integrate one control period with sprocket targets (B, 2); returns the world and
     the mean true slip [i_l, i_r, alpha] (B, 3) over the period (for plots)."""
     tp = terrain.params
-    sd = tp.ou_slip_diff_sigma
-    sigma = np.array([tp.ou_slip_sigma, sd, sd, tp.ou_alpha_sigma, tp.yaw_disturbance_sigma])
-    tau = np.array([tp.ou_slip_tau] * 3 + [tp.ou_alpha_tau, tp.yaw_disturbance_tau])
+    sd = tp.strength_diff_sigma
+    sigma = np.array([tp.strength_sigma, sd, sd, tp.ou_alpha_sigma, tp.yaw_disturbance_sigma])
+    tau = np.array([tp.strength_tau] * 3 + [tp.ou_alpha_tau, tp.yaw_disturbance_tau])
     ou = ou_step(world.ou, normals, sigma, tau, dt_control)
     pose = world.pose
-    base = terrain.base_slip(pose[:, 0], pose[:, 1], world.firm_slip, world.patch_slip)
-    lat = terrain.slope * np.sin(terrain.downhill - pose[:, 2])  # lateral slope, + downhill left
-    base = base + tp.slope_slip_gain * np.abs(lat)
-    alpha0 = tp.slope_slip_angle_gain * lat + ou[:, 3]
+    soil = terrain.soil_at(pose[:, 0], pose[:, 1], world.soil)  # (B, P)
+    rel = terrain.downhill - pose[:, 2]
+    sin_b = np.sin(terrain.slope)
+    slope_lat = sin_b * np.sin(rel)  # + when downhill is to the vehicle's left
+    slope_lon = sin_b * np.cos(rel)  # + when heading downhill
+    strength = np.exp(ou[:, [0, 0]] + ou[:, 1:3])  # (B, 2)
 
     r, B = vehicle.sprocket_radius, vehicle.track_gauge
     dt = dt_control / n_sub
-    omega_seq = drive_response(world.omega, target, dt_control, n_sub, vehicle)
+    omega_seq = actuator_response(world.omega, target, dt_control, n_sub, vehicle)
     wn = r * (omega_seq[..., 1] - omega_seq[..., 0]) / B  # (B, K) nominal yaw rate
     vn = 0.5 * r * (omega_seq[..., 0] + omega_seq[..., 1])
-    eta = np.empty((*omega_seq.shape[:2], 3))
-    common = base + ou[:, 0]
-    eta[..., 0] = np.clip((common + ou[:, 1])[:, None] - tp.turn_slip_gain * wn, -0.5, 0.95)
-    eta[..., 1] = np.clip((common + ou[:, 2])[:, None] + tp.turn_slip_gain * wn, -0.5, 0.95)
-    eta[..., 2] = alpha0[:, None] - tp.turn_slip_angle_gain * vn * wn
+    v0 = 0.5 * r * (world.omega[:, 0] + world.omega[:, 1])
+    an = np.diff(np.concatenate([v0[:, None], vn], axis=1), axis=1) / dt
+    eta = slip_from_physics(
+        vn,
+        wn,
+        an,
+        slope_lat[:, None],
+        slope_lon[:, None],
+        soil[:, None, :],
+        strength[:, None, :],
+        mass=vehicle.mass,
+        gauge=B,
+        contact_length=vehicle.contact_length,
+        track_width=vehicle.track_width,
+        cg_height=vehicle.cg_height,
+        cos_slope=float(np.cos(terrain.slope)),
+    )
+    eta[..., 2] += ou[:, 3:4]  # slip-angle wander from uneven ground
     pose = kinematics.integrate(pose, omega_seq, eta, dt, r, B, ou[:, 4])
     phi = world.phi + dt * omega_seq.sum(axis=1)
     omega = omega_seq[:, -1]
-    new = WorldState(pose, omega, phi, ou, world.firm_slip, world.patch_slip)
+    new = WorldState(pose, omega, phi, ou, world.soil)
     return new, eta.mean(axis=1)

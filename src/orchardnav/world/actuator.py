@@ -1,6 +1,12 @@
-"""The drive: sprocket speed follows its command with a first-order lag, a rate limit and
-saturation (parameters in ``TrackedVehicleParams``). One model for the simulated world and
-for the on-board plausibility check of the encoders."""
+"""The simulated vehicle's drive (the world's truth): each sprocket's speed follows its
+command with a first-order lag, a rate limit (motor torque) and saturation; the loop adds
+one control period of latency. Parameters in ``TrackedVehicleParams`` (``actuator_tau``,
+``max_sprocket_accel``, ``max_sprocket_speed``).
+
+The navigator never calls this: its encoder plausibility check has its own, simpler drive
+model with its own parameters (``navigation.drive.DriveModel``), as on a real vehicle,
+whose drive would be identified, not known.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +18,7 @@ from orchardnav.vehicle.params import TrackedVehicleParams
 Array = NDArray[np.float64]
 
 
-def drive_response(
+def actuator_response(
     omega0: Array, target: Array, dt: float, n_sub: int, vehicle: TrackedVehicleParams
 ) -> Array:
     """Sprocket speeds (B, n_sub, 2) [rad/s] at the end of each of n_sub steps over dt [s],
