@@ -5,8 +5,9 @@ Formats (see ``docs/field-tools.md``):
 * **route CSV** (what :func:`write_route_csv` writes): one row per path sample, columns
   ``lat, lon, x, y, heading, curvature, s, segment, kind`` — degrees WGS-84, ENU metres,
   ENU yaw [rad], curvature [1/m] (positive = left), arc length [m], segment id, segment
-  kind (``row``, ``turn``, ``lead``, ``path``). ``lat``/``lon`` are empty when the route has
-  no datum. Floats are written with ``repr`` so a file reads back exactly.
+  kind (``row``, ``turn``, ``lead``, ``path``; ``reverse``: driven backwards, the heading
+  is the direction of motion). ``lat``/``lon`` are empty when the route has no datum.
+  Floats are written with ``repr`` so a file reads back exactly.
 * **waypoint CSV**: a header with ``lat,lon`` (aliases ``latitude``, ``lng``, ``long``,
   ``longitude``) or ``x,y`` (aliases ``e``/``east``/``easting``, ``n``/``north``/
   ``northing``) columns, ``,`` ``;`` or tab separated, ``#`` comment lines. Geodetic
@@ -61,7 +62,13 @@ _Y = ("y", "n", "north", "northing")
 DUPLICATE_TOL = 1e-3
 _DATUM_CONSISTENCY_TOL = 0.01  # [m] route CSV: x/y and lat/lon must agree this well
 
-SEGMENT_COLOURS = {"row": "tab:green", "turn": "tab:blue", "lead": "0.5", "path": "tab:green"}
+SEGMENT_COLOURS = {
+    "row": "tab:green",
+    "turn": "tab:blue",
+    "lead": "0.5",
+    "path": "tab:green",
+    "reverse": "tab:purple",
+}
 
 
 # ------------------------------------------------------------------------------ lever arm

@@ -24,8 +24,12 @@ from orchardnav.geometry.angles import wrap_angle
 
 FloatArray = NDArray[np.float64]
 
-SEGMENT_KINDS = ("row", "turn", "lead", "path")
-"""Allowed values of :attr:`Path.segment_kinds`."""
+SEGMENT_KINDS = ("row", "turn", "lead", "path", "reverse")
+"""Allowed values of :attr:`Path.segment_kinds`. A ``reverse`` segment is driven backwards
+(the vehicle faces ``heading + pi``); every other kind is driven forwards."""
+
+#: a heading change [rad] between consecutive samples above this is a pivot (turn in place)
+PIVOT_JUMP = 0.35
 
 _DUPLICATE_TOL = 1e-9  # [m] consecutive points closer than this are one point
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(5)
@@ -36,7 +40,8 @@ class Projection(NamedTuple):
 
     s          arc length of the foot point [m]
     e_y        lateral error [m], positive when the pose is LEFT of the path (direction of travel)
-    e_theta    heading error wrap(theta - heading_p) [rad]
+    e_theta    heading error wrap(theta - heading_p) [rad] (on a ``reverse`` segment against
+               the vehicle's heading there, heading_p + pi)
     curvature  path curvature at the foot point [1/m]
     x_p, y_p   foot point [m]
     heading_p  path heading at the foot point [rad]
@@ -53,6 +58,16 @@ class Projection(NamedTuple):
     heading_p: FloatArray
     index: NDArray[np.intp]
     distance: FloatArray
+
+
+class Stops(NamedTuple):
+    """Stops of a path (see :attr:`Path.stops`); arrays of the same length."""
+
+    index: NDArray[np.intp]  # sample index of the stop
+    s: FloatArray  # arc length [m]
+    heading_in: FloatArray  # vehicle heading on arrival [rad]
+    heading_out: FloatArray  # vehicle heading to leave with [rad]
+    pivot: NDArray[np.bool_]  # True: turn in place; False: a cusp (change of direction)
 
 
 def _uniform_grid(length: float, ds: float) -> FloatArray:
@@ -104,6 +119,7 @@ class Path:
     curvature: FloatArray  # (M,) signed curvature [1/m], positive = turning left (CCW)
     segment: NDArray[np.intp]  # (M,) segment id (0..K-1)
     segment_kinds: tuple[str, ...]  # kind of each segment id: "row", "turn", "lead", "path"
+    geofence: FloatArray | None = None  # (K, 2) ENU polygon [m] the route must stay in
 
     def __post_init__(self) -> None:
         m = np.shape(self.s)[0] if np.ndim(self.s) == 1 else -1
@@ -135,6 +151,98 @@ class Path:
         if bad:
             raise ValueError(f"unknown segment kind(s) {bad}; allowed: {SEGMENT_KINDS}")
         object.__setattr__(self, "segment_kinds", kinds)
+        if self.geofence is not None:
+            g = np.array(self.geofence, dtype=float)
+            if g.ndim != 2 or g.shape[1] != 2 or g.shape[0] < 3 or not np.all(np.isfinite(g)):
+                raise ValueError("Path.geofence must be a finite (K >= 3, 2) polygon")
+            g.flags.writeable = False
+            object.__setattr__(self, "geofence", g)
+
+    # ------------------------------------------------------------------ direction and stops
+    @cached_property
+    def direction(self) -> NDArray[np.int8]:
+        """Direction of travel per sample: +1 forwards, -1 backwards (``reverse`` segments).
+
+        ``heading`` is always the direction of motion along s; a vehicle on a reverse
+        sample faces ``heading + pi`` (see :meth:`body_heading`)."""
+        rev = np.array([k == "reverse" for k in self.segment_kinds], dtype=bool)
+        d = np.where(rev[self.segment], -1, 1).astype(np.int8)
+        d.flags.writeable = False
+        return d
+
+    @cached_property
+    def body_heading(self) -> FloatArray:
+        """Heading of the vehicle [rad] per sample: ``heading``, + pi on reverse samples."""
+        h = wrap_angle(self.heading + np.where(self.direction < 0, np.pi, 0.0))
+        h.flags.writeable = False
+        return h
+
+    @cached_property
+    def stops(self) -> Stops:
+        """Where the vehicle must stand still: pivots (the heading jumps at a sample by more
+        than :data:`PIVOT_JUMP`: turn in place) and cusps (the direction of travel changes).
+
+        Stop j lies at sample ``index[j]``; the vehicle arrives with body heading
+        ``heading_in[j]`` (that of sample ``index - 1``) and leaves with ``heading_out[j]``.
+        The stops cut the path into legs (:meth:`leg_bounds`)."""
+        h, d = self.body_heading, self.direction
+        jump = np.abs(wrap_angle(np.diff(self.heading))) > PIVOT_JUMP
+        flip = np.diff(d) != 0
+        k = np.flatnonzero(jump | flip) + 1
+        return Stops(
+            index=k.astype(np.intp),
+            s=self.s[k].copy(),
+            heading_in=h[k - 1].copy(),
+            heading_out=h[k].copy(),
+            pivot=np.abs(wrap_angle(h[k] - h[k - 1])) > PIVOT_JUMP,
+        )
+
+    def leg_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Arc-length bounds [m] (start, end) of the legs between stops (one leg when the
+        path has no stop). A vehicle on leg l is projected within [start[l], end[l]]."""
+        st = self.stops.s
+        # the leg before a stop ends one sample short of it: the stop sample carries the
+        # heading to leave with, so the last polyline segment belongs to neither leg's heading
+        return np.r_[0.0, st], np.r_[st - self.ds, self.length]
+
+    def leg_of(self, s: ArrayLike) -> NDArray[np.intp]:
+        """Leg index of arc length(s) ``s`` [m] (a stop belongs to the leg it starts)."""
+        return np.searchsorted(self.stops.s, np.asarray(s, dtype=float), side="right")
+
+    def with_runouts(self, runout: float = 5.0) -> tuple[Path, FloatArray]:
+        """The legs of a path with stops laid end to end in s, each followed by a straight
+        ``runout`` [m] along its last heading: what a controller sees, so that a look-ahead
+        (preview, a front-axle point) past a stop continues straight instead of finding the
+        next leg, which may run back over the same ground. Returns the path and the arc
+        length offset [m] of each leg (s on it = s on ``self`` + offset)."""
+        st = self.stops
+        if st.s.size == 0:
+            return self, np.zeros(1)
+        n_run = max(1, round(runout / self.ds))
+        starts = np.r_[0, st.index]
+        ends = np.r_[st.index - 1, len(self) - 1]
+        parts: list[tuple[FloatArray, ...]] = []
+        offsets = np.empty(starts.size)
+        k = 0
+        steps = np.arange(1, n_run + 1) * self.ds
+        for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            offsets[i] = (k - a) * self.ds
+            h = self.heading[b]
+            parts.append(
+                (
+                    np.r_[self.x[a : b + 1], self.x[b] + steps * np.cos(h)],
+                    np.r_[self.y[a : b + 1], self.y[b] + steps * np.sin(h)],
+                    np.r_[self.heading[a : b + 1], np.full(n_run, h)],
+                    np.r_[self.curvature[a : b + 1], np.zeros(n_run)],
+                    np.r_[self.segment[a : b + 1], np.full(n_run, self.segment[b])],
+                )
+            )
+            k += b + 1 - a + n_run
+        x, y, h, c, seg = (np.concatenate(z) for z in zip(*parts, strict=True))
+        s = np.arange(x.size) * self.ds
+        # the controller's mirrored problem: every leg driven forwards along its heading
+        kinds = tuple("turn" if k == "reverse" else k for k in self.segment_kinds)
+        return Path(s, x, y, h, c, seg.astype(np.intp), kinds), offsets
 
     # ------------------------------------------------------------------ basic properties
     @property
@@ -401,7 +509,11 @@ class Path:
         return np.cos(self.heading), np.sin(self.heading)
 
     def _refine(
-        self, idx: NDArray[np.intp], qx: FloatArray, qy: FloatArray
+        self,
+        idx: NDArray[np.intp],
+        qx: FloatArray,
+        qy: FloatArray,
+        bounds: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None,
     ) -> tuple[NDArray[np.intp], FloatArray]:
         """Foot point (segment start a, fraction u in [0, 1]) of points q near sample ``idx``.
 
@@ -411,12 +523,15 @@ class Path:
         t(u) = (1 - u) t_a + u t_b: a quadratic in u with one root in [0, 1] when q lies
         between the normals at the segment's ends, otherwise u clamps to 0 or 1 (the path's
         ends). Unlike the perpendicular foot on the chord, this s is continuous and has no
-        dead zones on the outside of curves.
+        dead zones on the outside of curves. ``bounds`` (first, last sample index) keeps the
+        foot on a leg of the path (u clamps at the leg's ends).
         """
         m = len(self)
         cx, cy = self._tangent
         ahead = (qx - self.x[idx]) * cx[idx] + (qy - self.y[idx]) * cy[idx] >= 0.0
         a = np.clip(np.where(ahead, idx, idx - 1), 0, m - 2)
+        if bounds is not None:
+            a = np.clip(a, bounds[0], bounds[1] - 1)
         ax, ay = self.x[a], self.y[a]
         bx, by = self.x[a + 1] - ax, self.y[a + 1] - ay
         tax, tay = cx[a], cy[a]
@@ -469,6 +584,8 @@ class Path:
         window_back: float = 2.0,
         window_ahead: float = 8.0,
         fallback_distance: float = 1.0,
+        s_lo: ArrayLike | None = None,
+        s_hi: ArrayLike | None = None,
     ) -> Projection:
         """Project poses (x, y [m], theta [rad]) onto the path; batched and vectorised.
 
@@ -483,9 +600,16 @@ class Path:
         the offset is normal to the interpolated tangent, so s is continuous (``_refine``).
 
         e_y = cross(tangent at the foot point, pose - foot point): positive LEFT of the path
-        and equal to +/- ``distance`` between the ends.
+        seen in the direction of travel, and equal to +/- ``distance`` between the ends;
+        e_theta = wrap(theta - vehicle heading at the foot point), which on a ``reverse``
+        segment is ``heading_p + pi`` (``heading_p`` is always the direction of motion).
         Beyond the ends the foot point clamps to the end point; e_y is then the lateral
         offset from the end tangent line and ``distance`` the distance to the end point.
+
+        ``s_lo``, ``s_hi`` [m] (broadcast like ``x``) keep the foot point within one leg of
+        a path with stops (:meth:`leg_bounds`): the search, the global fallback and the
+        refinement never leave [s_lo, s_hi], so a pose near a pivot or a cusp stays on its
+        leg even where the next leg runs over the same ground.
         """
         px, py, th = np.broadcast_arrays(
             np.asarray(x, dtype=float), np.asarray(y, dtype=float), np.asarray(theta, dtype=float)
@@ -498,6 +622,15 @@ class Path:
         shape = px.shape
         qx, qy, qth = px.ravel(), py.ravel(), th.ravel()
         m = len(self)
+        bounds = None
+        if s_lo is not None or s_hi is not None:
+            lo = np.zeros(px.shape) if s_lo is None else np.asarray(s_lo, dtype=float)
+            hi = np.full(px.shape, self.length) if s_hi is None else np.asarray(s_hi, dtype=float)
+            k_lo = np.clip(np.rint(np.broadcast_to(lo, px.shape).ravel() / self.ds), 0, m - 2)
+            k_hi = np.clip(np.rint(np.broadcast_to(hi, px.shape).ravel() / self.ds), 0, m - 1)
+            k_lo = k_lo.astype(np.intp)
+            k_hi = np.maximum(k_hi.astype(np.intp), k_lo + 1)
+            bounds = (k_lo, k_hi)
 
         if s_guess is None:
             _, idx = self._tree.query(np.column_stack([qx, qy]))
@@ -515,6 +648,9 @@ class Path:
             dx = wx[i_lo] - (qx - x0).astype(np.float32)[:, None]
             dy = wy[i_lo] - (qy - y0).astype(np.float32)[:, None]
             d2 = dx * dx + dy * dy
+            if bounds is not None:  # only the samples of the leg
+                k = i_lo[:, None] - w + np.arange(w)[None, :]
+                d2[(k < bounds[0][:, None]) | (k > bounds[1][:, None])] = np.inf
             j = np.argmin(d2, axis=1)
             idx = np.clip(i_lo - w + j, 0, m - 1)
             wd = np.hypot(self.x[idx] - qx, self.y[idx] - qy)
@@ -522,10 +658,15 @@ class Path:
             if check.any():
                 gd, gi = self._tree.query(np.column_stack([qx[check], qy[check]]))
                 use = ~finite[check] | (gd < 0.5 * wd[check])
+                if bounds is not None:  # a fallback onto another leg is not taken
+                    gi_a = np.asarray(gi, dtype=np.intp)
+                    use &= (gi_a >= bounds[0][check]) & (gi_a <= bounds[1][check])
                 sel = np.flatnonzero(check)[use]
                 idx[sel] = np.asarray(gi, dtype=np.intp)[use]
 
-        a, u = self._refine(idx, qx, qy)
+        if bounds is not None:
+            idx = np.clip(idx, bounds[0], bounds[1])
+        a, u = self._refine(idx, qx, qy, bounds)
         xp, yp, hp, kp = self._interp(a, u)
         sp = self.s[a] + u * (self.s[a + 1] - self.s[a])
         dx, dy = qx - xp, qy - yp
@@ -538,7 +679,7 @@ class Path:
         return Projection(
             s=r(sp),
             e_y=r(e_y),
-            e_theta=r(wrap_angle(qth - hp)),
+            e_theta=r(wrap_angle(qth - hp - np.where(self.direction[a] < 0, np.pi, 0.0))),
             curvature=r(kp),
             x_p=r(xp),
             y_p=r(yp),

@@ -28,11 +28,14 @@ GO, SLOW, STOP = 0, 1, 2
 STATUS_NAMES = ("go", "slow", "stop")
 #: reason bits of a stop or slow-down
 REASON_SIGMA, REASON_FIX_AGE, REASON_OFF_PATH, REASON_HEADING = 1, 2, 4, 8
+#: the estimate left the geofence (set by the navigation pipeline, latched: a hard limit)
+REASON_GEOFENCE = 16
 REASON_NAMES = {
     REASON_SIGMA: "uncertainty",
     REASON_FIX_AGE: "fix age",
     REASON_OFF_PATH: "off path",
     REASON_HEADING: "wrong heading",
+    REASON_GEOFENCE: "geofence",
 }
 
 

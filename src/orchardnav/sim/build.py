@@ -7,9 +7,34 @@ from pathlib import Path as FsPath
 import numpy as np
 
 from orchardnav.errors import UserError
+from orchardnav.paths.block import BlockRoute
 from orchardnav.paths.path import Path
 from orchardnav.paths.routes import circle_route, row_route, straight_route
 from orchardnav.sim.scenario import RouteSpec
+
+
+def build_block(route: RouteSpec, source_dir: str = ".") -> BlockRoute:
+    """The block route of a ``rows_file`` route (files relative to ``source_dir``); its
+    path carries the boundary as its geofence."""
+    from orchardnav.io.rows_io import read_boundary, read_rows
+    from orchardnav.paths.block import block_route
+
+    assert route.file is not None
+    rows, datum = read_rows(FsPath(source_dir) / route.file)
+    poly = None
+    if route.boundary:
+        poly = read_boundary(FsPath(source_dir) / route.boundary, datum)
+    return block_route(
+        rows,
+        order=route.order,
+        turn=route.turn,
+        r_min=route.r_min,
+        boundary=poly,
+        clearance=route.clearance,
+        headland=route.extension,
+        lead_in=route.lead_in,
+        lead_out=route.lead_out,
+    )
 
 
 def build_path(route: RouteSpec, source_dir: str = ".") -> Path:
@@ -29,6 +54,8 @@ def build_path(route: RouteSpec, source_dir: str = ".") -> Path:
         return straight_route(route.length)
     if route.kind == "circle":
         return circle_route(route.radius, laps=route.laps)
+    if route.kind == "rows_file":
+        return build_block(route, source_dir).path
     file = FsPath(source_dir) / str(route.file)
     if not file.is_file():
         raise UserError(f"route.file: {file}: no such file")
