@@ -1,0 +1,126 @@
+"""What the transports hand to the node's loop (one queue, one consumer).
+
+Every event carries ``t`` [s], the node-clock time of its arrival (or the message stamp
+when ``stamps = "header"``), and ``source``, the name of the transport it came from.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass
+class GnssEpoch:
+    """One receiver epoch: geodetic position [deg, deg, m], FixType code, radial 1-sigma
+    ``h_acc`` [m] (NaN unknown), ENU ``heading`` [rad] (NaN none; mounting offset not yet
+    applied) with 1-sigma ``heading_acc`` [rad], receiver time ``rx_time`` [s] (time of day
+    or Unix seconds; NaN unknown)."""
+
+    t: float
+    source: str
+    lat: float = math.nan
+    lon: float = math.nan
+    height: float = math.nan
+    fix: int = 0
+    h_acc: float = math.nan
+    heading: float = math.nan
+    heading_acc: float = math.nan
+    rx_time: float = math.nan
+    raw: bytes | None = None  # DDS: the CDR bytes as received (recorded as they are)
+
+
+@dataclass
+class FixTypeMsg:
+    """``gnss/fix_type`` (std_msgs/UInt8 FixType code): RTK fixed vs float, lossless."""
+
+    t: float
+    source: str
+    value: int
+
+
+@dataclass
+class Heading:
+    """A heading-only message (``gnss/heading``): ENU yaw [rad], 1-sigma [rad]."""
+
+    t: float
+    source: str
+    yaw: float
+    acc: float = math.nan
+    raw: bytes | None = None
+
+
+@dataclass
+class Encoders:
+    """Sprocket speeds [rad/s], the mean since the previous reading."""
+
+    t: float
+    source: str
+    left: float
+    right: float
+    raw: bytes | None = None
+
+
+@dataclass
+class YawRate:
+    """``imu/data`` angular_velocity.z [rad/s] (recorded; not fused by the navigator)."""
+
+    t: float
+    source: str
+    rate: float
+    raw: bytes | None = None
+
+
+@dataclass
+class Enable:
+    """An enable/deadman value from ``source`` (``dds`` or ``can``)."""
+
+    t: float
+    source: str
+    value: bool
+    writer: str = ""  # DDS: the publishing writer's GUID (hex), when known
+
+
+@dataclass
+class PlanMsg:
+    """A ``plan`` (nav_msgs/Path) as (x, y) [m] in the map frame."""
+
+    t: float
+    source: str
+    xy: list[tuple[float, float]] = field(default_factory=list)
+
+
+@dataclass
+class ClockMsg:
+    """``clock`` (sim time) [s]."""
+
+    t: float
+    source: str
+    clock: float
+
+
+@dataclass
+class Bad:
+    """Bad input on a live stream: counted in diagnostics as ``<source>.<reason>``."""
+
+    t: float
+    source: str
+    reason: str
+    n: int = 1
+
+
+@dataclass
+class Link:
+    """A transport connected (``up``) or lost its peer."""
+
+    t: float
+    source: str
+    up: bool
+    detail: str = ""
+
+
+Event = (
+    GnssEpoch | FixTypeMsg | Heading | Encoders | YawRate | Enable | PlanMsg | ClockMsg | Bad | Link
+)
+AnyEvent = Any
