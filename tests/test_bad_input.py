@@ -77,6 +77,12 @@ FILES: dict[str, bytes | None] = {
     "enc_nocols.csv": b"time,a\n0,1\n",
     "enc_text.csv": b"t,omega_left,omega_right\n0,fast,1\n",
     "track.csv": b"t,x,y,fix\n0,0,0,4\n0.1,0.1,0,4\n0.2,0.2,0,4\n",
+    "rows.csv": b"id,start_x,start_y,end_x,end_y\n1,0,0,50,0\n2,0,3.5,50,3.5\n",
+    "rows_one.csv": b"id,start_x,start_y,end_x,end_y\n1,0,0,50,0\n",
+    "rows_nocols.csv": b"id,a,b\n1,0,0\n2,0,3.5\n",
+    "bowtie.geojson": json.dumps(
+        {"type": "Polygon", "coordinates": [[[-5, -5], [60, 10], [60, -5], [-5, 10], [-5, -5]]]}
+    ).encode(),
 }
 
 # (id, command words; "{name}" is a path in the fixture folder, "{out}" a fresh output path)
@@ -200,6 +206,31 @@ CASES: list[tuple[str, list[str]]] = [
             ("missing-option", ["--rows", "2", "--length", "50", "--spacing", "3"]),
         ]
     ],
+    # ---- route rows
+    ("route-rows-missing", ["route", "rows", "{missing.csv}", "--out", "{out}"]),
+    ("route-rows-missing-columns", ["route", "rows", "{rows_nocols.csv}", "--out", "{out}"]),
+    ("route-rows-one-row", ["route", "rows", "{rows_one.csv}", "--out", "{out}"]),
+    (
+        "route-rows-self-intersecting-boundary",
+        [
+            "route",
+            "rows",
+            "{rows.csv}",
+            "--headland-boundary",
+            "{bowtie.geojson}",
+            "--out",
+            "{out}",
+        ],
+    ),
+    (
+        "route-rows-unknown-turn",
+        ["route", "rows", "{rows.csv}", "--turn", "loop", "--out", "{out}"],
+    ),
+    (
+        "route-rows-bad-order",
+        ["route", "rows", "{rows.csv}", "--order", "skip-x", "--out", "{out}"],
+    ),
+    ("route-rows-bad-crs", ["route", "rows", "{rows.csv}", "--crs", "EPSG:0", "--out", "{out}"]),
     # ---- evaluate
     (
         "evaluate-reference-missing",
@@ -283,6 +314,23 @@ CASES: list[tuple[str, list[str]]] = [
     ("benchmark-zero-trials-scale", ["benchmark", "paper", "--trials-scale", "0"]),
     ("benchmark-nan-trials-scale", ["benchmark", "paper", "--trials-scale", "nan"]),
     ("benchmark-unknown-subcommand", ["benchmark", "nope"]),
+    # ---- node (each fails before any transport starts)
+    ("node-config-missing", ["node", "--config", "{missing.toml}"]),
+    ("node-config-syntax", ["node", "--config", "{syntax.toml}"]),
+    ("node-config-unknown-table", ["node", "--config", "{section.toml}"]),
+    ("node-config-binary", ["node", "--config", "{binary.toml}"]),
+    ("node-no-input", ["node"]),
+    ("node-bad-transport", ["node", "--transport", "zenoh"]),
+    ("node-bad-gnss-scheme", ["node", "--gnss", "ftp://127.0.0.1:1"]),
+    ("node-negative-age", ["node", "--gnss", "tcp://127.0.0.1:1", "--fix-max-age", "-1"]),
+    ("node-bad-set", ["node", "--set", "colour=red"]),
+    ("node-unknown-set", ["node", "--set", "node.colour=1"]),
+    ("node-path-missing", ["node", "--gnss", "tcp://127.0.0.1:1", "--path", "{missing.csv}"]),
+    ("node-path-one-point", ["node", "--gnss", "tcp://127.0.0.1:1", "--path", "{one.csv}"]),
+    ("node-record-not-mcap", ["node", "--gnss", "tcp://127.0.0.1:1", "--record", "{out}/x.db3"]),
+    ("node-dbc-missing", ["node", "--can", "virtual:x", "--dbc", "{missing.csv}"]),
+    ("node-enable-dds-no-dds", ["node", "--gnss", "tcp://127.0.0.1:1", "--enable-source", "dds"]),
+    ("node-bad-distro", ["node", "--transport", "dds", "--ros-distro", "rolling"]),
     # ---- unknown command / option
     ("unknown-command", ["frobnicate"]),
     ("unknown-option", ["run", "straight", "--colour", "red"]),

@@ -352,3 +352,27 @@ def test_windowed_projection_keeps_the_lap_on_an_overlapping_path():
     assert np.sum(err.s > lap + 1.0) == np.sum(s > lap + 1.0)
     res = evaluate_drive(circle, log)
     assert res["lateral"]["signed_mean"] == pytest.approx(0.05, abs=0.002)
+
+
+def test_cli_evaluate_takes_the_lever_arm_from_a_vehicle_file(tmp_path, route):
+    """`evaluate --vehicle vehicle.toml` (orchardnav calibrate's file) applies its lever arm
+    exactly as --lever-forward/--lever-left do; giving both is one error line."""
+    from orchardnav.vehicle.file import VehicleFile, write_vehicle_file
+
+    s = np.arange(0.0, route.length, 0.1)
+    x, y, h, _ = route.sample(s)
+    ax = x + 0.6 * np.cos(h) - 0.3 * np.sin(h)
+    ay = y + 0.6 * np.sin(h) + 0.3 * np.cos(h)
+    lat, lon = to_geodetic(ax, ay, DATUM)
+    log = GnssLog.from_columns(s, lat=lat, lon=lon, fix=np.full(s.size, 4), heading=h)
+    track = log.to_csv(tmp_path / "drive.csv")
+    ref = write_route_csv(route, tmp_path / "route.csv", DATUM)
+    vt = tmp_path / "vehicle.toml"
+    write_vehicle_file(VehicleFile(lever_forward=0.6, lever_left=0.3), vt)
+    base = ("evaluate", "--reference", str(ref), "--track", str(track), "--json")
+    by_file = cli(*base, "--vehicle", str(vt))
+    by_flags = cli(*base, "--lever-forward", "0.6", "--lever-left", "0.3")
+    assert by_file.returncode == 0 and by_flags.returncode == 0, by_file.stderr
+    a, b = json.loads(by_file.stdout), json.loads(by_flags.stdout)
+    assert a["lateral"] == b["lateral"] and a["lateral"]["max"] < 1e-3
+    assert_one_line_error(cli(*base, "--vehicle", str(vt), "--lever-left", "0.3"), "--vehicle")

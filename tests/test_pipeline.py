@@ -179,3 +179,41 @@ def test_pipeline_batch_rows_are_independent_of_each_other():
         c1, c2 = one.command(t), two.command(t)
         assert c1.u[0].tolist() == c2.u[0].tolist()
         assert c2.u[1].tolist() == [0.0, 0.0] and not c2.has_estimate[1]
+
+
+def test_lever_arm_and_heading_offset_move_the_fix_to_the_reference_point():
+    """Antenna 0.4 m ahead, 0.1 m left; baseline 1.5 deg off the axis: the filter starts at
+    the reference point with the vehicle's heading (closed form)."""
+    from orchardnav.navigation.pipeline import PipelineParams
+
+    off = np.radians(1.5)
+    params = PipelineParams(lever_arm=(0.4, 0.1), heading_offset=off)
+    nav = Navigator(straight_route(30.0), "proposed", params=params)
+    th = 0.3
+    x, y = 2.0, 1.0  # reference point
+    ax = x + 0.4 * np.cos(th) - 0.1 * np.sin(th)
+    ay = y + 0.4 * np.sin(th) + 0.1 * np.cos(th)
+    nav.add_gnss(0.0, ax, ay, heading=th - off, h_acc=0.01)  # raw = theta - offset
+    est = nav.estimate()
+    np.testing.assert_allclose(est.pose, [x, y, th], atol=1e-12)
+
+
+def test_a_mismatched_antenna_is_what_the_navigator_must_be_told():
+    """The world's receiver 0.4 m ahead / 0.1 m left, 1.5 deg off: told (scenario
+    [antenna]) the navigator tracks as well as with a centred antenna; not told, it
+    holds the antenna on the path instead of the vehicle."""
+    from orchardnav.sim.scenario import AntennaSpec
+
+    base = _short("straight", 30.0)
+    off = float(np.radians(1.5))
+    world = dataclasses.replace(
+        base, gnss=dataclasses.replace(base.gnss, lever_arm=(0.4, 0.1), heading_offset=off)
+    )
+    told = dataclasses.replace(world, antenna=AntennaSpec(0.4, 0.1, off))
+    m = get_methods(["proposed"])
+    rmse = {}
+    for name, sc in (("centred", base), ("told", told), ("not told", world)):
+        tr = run_closed_loop(sc, m, [100000, 100001]).runs["proposed"].trials
+        rmse[name] = float(np.mean([t["lateral"]["rmse"] for t in tr]))
+    assert rmse["told"] < 1.5 * rmse["centred"] + 0.005
+    assert rmse["not told"] > 0.07 and rmse["not told"] > 3 * rmse["told"]

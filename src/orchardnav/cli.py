@@ -33,6 +33,8 @@ def _register() -> None:
     cli_sim.register(app)
     __import__("orchardnav.cli_bench", fromlist=["register"]).register(app)
     __import__("orchardnav.cli_calibrate", fromlist=["register"]).register(app)
+    __import__("orchardnav.cli_routes", fromlist=["register"]).register(app)
+    __import__("orchardnav.cli_node", fromlist=["register"]).register(app)
     try:
         from orchardnav import cli_field
     except ImportError:  # field tools not built yet

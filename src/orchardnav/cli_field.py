@@ -495,8 +495,16 @@ def replay_files(
     datum_lon: float | None = None,
     fmt: str | None = None,
     method: str | None = None,
+    vehicle: Path | None = None,
 ) -> dict[str, Any]:
-    """Replay a log file; writes DIR/estimate.csv, DIR/replay.mcap, DIR/summary.json."""
+    """Replay a log file; writes DIR/estimate.csv, DIR/replay.mcap, DIR/summary.json.
+    ``vehicle``: a vehicle.toml whose parameters, lever arm and heading offset the
+    navigator uses (for a navigation record: instead of the recorded ones)."""
+    vf = None
+    if vehicle is not None:
+        from orchardnav.vehicle.file import load_vehicle_file
+
+        vf = load_vehicle_file(vehicle)
     from orchardnav.evaluation.replay import replay_log
     from orchardnav.io.bagwriter import write_replay_bag
     from orchardnav.io.detect import detect_format, read_log
@@ -507,7 +515,7 @@ def replay_files(
         from orchardnav.io.navrecord import is_nav_record
 
         if is_nav_record(log_path):
-            return _replay_record_files(log_path, out, reference, datum, method)
+            return _replay_record_files(log_path, out, reference, datum, method, vf)
     method = method or "proposed"
     path = None
     if reference is not None:
@@ -519,7 +527,7 @@ def replay_files(
             "--datum-lat/--datum-lon (the origin of the reference's x,y)"
         )
     enc, enc_label = _load_encoders(encoders, log_path)
-    res = replay_log(log, encoders=enc, reference=path, datum=datum, method=method)
+    res = replay_log(log, encoders=enc, reference=path, datum=datum, method=method, vehicle=vf)
     if out.exists() and not out.is_dir():
         raise _user_error(f"--out {out}: exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
@@ -537,7 +545,12 @@ def replay_files(
 
 
 def _replay_record_files(
-    log_path: Path, out: Path, reference: Path | None, datum: Any, method: str | None
+    log_path: Path,
+    out: Path,
+    reference: Path | None,
+    datum: Any,
+    method: str | None,
+    vehicle: Any = None,
 ) -> dict[str, Any]:
     """Replay a navigation record (``run --bag``, the node's ``--record``) as the vehicle."""
     import math
@@ -551,7 +564,7 @@ def _replay_record_files(
     path = None
     if reference is not None:
         path, _ = read_route(reference, datum or rec.datum)
-    res = replay_record(rec, reference=path, method=method)
+    res = replay_record(rec, reference=path, method=method, vehicle=vehicle)
     if out.exists() and not out.is_dir():
         raise _user_error(f"--out {out}: exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
@@ -725,12 +738,28 @@ def register(app: typer.Typer) -> None:
         lever_left: Annotated[
             float, typer.Option("--lever-left", help="Antenna left of the reference point [m].")
         ] = 0.0,
+        vehicle: Annotated[
+            Path | None,
+            typer.Option(
+                "--vehicle",
+                help="vehicle.toml (orchardnav calibrate): take the lever arm from it.",
+                show_default=False,
+            ),
+        ] = None,
     ) -> None:
         """Lateral and heading errors of a recorded drive against a reference (Table 1)."""
 
         def run() -> None:
+            lf, ll = lever_forward, lever_left
+            if vehicle is not None:
+                from orchardnav.vehicle.file import load_vehicle_file
+
+                if lf or ll:
+                    raise _user_error("--vehicle and --lever-forward/--lever-left: give one")
+                vf = load_vehicle_file(vehicle)
+                lf, ll = vf.lever_forward, vf.lever_left
             res, path, err = evaluate_files(
-                reference, track, trim, datum_lat, datum_lon, fmt, lever_forward, lever_left
+                reference, track, trim, datum_lat, datum_lon, fmt, lf, ll
             )
             if out is not None:
                 from orchardnav.evaluation.drive import plot_drive
@@ -800,6 +829,15 @@ def register(app: typer.Typer) -> None:
             ),
         ] = None,
         as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+        vehicle: Annotated[
+            Path | None,
+            typer.Option(
+                "--vehicle",
+                help="vehicle.toml (orchardnav calibrate): vehicle parameters, lever arm, "
+                "heading offset.",
+                show_default=False,
+            ),
+        ] = None,
     ) -> None:
         """Run the on-vehicle pipeline over a log or a navigation record (run --bag): the
         estimate, commands where a path is known, estimate.csv and a ROS 2 bag (MCAP)."""
@@ -807,7 +845,7 @@ def register(app: typer.Typer) -> None:
         def run() -> None:
             target = out if out is not None else Path.cwd() / f"{log.stem or 'log'}_replay"
             summary = replay_files(
-                log, target, encoders, reference, datum_lat, datum_lon, fmt, method
+                log, target, encoders, reference, datum_lat, datum_lon, fmt, method, vehicle
             )
             if as_json:
                 typer.echo(json.dumps(summary, indent=2, allow_nan=False))

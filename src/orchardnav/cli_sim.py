@@ -217,14 +217,27 @@ def run(
         str | None,
         typer.Option("--scheduler", help="address of a Dask scheduler to run the trials on"),
     ] = None,
+    vehicle: Annotated[
+        FsPath | None,
+        typer.Option(
+            "--vehicle",
+            help="vehicle.toml (orchardnav calibrate) for the navigator; the simulated "
+            "vehicle stays the scenario's",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Run the closed loop: every method on the same seeds, Table-1 statistics, outputs in --out."""
     from orchardnav.evaluation.summary import build_summary
     from orchardnav.sim.methods import get_methods
     from orchardnav.sim.parallel import run_trials
-    from orchardnav.sim.scenario import load_scenario
+    from orchardnav.sim.scenario import apply_vehicle_file, load_scenario
 
     sc = load_scenario(scenario)
+    if vehicle is not None:
+        from orchardnav.vehicle.file import load_vehicle_file
+
+        sc = apply_vehicle_file(sc, load_vehicle_file(vehicle))
     names = [m.strip() for m in methods.split(",") if m.strip()]
     if not names:
         raise UserError("--methods: give at least one method")

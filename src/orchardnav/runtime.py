@@ -72,6 +72,11 @@ class Counters:
     gated_heading: int = 0
     extra: dict[str, int] = field(default_factory=dict)
 
+    def as_dict(self) -> dict[str, int]:
+        """Every counter by name (the five main ones, then the others)."""
+        main = ("out_of_order", "duplicate", "non_finite", "gated_position", "gated_heading")
+        return {**{k: getattr(self, k) for k in main}, **self.extra}
+
 
 class Navigator:
     """Estimator + controller for one vehicle (the pipeline step with N = 1).
@@ -90,6 +95,10 @@ class Navigator:
         integrity: the integrity monitor's thresholds.
         params: all pipeline parameters at once (``PipelineParams``); when given it replaces
             ``speed``, ``max_step``, ``late_tolerance`` and ``max_gap``.
+        boundary: geofence polygon (K, 2) ENU [m] (default: the path's ``geofence``);
+            leaving it stops the vehicle (reason ``geofence``).
+        resume: start from the route sample nearest the vehicle whose direction agrees with
+            its heading (not the route's start); after a lost estimate, continue there.
     """
 
     def __init__(
@@ -104,6 +113,8 @@ class Navigator:
         max_gap: float = 2.0,
         integrity: ig.IntegrityParams | None = None,
         params: PipelineParams | None = None,
+        boundary: NDArray[np.float64] | None = None,
+        resume: bool = False,
     ) -> None:
         if params is None:
             params = PipelineParams(
@@ -114,7 +125,10 @@ class Navigator:
             )
         self.path = path
         self.method = METHODS[method] if isinstance(method, str) else method
-        self.pipeline = NavigationPipeline(self.method, path, 1, vehicle, limits, integrity, params)
+        self.pipeline = NavigationPipeline(
+            self.method, path, 1, vehicle, limits, integrity, params, boundary=boundary,
+            resume=resume,
+        )  # fmt: skip
         self.vehicle = self.pipeline.vehicle
         self.limits = self.pipeline.limits
         self.integrity = self.pipeline.integrity
@@ -132,6 +146,11 @@ class Navigator:
         main = ("out_of_order", "duplicate", "non_finite", "gated_position", "gated_heading")
         extra = {k: v for k, v in c.items() if k not in main and v}
         return Counters(*(c[k] for k in main), extra=extra)
+
+    def set_path(self, path: Path | None) -> None:
+        """Follow ``path`` from the next command on (None: estimate only)."""
+        self.path = path
+        self.pipeline.set_path(path)
 
     # --- inputs -------------------------------------------------------------------------
     def add_encoders(self, t: float, omega_left: float, omega_right: float) -> bool:

@@ -266,14 +266,17 @@ def replay_log(
     method: str = "proposed",
     gnss_only_q: tuple[float, float, float] = GNSS_ONLY_Q,
     control_hz: float = 20.0,
+    vehicle: Any = None,
 ) -> ReplayResult:
     """Run the :class:`~orchardnav.runtime.Navigator` over a log (module docstring).
 
     ``datum``: the ENU frame (the reference's, when ``reference`` is given); default the
     log's own :meth:`GnssLog.datum`. With a ``reference`` the Navigator also commands at
     ``control_hz`` as on the vehicle (``ReplayResult.commands``); without one it only
-    estimates. Raises :class:`UserError` for a log without a position fix, or encoders
-    whose time stamps do not overlap the log's.
+    estimates. ``vehicle``: a :class:`~orchardnav.vehicle.file.VehicleFile` (vehicle
+    parameters, lever arm, heading offset for the navigator). Raises :class:`UserError`
+    for a log without a position fix, or encoders whose time stamps do not overlap the
+    log's.
     """
     from orchardnav.evaluation.drive import log_positions
     from orchardnav.navigation.methods import METHODS
@@ -325,7 +328,20 @@ def replay_log(
     meth = METHODS[method]
     if encoders is None or n_enc_total == 0:
         meth = gnss_only_method(meth, gnss_only_q)
-    nav = Navigator(reference, method=meth)
+    if vehicle is not None:
+        from orchardnav.navigation.pipeline import PipelineParams
+
+        nav = Navigator(
+            reference,
+            method=meth,
+            vehicle=vehicle.vehicle,
+            params=PipelineParams(
+                lever_arm=(vehicle.lever_forward, vehicle.lever_left),
+                heading_offset=vehicle.heading_offset,
+            ),
+        )
+    else:
+        nav = Navigator(reference, method=meth)
     if reference is None:  # no path: the filter starts along the first known heading
         nav.pipeline.default_heading[:] = _initial_heading(log, x, y, ok)
     cmds: list[tuple[float, float, float]] = []
@@ -373,15 +389,7 @@ def replay_log(
         mus.append(est.mode_probabilities)
         fixes.append(int(log.fix[i]))
         acc.append(bool(used) and bool(ok[i]))
-    c = nav.counters
-    counters = {
-        "out_of_order": c.out_of_order,
-        "duplicate": c.duplicate,
-        "non_finite": c.non_finite,
-        "gated_position": c.gated_position,
-        "gated_heading": c.gated_heading,
-        **c.extra,
-    }
+    counters = nav.counters.as_dict()
     r = len(names) or len(nav.estimator.model_names)
     return ReplayResult(
         t=np.array(rows_t),
@@ -447,7 +455,9 @@ class RecordReplay:
         }
 
 
-def _navigator_from_meta(meta: dict[str, Any], path: Path | None, method: str | None) -> Any:
+def _navigator_from_meta(
+    meta: dict[str, Any], path: Path | None, method: str | None, vehicle: Any = None
+) -> Any:
     from orchardnav.control.tracks import CommandLimits
     from orchardnav.navigation.methods import METHODS
     from orchardnav.navigation.pipeline import PipelineParams
@@ -455,6 +465,12 @@ def _navigator_from_meta(meta: dict[str, Any], path: Path | None, method: str | 
     from orchardnav.safety.integrity import IntegrityParams
     from orchardnav.vehicle.params import TrackedVehicleParams
 
+    if vehicle is not None:  # a vehicle file replaces the recorded vehicle and antenna
+        meta = {k: v for k, v in meta.items() if k != "vehicle"}
+        pipe = dict(meta.get("pipeline", {}))
+        pipe["lever_arm"] = (vehicle.lever_forward, vehicle.lever_left)
+        pipe["heading_offset"] = vehicle.heading_offset
+        meta["pipeline"] = pipe
     name = method or meta.get("method", "proposed")
     if name not in METHODS:
         raise UserError(f"unknown method {name!r} (known: {', '.join(METHODS)})")
@@ -462,7 +478,9 @@ def _navigator_from_meta(meta: dict[str, Any], path: Path | None, method: str | 
         return Navigator(
             path,
             name,
-            vehicle=TrackedVehicleParams(**meta["vehicle"]) if "vehicle" in meta else None,
+            vehicle=vehicle.vehicle
+            if vehicle is not None
+            else (TrackedVehicleParams(**meta["vehicle"]) if "vehicle" in meta else None),
             limits=CommandLimits(**meta["limits"]) if "limits" in meta else None,
             integrity=IntegrityParams(**meta["integrity"]) if "integrity" in meta else None,
             params=PipelineParams(**meta["pipeline"]) if "pipeline" in meta else None,
@@ -497,6 +515,7 @@ def replay_record(
     reference: Path | None = None,
     method: str | None = None,
     control_hz: float | None = None,
+    vehicle: Any = None,
 ) -> RecordReplay:
     """Run a fresh Navigator over a record's inputs as the vehicle ran them.
 
@@ -508,7 +527,7 @@ def replay_record(
     from orchardnav.geometry.angles import wrap_angle
 
     path, source = record_path(record, reference)
-    nav = _navigator_from_meta(record.meta, path, method)
+    nav = _navigator_from_meta(record.meta, path, method, vehicle)
     g, e = record.gnss, record.encoders
     if record.commands.shape[0]:
         ticks = record.commands[:, 0]
@@ -560,15 +579,7 @@ def replay_record(
             d = pose[ks] - rec
             d[:, 2] = wrap_angle(d[:, 2])
             pose_diff = float(np.nanmax(np.abs(d)))
-    c = nav.counters
-    counters = {
-        "out_of_order": c.out_of_order,
-        "duplicate": c.duplicate,
-        "non_finite": c.non_finite,
-        "gated_position": c.gated_position,
-        "gated_heading": c.gated_heading,
-        **c.extra,
-    }
+    counters = nav.counters.as_dict()
     return RecordReplay(
         record, ticks, cmds, pose, cov, list(nav.estimator.model_names), mus, cmd_diff,
         pose_diff, compared, nav.method.name, source, counters,

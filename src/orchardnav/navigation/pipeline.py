@@ -38,6 +38,7 @@ every command is finite.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Annotated, NamedTuple
 
 import numpy as np
@@ -53,12 +54,14 @@ from orchardnav.control.tracks import (
     sprocket_speeds,
 )
 from orchardnav.estimation.tracked import EstimatorState, PoseEstimator, lateral_std
+from orchardnav.geometry.angles import wrap_angle
+from orchardnav.geometry.polygon import check_polygon, signed_margin
+from orchardnav.navigation.drive import DriveModel
 from orchardnav.navigation.methods import Method
 from orchardnav.paths.path import Path, Projection
 from orchardnav.safety import integrity as ig
 from orchardnav.sensors.encoders import check_speeds
 from orchardnav.sensors.measurements import GnssBatch
-from orchardnav.vehicle.actuator import drive_response
 from orchardnav.vehicle.params import TrackedVehicleParams
 
 Array = NDArray[np.float64]
@@ -97,6 +100,20 @@ class PipelineParams:
         end_margin: the vehicle stops when the estimate is this close to the end [m].
         window_back, window_ahead: projection search window about the last projection [m]
             (a global search takes over for anything farther, see ``Path.project``).
+        lever_arm: the GNSS antenna's position ahead of and left of the vehicle's
+            reference point (forward, left) [m]; fixes are moved to the reference point.
+        heading_offset: dual-antenna mounting offset [rad] added to the receiver's heading
+            (SPEC section 1); ``orchardnav calibrate`` measures both.
+        pivot_yaw_rate, pivot_gain, pivot_tolerance: a pivot (turn in place, a heading jump
+            of the path) is driven at v = 0 with yaw rate clip(gain x heading error,
+            +/- pivot_yaw_rate) [rad/s, 1/s] until the error is below the tolerance [rad].
+        stop_decel, creep_speed: before a pivot or a cusp the speed is limited to
+            max(creep_speed, sqrt(2 stop_decel d)) at distance d [m] from it [m/s^2, m/s].
+        geofence_clearance, geofence_sigma: with a geofence the vehicle stops (reason
+            ``geofence``) when its estimated position is less than clearance [m] plus
+            geofence_sigma x the lateral standard deviation inside the polygon.
+        resume_heading: with ``resume``, the start searches the route for the nearest
+            sample whose vehicle heading is within this angle [rad] of the vehicle's.
     """
 
     speed: Annotated[float, Field(gt=0, le=5)] = 1.0
@@ -108,6 +125,16 @@ class PipelineParams:
     end_margin: NonNeg = 0.05
     window_back: Pos = 1.0
     window_ahead: Pos = 2.0
+    lever_arm: tuple[float, float] = (0.0, 0.0)
+    heading_offset: Annotated[float, Field(ge=-3.15, le=3.15)] = 0.0
+    pivot_yaw_rate: Pos = 0.5
+    pivot_gain: Pos = 2.0
+    pivot_tolerance: Pos = 0.03
+    stop_decel: Pos = 0.5
+    creep_speed: Pos = 0.15
+    geofence_clearance: NonNeg = 0.0
+    geofence_sigma: NonNeg = 3.0
+    resume_heading: Annotated[float, Field(gt=0, le=3.1416)] = 0.785
 
 
 class CommandBatch(NamedTuple):
@@ -152,6 +179,22 @@ class NavigationPipeline:
         n: number of vehicles.
         vehicle, limits, integrity, params: chassis, command limits, integrity monitor and
             pipeline parameters (defaults when None).
+        drive_model: the encoder check's drive model (``navigation.drive``; default
+            nominal values, never the simulated world's actuator).
+        boundary: geofence, an ENU polygon (K, 2) [m]; leaving it (less than the clearance
+            inside, see ``PipelineParams``) stops the vehicle for good (integrity reason
+            ``geofence``; a new pipeline is needed to drive again). Default: the path's
+            own ``geofence``.
+        resume: start from the route sample nearest the vehicle whose heading agrees with
+            the vehicle's (within ``params.resume_heading``) instead of the plain nearest
+            point; after a loss of the estimate, continue where it stopped.
+
+    Paths with stops (``Path.stops``) are driven leg by leg: the projection stays on the
+    leg the vehicle is on; reaching a pivot the vehicle turns in place (v = 0) to the next
+    leg's heading; reaching a cusp it changes direction. On a reverse leg the controller
+    sees the mirrored problem (the vehicle's heading + pi, errors in the direction of
+    travel, a positive speed) and the speed command is negated, so every registered
+    controller drives reverse segments unchanged.
     """
 
     def __init__(
@@ -163,6 +206,9 @@ class NavigationPipeline:
         limits: CommandLimits | None = None,
         integrity: ig.IntegrityParams | None = None,
         params: PipelineParams | None = None,
+        drive_model: DriveModel | None = None,
+        boundary: NDArray[np.float64] | None = None,
+        resume: bool = False,
     ) -> None:
         self.method = method
         self.path = path
@@ -171,6 +217,9 @@ class NavigationPipeline:
         self.limits = limits or CommandLimits()
         self.integrity = integrity or ig.IntegrityParams()
         self.params = params or PipelineParams()
+        self.drive_model = drive_model or DriveModel()
+        if not method.integrity_speed:  # the monitor still stops; it does not slow down
+            self.integrity = dataclasses.replace(self.integrity, slow_speed_factor=1.0)
         self.estimator = PoseEstimator(method.estimator, self.vehicle)
         n = self.n
         self.state: EstimatorState | None = None  # rows of vehicles without estimate: unused
@@ -191,6 +240,15 @@ class NavigationPipeline:
         self.last_dof = np.zeros(n)
         self.counters = {k: np.zeros(n, dtype=np.int64) for k in COUNTER_NAMES}
         self.default_heading = np.zeros(n)  # [rad] start heading without receiver or path
+        self.resume = bool(resume)
+        if boundary is None and path is not None:
+            boundary = path.geofence
+        self.boundary = None if boundary is None else check_polygon(boundary, "geofence")
+        self.fenced = np.zeros(n, dtype=bool)  # left the geofence: stopped for good
+        self.leg = np.zeros(n, dtype=np.intp)  # leg of a path with stops
+        self.pivoting = np.zeros(n, dtype=bool)  # turning in place at the end of the leg
+        self.s_last = np.full(n, np.nan)  # last progress [m], kept across a lost estimate
+        self._ctrl: tuple[Path, Array] | None = None  # the controller's view of the legs
         self.memory = make_memory(
             method.controller, method.gains, n, self.params.control_period, self.vehicle,
             self.limits,
@@ -272,7 +330,7 @@ class NavigationPipeline:
             if np.any(const):
                 for hv in np.unique(h[const]):
                     c = const & (h == hv)
-                    seq = drive_response(omega0[c], start[c], float(hv), int(k), self.vehicle)
+                    seq = self.drive_model.response(omega0[c], start[c], float(hv), int(k))
                     mean[c], end[c] = seq.mean(axis=1), seq[:, -1]
             var = g & ~const
             for i in np.flatnonzero(var):  # a command took effect inside the interval
@@ -281,7 +339,7 @@ class NavigationPipeline:
                 acc = np.zeros((1, 2))
                 for j in range(k):
                     tgt = self._target_row(i, idx, t0[idx[i]] + j * step)
-                    om = drive_response(om, tgt, step, 1, self.vehicle)[:, -1]
+                    om = self.drive_model.response(om, tgt, step, 1)[:, -1]
                     acc += om
                 mean[i], end[i] = acc[0] / k, om[0]
         self.drive[idx] = end
@@ -334,6 +392,7 @@ class NavigationPipeline:
         late = m & np.isfinite(tf) & (tf - self.params.late_tolerance <= t) & (t < tf)
         t = np.where(late, tf, t)  # slightly late epoch: applied now
         ok = self._advance(t, m, self.u)
+        batch = self._to_reference_point(batch)
         self.t_gnss = np.where(ok, t, self.t_gnss)
         self.last_nis = np.full(n, np.nan)
         self.last_dof = np.zeros(n)
@@ -358,6 +417,34 @@ class NavigationPipeline:
             self.last_dof = np.where(upd, cnt.dof, 0.0)
         self.fix_used |= used
         return used
+
+    def set_path(self, path: Path | None) -> None:
+        """Follow a new path (e.g. a ``plan`` message) from the next command on: the
+        projection restarts with a global search; the estimate is kept."""
+        self.path = path
+        self.s_hint = np.full(self.n, np.nan)
+
+    def _to_reference_point(self, batch: GnssBatch) -> GnssBatch:
+        """Receiver heading + mounting offset; antenna position -> reference point (along
+        the corrected heading, else the estimate's)."""
+        lf, ll = self.params.lever_arm
+        off = self.params.heading_offset
+        if lf == 0.0 and ll == 0.0 and off == 0.0:
+            return batch
+        from orchardnav.geometry.angles import wrap_angle
+
+        z = batch.z.copy()
+        z[:, 2] = np.where(np.isfinite(z[:, 2]), wrap_angle(z[:, 2] + off), np.nan)
+        if lf != 0.0 or ll != 0.0:
+            th = z[:, 2]
+            if self.state is not None:
+                th_est = self.estimator.fused(self.state)[0][:, 2]
+                th = np.where(np.isfinite(th) | ~self.has_estimate, th, th_est)
+            th = np.where(np.isfinite(th), th, 0.0)
+            c, s = np.cos(th), np.sin(th)
+            z[:, 0] = z[:, 0] - lf * c + ll * s
+            z[:, 1] = z[:, 1] - lf * s - ll * c
+        return batch._replace(z=z)
 
     def _start(self, sel: BoolArray, batch: GnssBatch) -> None:
         """Start the filters of ``sel`` at their fixes (heading: receiver, else path)."""
@@ -384,9 +471,62 @@ class NavigationPipeline:
                 window_back=0.0, window_ahead=self.params.window_ahead,
             )  # fmt: skip
             self.s_hint[idx] = pr0.s
+            if self.resume:
+                self.s_hint[idx] = self._resume_s(x0, self.s_last[idx])
+            n_legs = self.path.stops.s.size + 1
+            self.leg[idx] = np.minimum(self.path.leg_of(self.s_hint[idx]), n_legs - 1)
+            self.pivoting[idx] = False
         self.integ = self.integ._replace(
             t_last_fix=np.where(sel, self.t_filter, self.integ.t_last_fix)
         )
+
+    def _resume_s(self, x0: Array, s_last: Array) -> Array:
+        """Arc length [m] to resume from for poses x0 (K, 3): where the vehicle stopped
+        (``s_last``, if it is within 1 m there and its heading agrees), else the nearest
+        route sample whose vehicle heading is within ``resume_heading`` of the pose's
+        (the plain nearest point when no sample agrees)."""
+        path, p = self.path, self.params
+        assert path is not None
+        out = np.empty(x0.shape[0])
+        lo, hi = path.leg_bounds()
+        for i, (x, y, th) in enumerate(x0):
+            if np.isfinite(s_last[i]):
+                leg = min(int(path.leg_of(s_last[i])), lo.size - 1)
+                pr = path.project(
+                    x, y, th, s_guess=s_last[i], window_back=2.0, window_ahead=2.0,
+                    s_lo=lo[leg], s_hi=hi[leg],
+                )  # fmt: skip
+                if float(pr.distance) < 1.0 and abs(float(pr.e_theta)) < p.resume_heading:
+                    out[i] = float(pr.s)
+                    continue
+            d2 = (path.x - x) ** 2 + (path.y - y) ** 2
+            agree = np.abs(wrap_angle(path.body_heading - th)) < p.resume_heading
+            if np.any(agree):
+                d2 = np.where(agree, d2, np.inf)
+            out[i] = float(path.s[int(np.argmin(d2))])
+        return out
+
+    def _legs(self, x: Array, est: BoolArray) -> tuple[Array, Array, Array, Array]:
+        """Leg bookkeeping of a path with stops: finishes the pivots that reached their
+        heading, returns the leg bounds (lo, hi) [m], the direction (+1/-1) and the
+        heading [rad] the controller sees (the vehicle's, + pi on reverse legs; the
+        projection's e_theta is against the vehicle heading already: the same value)."""
+        path, p = self.path, self.params
+        assert path is not None
+        st = path.stops
+        lo_all, hi_all = path.leg_bounds()
+        j = np.minimum(self.leg, st.s.size - 1)
+        err = wrap_angle(st.heading_out[j] - x[:, 2])
+        done = est & self.pivoting & (np.abs(err) < p.pivot_tolerance)
+        if np.any(done):
+            self.leg = np.where(done, self.leg + 1, self.leg)
+            self.s_hint = np.where(done, st.s[j], self.s_hint)
+            self.pivoting = self.pivoting & ~done
+        leg = np.minimum(self.leg, lo_all.size - 1)
+        lo, hi = lo_all[leg], hi_all[leg]
+        k = np.clip(np.rint(lo / path.ds).astype(np.intp), 0, len(path) - 1)
+        dirn = path.direction[k].astype(float)
+        return lo, hi, dirn, x[:, 2] + np.where(dirn < 0, np.pi, 0.0)
 
     def command(self, t: float | Array, active: BoolArray | None = None) -> CommandBatch:
         """Commands at t [s] for the vehicles in ``active`` (default all; the others get
@@ -407,16 +547,59 @@ class NavigationPipeline:
         if self.path is None:
             return self._no_path(t, act, est)
         p = self.params
-        pr = self.path.project(
+        path = self.path
+        st = path.stops
+        has_stops = st.s.size > 0
+        if has_stops:
+            lo, hi, dirn, th_ctrl = self._legs(x, est)
+        else:
+            lo, hi, dirn, th_ctrl = None, None, np.ones(n), x[:, 2]
+        pr = path.project(
             x[:, 0], x[:, 1], x[:, 2], s_guess=self.s_hint,
-            window_back=p.window_back, window_ahead=p.window_ahead,
+            window_back=p.window_back, window_ahead=p.window_ahead, s_lo=lo, s_hi=hi,
         )  # fmt: skip
+        if has_stops:  # reaching a stop: a cusp switches leg now, a pivot starts turning
+            assert hi is not None
+            j = np.minimum(self.leg, st.s.size - 1)
+            arrive = est & (self.leg < st.s.size) & ~self.pivoting & (pr.s >= hi - p.end_margin)
+            self.pivoting = self.pivoting | (arrive & st.pivot[j])
+            cusp = arrive & ~st.pivot[j]
+            if np.any(cusp):
+                self.leg = np.where(cusp, self.leg + 1, self.leg)
+                self.s_hint = np.where(cusp, st.s[j], self.s_hint)
+                lo, hi, dirn, th_ctrl = self._legs(x, est)
+                pr = path.project(
+                    x[:, 0], x[:, 1], x[:, 2], s_guess=self.s_hint,
+                    window_back=p.window_back, window_ahead=p.window_ahead, s_lo=lo, s_hi=hi,
+                )  # fmt: skip
         self.s_hint = np.where(est, pr.s, self.s_hint)
+        self.s_last = np.where(est, pr.s, self.s_last)
+        c_path, c_pr, c_x = path, pr, x  # what the controller sees
+        if has_stops:  # the leg with a straight run-out, the mirrored pose on reverse legs
+            if self._ctrl is None:
+                self._ctrl = path.with_runouts(5.0)
+            c_path, offs = self._ctrl
+            off = offs[np.minimum(self.leg, offs.size - 1)]
+            k_off = np.rint(off / path.ds).astype(np.intp)
+            c_pr = pr._replace(s=pr.s + off, index=pr.index + k_off)
+            c_x = np.column_stack([x[:, 0], x[:, 1], th_ctrl])
         sig = lateral_std(P, pr.heading_p)
-        at_end = est & (pr.s >= self.path.length - p.end_margin)
+        at_end = est & (pr.s >= path.length - p.end_margin) & (self.leg >= st.s.size)
         run = est & ~at_end
+        e_th = pr.e_theta
+        piv = self.pivoting & run
+        if np.any(piv):  # turning in place: heading error = distance outside the sweep
+            j = np.minimum(self.leg, st.s.size - 1)
+            h_in, h_out = st.heading_in[j], st.heading_out[j]
+            sweep = wrap_angle(h_out - h_in)
+            a = wrap_angle(x[:, 2] - h_in) * np.sign(sweep)
+            inside = (a >= 0) & (a <= np.abs(sweep))
+            off = np.minimum(
+                np.abs(wrap_angle(x[:, 2] - h_in)), np.abs(wrap_angle(x[:, 2] - h_out))
+            )
+            e_th = np.where(piv, np.where(inside, 0.0, off), e_th)
         new = ig.integrity_step(
-            self.integ, np.where(run, t, 0.0), sig, self.fix_used & run, pr.e_y, pr.e_theta,
+            self.integ, np.where(run, t, 0.0), sig, self.fix_used & run, pr.e_y, e_th,
             self.integrity,
         )  # fmt: skip
         self.integ = ig.IntegrityState(
@@ -424,28 +607,51 @@ class NavigationPipeline:
         )
         self.fix_used = np.where(act, False, self.fix_used)
         status = np.where(run, self.integ.status, ig.STOP)
+        reason = np.where(run, self.integ.reason, 0)
+        if self.boundary is not None:  # geofence: a hard limit, latched
+            margin = signed_margin(x[:, 0], x[:, 1], self.boundary)
+            need = p.geofence_clearance + p.geofence_sigma * np.where(np.isfinite(sig), sig, 0.0)
+            self.fenced = self.fenced | (est & (margin < need))
+            status = np.where(self.fenced & act, ig.STOP, status)
+            reason = np.where(self.fenced & run, reason | ig.REASON_GEOFENCE, reason)
         v = np.where(run, p.speed * ig.speed_factor(status, self.integrity), 0.0)
         if self.method.curvature_speed:
             v = np.where(
-                v > 0, curvature_speed_limit(v, self.path, pr.s, self.limits.max_yaw_rate), 0.0
+                v > 0, curvature_speed_limit(v, c_path, c_pr.s, self.limits.max_yaw_rate), 0.0
             )
+        pivot_go = np.zeros(n, dtype=bool)
+        if has_stops:  # slow down before a stop, stand still while pivoting
+            assert hi is not None
+            before = self.leg < st.s.size
+            d = np.maximum(hi - pr.s - p.end_margin, 0.0)
+            v_stop = np.maximum(p.creep_speed, np.sqrt(2.0 * p.stop_decel * d))
+            v = np.where(before & (v > 0), np.minimum(v, v_stop), v)
+            pivot_go = self.pivoting & run & (status != ig.STOP)
+            v = np.where(self.pivoting, 0.0, v)
         # the time since the last command (rate limits); vehicles of one batch share it
         since = np.where(np.isfinite(self.t_cmd), np.maximum(t - self.t_cmd, 1e-3), np.nan)
         since = since[act & np.isfinite(since)]
         dt_cmd = float(since.max()) if since.size else p.control_period
         m = self.method
         inp = ControlInput(
-            x, pr, self.path, v, sig, self.omega_prev, dt_cmd, self.vehicle, self.limits,
+            c_x, c_pr, c_path, v, sig, self.omega_prev, dt_cmd, self.vehicle, self.limits,
             self.memory,
         )  # fmt: skip
         w = yaw_rate_command(m.controller, m.gains, inp)
+        if np.any(pivot_go):
+            j = np.minimum(self.leg, st.s.size - 1)
+            err = wrap_angle(st.heading_out[j] - x[:, 2])
+            w_piv = np.clip(p.pivot_gain * err, -p.pivot_yaw_rate, p.pivot_yaw_rate)
+            w = np.where(pivot_go, w_piv, w)
         w = limit_yaw_rate(w, self.omega_prev, dt_cmd, self.limits)
-        w = np.where(v > 0, w, 0.0)  # stopped: no yaw rate, no counter-rotating tracks
+        moving = (v > 0) | pivot_go
+        w = np.where(moving, w, 0.0)  # stopped: no yaw rate, no counter-rotating tracks
         slip = self.estimator.slip(self.state, self.u) if (
             m.slip_compensation and self.state is not None
         ) else None  # fmt: skip
+        v = v * dirn  # reverse legs: the mirrored problem's speed, negated
         u = sprocket_speeds(v, w, self.vehicle, slip, self.limits)
-        u = np.where((v > 0)[:, None] & np.isfinite(u), u, 0.0)
+        u = np.where(moving[:, None] & np.isfinite(u), u, 0.0)
         self.omega_prev = np.where(act, w, self.omega_prev)
         self.t_cmd = np.where(act, t, self.t_cmd)
         if np.any(act):
@@ -459,7 +665,7 @@ class NavigationPipeline:
             proj=proj,
             sigma_lat=np.where(est, sig, nan),
             status=np.where(act, status, ig.STOP).astype(np.int64),
-            reason=np.where(run, self.integ.reason, 0).astype(np.int64),
+            reason=reason.astype(np.int64),
             has_estimate=est,
             at_end=at_end,
         )

@@ -81,6 +81,7 @@ class GnssParams:
     heading_recover_rate: Pos = 0.5
     reported_accuracy_spread: NonNeg = 0.2
     lever_arm: tuple[float, float] = (0.0, 0.0)
+    heading_offset: Annotated[float, Field(ge=-3.15, le=3.15)] = 0.0
     latency: NonNeg = 0.0
     outages: tuple[Outage, ...] = ()
     start_fix: Literal["rtk_fixed", "rtk_float", "dgps", "none"] = "rtk_fixed"
@@ -200,7 +201,9 @@ def gnss_epoch(
         np.nan,
     )
     has_head = h_ok & (fix != FixType.NONE) & ~forced_head
-    zth = np.where(has_head, wrap_angle(th + hsig * normals[:, 6]), np.nan)
+    # the antenna baseline sits heading_offset [rad] off the vehicle axis: the receiver
+    # reports theta - heading_offset (SPEC section 1: theta = raw + mounting_offset)
+    zth = np.where(has_head, wrap_angle(th - p.heading_offset + hsig * normals[:, 6]), np.nan)
     nominal = np.select(
         [is_fixed, is_float, is_dgps],
         [

@@ -131,8 +131,15 @@ class LoopResult:
 
 
 def pipeline_params(scenario: Scenario) -> PipelineParams:
-    """The navigation pipeline's parameters for a scenario (speed and control period)."""
-    return PipelineParams(speed=scenario.speed, control_period=1.0 / scenario.sim.control_hz)
+    """The navigation pipeline's parameters for a scenario (speed, control period and what
+    the navigator believes about the antenna)."""
+    a = scenario.antenna
+    return PipelineParams(
+        speed=scenario.speed,
+        control_period=1.0 / scenario.sim.control_hz,
+        lever_arm=(a.lever_forward, a.lever_left),
+        heading_offset=a.heading_offset,
+    )
 
 
 def make_pipeline(scenario: Scenario, method: Method, path: Path, n: int) -> NavigationPipeline:
@@ -154,6 +161,7 @@ class _Vehicles:
     def __init__(self, scenario: Scenario, path: Path, seeds: list[int], n_methods: int):
         sim = scenario.sim
         self.sc = scenario
+        self.true_vehicle = scenario.truth_vehicle or scenario.vehicle
         self.dt = 1.0 / sim.control_hz
         self.n_sub = round(sim.world_hz / sim.control_hz)
         self.gnss_every = round(sim.control_hz / scenario.gnss.rate_hz)
@@ -162,7 +170,7 @@ class _Vehicles:
         n_norm = truth.N_NORMAL + enc.N_NORMAL + gn.N_NORMAL
         self.noise = TrialNoise(seeds, n_normal=n_norm, n_uniform=gn.N_UNIFORM)
         init_n = self.noise.initial(3 + gn.N_INITIAL)
-        init_u = self.noise.initial_uniform(1 + self.terrain.n_patches)
+        init_u = self.noise.initial_uniform(self.terrain.n_uniform)
         ini = scenario.initial
         x0, y0, h0, _ = path.sample(np.zeros(self.N))
         lat = ini.lateral_offset + ini.sigma_lateral * init_n[:, 0]
@@ -174,8 +182,8 @@ class _Vehicles:
             ],
             axis=-1,
         )
-        firm, patch = self.terrain.draw_trial(init_u)
-        self.world = truth.init_world(self.tile(pose0), self.tile(firm), self.tile(patch))
+        soil = self.terrain.draw_trial(init_u)
+        self.world = truth.init_world(self.tile(pose0), self.tile(soil))
         self.gstate = gn.init_state(scenario.gnss, self.tile(init_n[:, 3 : 3 + gn.N_INITIAL]))
         lat_steps = round(scenario.gnss.latency / self.dt)
         self.history = [self.world.pose.copy()] * (lat_steps + 1)
@@ -217,7 +225,7 @@ class _Vehicles:
     def drive(self, u_cmd: Array, nw: Array) -> None:
         """Apply last period's command, integrate one period; this period's is pending."""
         self.world, self.slip = truth.advance(
-            self.world, self.pending, self.dt, self.n_sub, nw, self.terrain, self.sc.vehicle
+            self.world, self.pending, self.dt, self.n_sub, nw, self.terrain, self.true_vehicle
         )
         self.pending = u_cmd
         self.history = [*self.history[1:], self.world.pose.copy()]
@@ -289,6 +297,8 @@ def run_closed_loop(
     rec = _Recorder({i for i in (record or set()) if 0 <= i < N}, M, N, pipes)
 
     length = path.length
+    leg_lo, leg_hi = path.leg_bounds()
+    n_legs = leg_lo.size
     active = np.ones(B, dtype=bool)
     s_true = np.zeros(B)
     acc = {k: AbsErrorAccumulator(B) for k in ("ey", "eth", "ey_m", "eth_m")}
@@ -325,7 +335,13 @@ def run_closed_loop(
             qs.append(np.where(np.isfinite(batch.z), batch.z, veh.world.pose))
         q = np.concatenate(qs, axis=0)
         sg = np.concatenate([s_true] * len(qs))
-        pr = path.project(q[:, 0], q[:, 1], q[:, 2], s_guess=sg, window_back=1.0, window_ahead=2.0)
+        legs = {}
+        if n_legs > 1:  # a route with pivots or cusps: the truth stays on its navigator's leg
+            leg = np.minimum(np.concatenate([p.leg for p in pipes]), n_legs - 1)
+            legs = dict(s_lo=np.tile(leg_lo[leg], len(qs)), s_hi=np.tile(leg_hi[leg], len(qs)))
+        pr = path.project(
+            q[:, 0], q[:, 1], q[:, 2], s_guess=sg, window_back=1.0, window_ahead=2.0, **legs
+        )
         pt = Projection(*(a[:B] for a in pr))
         s_true = pt.s
         use = active & (s_true < length - 1e-6)

@@ -32,9 +32,13 @@ NonNeg = Annotated[float, Field(ge=0)]
 class RouteSpec:
     """The reference path. ``rows``: the row route generator; ``straight``; ``circle``
     (counter-clockwise, ``laps`` laps); ``waypoints``: a CSV with x,y columns (ENU m),
-    fitted with the cubic B-spline (path relative to the scenario file)."""
+    fitted with the cubic B-spline (path relative to the scenario file); ``rows_file``: a
+    block's ROWS.csv (``file``) driven in ``order`` with ``turn`` headland turns at
+    ``r_min`` (``orchardnav route rows``), optionally inside a ``boundary`` GeoJSON
+    polygon with ``clearance`` [m] (also the simulated navigator's geofence); ``extension``
+    [m] straight beyond the deeper row end before each turn."""
 
-    kind: Literal["rows", "straight", "circle", "waypoints"] = "rows"
+    kind: Literal["rows", "straight", "circle", "waypoints", "rows_file"] = "rows"
     n_rows: Annotated[int, Field(ge=1)] = 4  # upper bound: orchardnav.limits.ROWS
     row_length: Pos = 100.0
     spacing: Pos = 3.75
@@ -47,11 +51,16 @@ class RouteSpec:
     radius: Pos = 10.0
     laps: Pos = 2.0
     file: str | None = None
+    order: str = "serpentine"
+    turn: Literal["auto", "omega", "bulb", "pivot", "three-point"] = "auto"
+    boundary: str | None = None
+    clearance: NonNeg = 0.5
+    extension: NonNeg = 0.0
 
     @model_validator(mode="after")
     def _file(self) -> RouteSpec:
-        if self.kind == "waypoints" and not self.file:
-            raise ValueError("kind = 'waypoints' needs a 'file'")
+        if self.kind in ("waypoints", "rows_file") and not self.file:
+            raise ValueError(f"kind = {self.kind!r} needs a 'file'")
         return self
 
 
@@ -84,8 +93,26 @@ class SimSpec:
 
 
 @dataclass(config=STRICT)
+class AntennaSpec:
+    """What the navigator believes about the GNSS antenna (``[antenna]``; ``orchardnav
+    calibrate`` measures it): lever arm ahead of / left of the reference point [m] and the
+    dual-antenna heading mounting offset [rad]. The simulated receiver's true mounting is
+    ``[gnss] lever_arm`` and ``heading_offset``."""
+
+    lever_forward: float = 0.0
+    lever_left: float = 0.0
+    heading_offset: Annotated[float, Field(ge=-3.15, le=3.15)] = 0.0
+
+
+@dataclass(config=STRICT)
 class Scenario:
-    """A complete closed-loop experiment definition."""
+    """A complete closed-loop experiment definition.
+
+    ``vehicle`` and ``antenna`` are what the navigator is configured with; the simulated
+    world drives ``truth_vehicle`` (default: the same as ``vehicle``) with the receiver
+    mounted as ``[gnss]`` says — set them apart to test a navigator on a vehicle it does
+    not know exactly (``orchardnav run --vehicle FILE``).
+    """
 
     name: str = "custom"
     description: str = ""
@@ -93,6 +120,8 @@ class Scenario:
     route: RouteSpec = RouteSpec()
     initial: InitialSpec = InitialSpec()
     vehicle: TrackedVehicleParams = TrackedVehicleParams()
+    truth_vehicle: TrackedVehicleParams | None = None
+    antenna: AntennaSpec = AntennaSpec()
     limits: CommandLimits = CommandLimits()
     terrain: TerrainParams = TerrainParams()
     canopy: CanopyParams = CanopyParams()
@@ -108,6 +137,24 @@ class Scenario:
         if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
             raise ValueError("gnss.rate_hz must divide sim.control_hz")
         return self
+
+
+def apply_vehicle_file(scenario: Scenario, vf: Any) -> Scenario:
+    """``scenario`` with its navigator configured from a vehicle file (``orchardnav
+    calibrate``'s ``vehicle.toml``: vehicle parameters, lever arm, heading offset); the
+    simulated vehicle keeps the scenario's own parameters (``truth_vehicle``)."""
+    import dataclasses
+
+    return dataclasses.replace(
+        scenario,
+        truth_vehicle=scenario.truth_vehicle or scenario.vehicle,
+        vehicle=vf.vehicle,
+        antenna=AntennaSpec(
+            lever_forward=float(vf.lever_forward),
+            lever_left=float(vf.lever_left),
+            heading_offset=float(vf.heading_offset),
+        ),
+    )
 
 
 _ADAPTER = TypeAdapter(Scenario)
