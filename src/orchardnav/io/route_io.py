@@ -501,13 +501,18 @@ def _check_range(latlon: NDArray[np.float64], path: FsPath) -> None:
         raise UserError(f"{path}: latitude/longitude out of range (expected degrees)")
 
 
-def _read_geojson(text: str, path: FsPath) -> Waypoints:
+def parse_json(text: str, path: FsPath) -> Any:
+    """JSON of a GeoJSON file; a broken or absurdly nested one is one UserError line."""
     try:
-        obj = json.loads(text)
+        return json.loads(text)
     except json.JSONDecodeError as exc:
         raise UserError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
     except RecursionError:
         raise UserError(f"{path}: JSON nested too deeply to be GeoJSON") from None
+
+
+def _read_geojson(text: str, path: FsPath) -> Waypoints:
+    obj = parse_json(text, path)
     coords: list[Any] = []
 
     def geometry(g: Any) -> None:

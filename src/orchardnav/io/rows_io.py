@@ -41,6 +41,7 @@ from orchardnav.io.route_io import (
     _read_text,
     _Table,
     check_datum,
+    parse_json,
     to_enu,
 )
 from orchardnav.paths.block import BlockRoute, Row
@@ -188,13 +189,7 @@ def read_boundary(
     docstring for its coordinates). Refuses a broken file, another geometry, fewer than 3
     vertices and a self-intersecting polygon (one line)."""
     path = FsPath(file)
-    text = _read_text(path, "boundary GeoJSON")
-    try:
-        obj = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    except RecursionError:
-        raise UserError(f"{path}: JSON nested too deeply to be GeoJSON") from None
+    obj = parse_json(_read_text(path, "boundary GeoJSON"), path)
     ring = _polygon_coords(obj, path)
     limits.check(len(ring), limits.WAYPOINTS, "boundary vertices", str(path))
     try:
