@@ -415,8 +415,9 @@ def _row(
     """One recorded row for all B vehicles."""
     B = veh.B
     nan = np.full(B, np.nan)
-    x_hat = np.concatenate([p.fused()[0] for p in pipes])
-    P_hat = np.concatenate([p.fused()[1] for p in pipes])
+    fused = [p.fused() for p in pipes]
+    x_hat = np.concatenate([f[0] for f in fused])
+    P_hat = np.concatenate([f[1] for f in fused])
     slip_hat = np.concatenate([p.slip() for p in pipes])
     cat = np.concatenate
     if batch is not None:
