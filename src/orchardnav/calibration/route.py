@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav.paths.path import Path
+from orchardnav.paths.routes import chain_route
 
 Array = NDArray[np.float64]
 
@@ -65,39 +66,6 @@ class CalibrationRoute:
             f"Drive the turns at the route's radius; do not cut them. Then run: "
             f"orchardnav calibrate LOG --encoders ENC.csv --commands CMD.csv --out vehicle.toml"
         )
-
-
-def _sample_chain(
-    prims: list[tuple[float, float, int]], ds: float
-) -> tuple[Array, Array, Array, Array, NDArray[np.intp]]:
-    """Sample straights/arcs (length [m], curvature [1/m], segment) from (0, 0) heading east."""
-    px = py = ph = 0.0
-    xs, ys, hs, ks, segs = [], [], [], [], []
-    for length, kap, seg in prims:
-        n = max(2, math.ceil(4.0 * length / ds) + 1)
-        ell = np.linspace(0.0, length, n)
-        if kap == 0.0:
-            x = px + ell * math.cos(ph)
-            y = py + ell * math.sin(ph)
-            h = np.full(n, ph)
-        else:
-            x = px + (np.sin(ph + kap * ell) - math.sin(ph)) / kap
-            y = py - (np.cos(ph + kap * ell) - math.cos(ph)) / kap
-            h = ph + kap * ell
-        sl = slice(1, None) if xs else slice(None)  # drop the duplicated joint point
-        xs.append(x[sl])
-        ys.append(y[sl])
-        hs.append(h[sl])
-        ks.append(np.full(n, kap)[sl])
-        segs.append(np.full(n, seg, dtype=np.intp)[sl])
-        px, py, ph = float(x[-1]), float(y[-1]), float(h[-1])
-    return (
-        np.concatenate(xs),
-        np.concatenate(ys),
-        np.concatenate(hs),
-        np.concatenate(ks),
-        np.concatenate(segs),
-    )
 
 
 def calibration_route(
@@ -150,10 +118,7 @@ def calibration_route(
         prims = [(total, 0.0, 0)]
         kinds = ("row",)
         stops_at = [0.0, total / 3.0, 2.0 * total / 3.0]
-    x, y, h, kap, seg = _sample_chain(prims, ds)
-    path = Path.from_samples(
-        x, y, heading=h, curvature=kap, segment=seg, segment_kinds=kinds, ds=ds
-    )
+    path = chain_route(prims, kinds, ds)
     stops = (*stops_at, path.length)
     duration = path.length / speed + stop_time * len(stops) + 2.0 * len(stops) * 0.5
     return CalibrationRoute(

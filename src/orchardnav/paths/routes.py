@@ -279,6 +279,18 @@ def headland_turn(spacing: float, r_min: float, side: float, segment: int) -> li
     ]
 
 
+def chain_route(
+    prims: list[tuple[float, float, int]],
+    kinds: tuple[str, ...],
+    ds: float = 0.05,
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> Path:
+    """A path from straights and arcs ``(length [m], curvature [1/m], segment id)`` chained
+    from the pose ``start`` (x, y [m], heading [rad]); ``kinds[id]`` names each segment.
+    The same exact, chunked sampling as the row routes."""
+    return _chain([_Primitive(*p) for p in prims], *start, kinds, ds)
+
+
 def row_route(
     n_rows: int = 4,
     row_length: float = 100.0,
