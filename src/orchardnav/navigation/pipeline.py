@@ -308,19 +308,11 @@ class NavigationPipeline:
         from the commands issued (``drive_latency``); updates the model state."""
         idx = np.flatnonzero(sel)
         h = t1[idx] - t0[idx]
-        lat = self.params.drive_latency
-        ct, cu = self.cmd_t[idx], self.cmd_u[idx]
-        eff = ct + lat  # when each command takes effect
+        eff = self.cmd_t[idx] + self.params.drive_latency  # when each command takes effect
         n_sub = np.maximum(1, np.rint(h / _DRIVE_STEP).astype(int))
 
-        def target_at(tau: Array) -> Array:
-            on = np.isfinite(eff) & (eff <= tau[:, None] + 1e-9)
-            j = np.where(on.any(axis=1), _CMD_HISTORY - 1 - np.argmax(on[:, ::-1], axis=1), -1)
-            got = cu[np.arange(idx.size), np.maximum(j, 0)]
-            return np.where((j >= 0)[:, None], got, 0.0)
-
         omega0 = self.drive[idx]
-        start = target_at(t0[idx])
+        start = self._targets(idx, t0[idx])
         changes = np.isfinite(eff) & (eff > t0[idx, None] + 1e-9) & (eff < t1[idx, None] - 1e-9)
         mean = np.empty((idx.size, 2))
         end = np.empty((idx.size, 2))
@@ -338,17 +330,21 @@ class NavigationPipeline:
                 step = h[i] / k
                 acc = np.zeros((1, 2))
                 for j in range(k):
-                    tgt = self._target_row(i, idx, t0[idx[i]] + j * step)
+                    tgt = self._targets(idx[i : i + 1], t0[idx[i : i + 1]] + j * step)
                     om = self.drive_model.response(om, tgt, step, 1)[:, -1]
                     acc += om
                 mean[i], end[i] = acc[0] / k, om[0]
         self.drive[idx] = end
         return mean
 
-    def _target_row(self, i: int, idx: NDArray[np.intp], tau: float) -> Array:
-        eff = self.cmd_t[idx[i]] + self.params.drive_latency
-        on = np.flatnonzero(np.isfinite(eff) & (eff <= tau + 1e-9))
-        return self.cmd_u[idx[i], on[-1]][None, :] if on.size else np.zeros((1, 2))
+    def _targets(self, rows: NDArray[np.intp], tau: Array) -> Array:
+        """The command in effect at times tau (len(rows),) for the vehicles ``rows``: the
+        newest one issued at least ``drive_latency`` before (zero before the first)."""
+        eff = self.cmd_t[rows] + self.params.drive_latency
+        on = np.isfinite(eff) & (eff <= tau[:, None] + 1e-9)
+        j = np.where(on.any(axis=1), _CMD_HISTORY - 1 - np.argmax(on[:, ::-1], axis=1), -1)
+        got = self.cmd_u[rows, np.maximum(j, 0)]
+        return np.where((j >= 0)[:, None], got, 0.0)
 
     # ------------------------------------------------------------------ events
     def encoders(self, t: float | Array, u: Array, arrived: BoolArray | None = None) -> BoolArray:
