@@ -96,6 +96,9 @@ class Node:
         self.n_fix = 0
         self.n_commands = 0
         self.t_diag = -math.inf
+        self.rx_input = math.nan  # monotonic arrival of the newest input not yet commanded
+        self.cmd_latency = math.nan  # last tick's input-to-command latency [s]
+        self.t_ticked = -math.inf  # tick_on_clock: time of the last tick
 
     # ------------------------------------------------------------------------- setup
     def _setup_navigation(self) -> None:
@@ -125,6 +128,9 @@ class Node:
         if c.datum:
             d = list(c.datum) + [0.0] * (3 - len(c.datum))
             self.datum = (float(d[0]), float(d[1]), float(d[2]))
+        if c.scenario:
+            self._setup_scenario()
+            return
         path = None
         if c.path:
             path, rdatum = read_route(c.path, datum=self.datum)
@@ -147,10 +153,45 @@ class Node:
             boundary=boundary,
         )  # fmt: skip
 
+    def _setup_scenario(self) -> None:
+        """SIL: the navigator exactly as ``orchardnav run`` configures it for a scenario
+        (the pipeline moves fixes to the reference point and adds the heading offset, so
+        the node's own lever arm and offset stay zero)."""
+        from orchardnav.io.bagwriter import SIM_DATUM
+        from orchardnav.navigation.methods import METHODS
+        from orchardnav.runtime import Navigator
+        from orchardnav.sim.build import build_path
+        from orchardnav.sim.loop import pipeline_params
+        from orchardnav.sim.scenario import load_scenario
+
+        c = self.cfg.node
+        if c.vehicle or c.path or c.boundary or c.resume:
+            raise UserError("[node] scenario: give no path, vehicle, boundary or resume with it")
+        sc = load_scenario(c.scenario)
+        self.scenario = sc
+        if self.datum is None:
+            self.datum = SIM_DATUM
+        self.lever = (0.0, 0.0)
+        self.heading_offset = 0.0
+        self.path = build_path(sc.route, sc.source_dir)
+        c.rate_hz = sc.sim.control_hz
+        c.speed = sc.speed
+        self.method = METHODS[c.method]
+        self.nav = Navigator(
+            self.path,
+            method=self.method,
+            vehicle=sc.vehicle,
+            limits=sc.limits,
+            integrity=sc.integrity,
+            params=pipeline_params(sc),
+        )
+
     def _has_encoders(self) -> bool:
         return self.cfg.dds.enabled or bool(self.cfg.can.bus and self.cfg.can.encoder_message)
 
     def _emit(self, ev: Any) -> None:
+        if hasattr(ev, "rx") and not math.isfinite(ev.rx):
+            ev.rx = time.monotonic()
         try:
             self.q.put_nowait(ev)
         except queue.Full:
@@ -265,7 +306,11 @@ class Node:
         if self.cfg.node.stamps == "header" and hasattr(msg, "header"):
             from orchardnav.node.transports.dds import stamp_seconds
 
-            ts = stamp_seconds(msg.header)
+            if self.cfg.node.tick_on_clock:  # lockstep: a stamp of 0 is a time
+                st = msg.header.stamp
+                ts = self._grid(float(st.sec) + float(st.nanosec) * 1e-9)
+            else:
+                ts = stamp_seconds(msg.header)
             if math.isfinite(ts):
                 t = ts
         name = s.topic
@@ -308,6 +353,8 @@ class Node:
             if hasattr(msg, "orientation_covariance"):
                 if msg.orientation_covariance[0] == -1.0:
                     self._emit(E.Bad(t, "dds", "gnss/heading.no_orientation"))
+                    # no heading this epoch: the held one must not pair with its fix
+                    self._emit(E.Heading(t, "dds", math.nan, math.nan, raw=s.raw))
                     return
                 v = float(msg.orientation_covariance[8])
                 acc = math.sqrt(v) if v > 0 else math.nan
@@ -332,13 +379,24 @@ class Node:
             self._emit(E.PlanMsg(t, "dds", xy))
         elif name == "clock":
             c = float(msg.clock.sec) + float(msg.clock.nanosec) * 1e-9
-            self._emit(E.ClockMsg(t, "dds", c))
+            self._emit(E.ClockMsg(t, "dds", self._grid(c) if self.cfg.node.tick_on_clock else c))
         elif name == self.cfg.enable.topic:
             self._emit(E.Enable(t, "dds", bool(msg.data), s.writer))
+
+    def _grid(self, t: float) -> float:
+        """Lockstep (``tick_on_clock``): the time in whole control periods, k / rate_hz with
+        k the nearest whole number (a lockstep simulator steps in whole periods; this makes
+        the node's times bit-identical to the simulator's k * dt, which a stamp in integer
+        nanoseconds cannot carry)."""
+        period = 1.0 / self.cfg.node.rate_hz
+        return round(t / period) * period if math.isfinite(t) else t
 
     # ---------------------------------------------------------------------- events
     def handle(self, ev: Any) -> None:
         """Apply one event (main thread only)."""
+        rx = getattr(ev, "rx", math.nan)
+        if math.isfinite(rx) and not rx <= self.rx_input:
+            self.rx_input = rx
         if isinstance(ev, E.Encoders):
             self._encoders(ev)
         elif isinstance(ev, E.GnssEpoch):
@@ -419,7 +477,8 @@ class Node:
         fix = ev.fix
         if ev.source == "dds" and self.fix_type_msg is not None:
             t_ft, ft = self.fix_type_msg
-            if abs(ev.t - t_ft) <= 1.5 and (ft >= 3) == (fix >= 3) and 0 <= ft <= 4:
+            near = abs(ev.t - t_ft) <= 1.5 or not math.isfinite(t_ft)  # NaN: before sim time
+            if near and (ft >= 3) == (fix >= 3) and 0 <= ft <= 4:
                 fix = ft  # the lossless fix type (RTK fixed vs float)
         self.fix_type = fix
         heading, hacc = ev.heading, ev.heading_acc
@@ -545,11 +604,13 @@ class Node:
         else:
             left, right = (c.omega_left, c.omega_right) if ok else (0.0, 0.0)
             self._command(t, left, right, c.speed if ok else 0.0, c.yaw_rate if ok else 0.0)
+        self.cmd_latency = time.monotonic() - self.rx_input  # NaN: no new input
+        self.rx_input = math.nan
         self.last_cmd = c
         self.last_out = (left, right)
         if est is not None:
             self._odometry(t, est)
-        if t - self.t_diag >= 1.0:
+        if t - self.t_diag >= 1.0 / self.cfg.node.diagnostics_hz - 1e-6:
             self.t_diag = t
             self._diagnostics(t, c, est)
         if self.status is not None:
@@ -612,6 +673,8 @@ class Node:
             "watchdog_trips": str(self.wd.trips),
             "enable_refused": str(self.wd.refused),
             "fixes": str(self.n_fix),
+            "leg": str(int(self.nav.pipeline.leg[0])),
+            "input_to_command_ms": f"{self.cmd_latency * 1e3:.4f}",
             "rejected_out_of_order": str(nc.out_of_order),
             "rejected_duplicate": str(nc.duplicate),
             "rejected_non_finite": str(nc.non_finite),
@@ -702,7 +765,11 @@ class Node:
                 except queue.Empty:
                     pass
                 now = self.clock()
-                if math.isfinite(next_tick) and now >= next_tick:
+                if cfg.node.tick_on_clock and self.clock.sim:
+                    if math.isfinite(now) and now > self.t_ticked:  # lockstep: every clock
+                        self.t_ticked = now
+                        self.tick(now)
+                elif math.isfinite(next_tick) and now >= next_tick:
                     self.tick(now)
                     next_tick += period
                     if next_tick < now:  # fell behind: no burst of ticks

@@ -54,6 +54,17 @@ class NodeSection(_M):
     status: Literal["auto", "on", "off"] = Field(
         "auto", description="status line (auto: when stdout is a TTY)"
     )
+    scenario: str = Field(
+        "",
+        description="simulation (SIL): the navigator of `orchardnav run SCENARIO` (path, "
+        "vehicle, antenna, limits, integrity, speed, rate; datum default 46, 11, 200)",
+    )
+    tick_on_clock: bool = Field(
+        False, description="sim time: one control tick per new clock message, at its time"
+    )
+    diagnostics_hz: float = Field(
+        1.0, gt=0.0, le=1000.0, description="diagnostics rate [Hz] (SIL: the control rate)"
+    )
 
     @field_validator("datum")
     @classmethod

@@ -29,6 +29,7 @@ class GnssEpoch:
     heading_acc: float = math.nan
     rx_time: float = math.nan
     raw: bytes | None = None  # DDS: the CDR bytes as received (recorded as they are)
+    rx: float = math.nan  # time.monotonic() at arrival [s] (the node stamps it)
 
 
 @dataclass
@@ -38,6 +39,7 @@ class FixTypeMsg:
     t: float
     source: str
     value: int
+    rx: float = math.nan  # time.monotonic() at arrival [s] (the node stamps it)
 
 
 @dataclass
@@ -49,6 +51,7 @@ class Heading:
     yaw: float
     acc: float = math.nan
     raw: bytes | None = None
+    rx: float = math.nan  # time.monotonic() at arrival [s] (the node stamps it)
 
 
 @dataclass
@@ -60,6 +63,7 @@ class Encoders:
     left: float
     right: float
     raw: bytes | None = None
+    rx: float = math.nan  # time.monotonic() at arrival [s] (the node stamps it)
 
 
 @dataclass
@@ -98,6 +102,7 @@ class ClockMsg:
     t: float
     source: str
     clock: float
+    rx: float = math.nan  # time.monotonic() at arrival [s] (the node stamps it)
 
 
 @dataclass

@@ -285,14 +285,17 @@ def run_closed_loop(
     seeds: list[int],
     record: set[int] | None = None,
     progress: Callable[[float], None] | None = None,
+    pipelines: Callable[[Scenario, Method, Path, int], Any] | None = None,
 ) -> LoopResult:
-    """Run every method on every seed; record time series for trial indices in ``record``."""
+    """Run every method on every seed; record time series for trial indices in ``record``.
+    ``pipelines``: builds each method's navigator instead of :func:`make_pipeline` (the
+    software-in-the-loop vehicle: a stand-in whose navigator is a node in another process)."""
     path = build_path(scenario.route, scenario.source_dir)
     n_steps = _n_steps(scenario, path)
     M, N = len(methods), len(seeds)
     veh = _Vehicles(scenario, path, list(seeds), M)
     B, dt = veh.B, veh.dt
-    pipes = [make_pipeline(scenario, m, path, N) for m in methods]
+    pipes = [(pipelines or make_pipeline)(scenario, m, path, N) for m in methods]
     slices = [slice(i * N, (i + 1) * N) for i in range(M)]
     rec = _Recorder({i for i in (record or set()) if 0 <= i < N}, M, N, pipes)
 

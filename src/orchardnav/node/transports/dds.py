@@ -153,6 +153,7 @@ class DdsBus:
         self._readers: list[tuple[Any, str, str]] = []
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._guids: dict[int, str] = {}  # publication handle -> writer GUID
 
     def _topic(self, name: str, msgtype: str) -> Any:
         from cyclonedds.topic import Topic
@@ -215,46 +216,86 @@ class DdsBus:
     def decode(self, msgtype: str, raw: bytes) -> Any:
         return self.ts.deserialize_cdr(raw, msgtype)
 
-    def start(self, on_sample: Callable[[Received], None], period: float = 0.02) -> None:
-        """Start the reader thread: ``on_sample`` for every sample taken."""
-        from cyclonedds._clayer import ddspy_take
+    def _attach(self) -> Any:
+        """The waitset over every reader (made once)."""
         from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
 
-        mask = SampleState.Any | ViewState.Any | InstanceState.Any
-        ws = WaitSet(self.dp)
-        conds = [ReadCondition(r, mask) for r, _, _ in self._readers]
-        for c in conds:
-            ws.attach(c)
-        self._ws = (ws, conds)
+        if getattr(self, "_ws", None) is None:
+            self._mask = SampleState.Any | ViewState.Any | InstanceState.Any
+            ws = WaitSet(self.dp)
+            conds = [ReadCondition(r, self._mask) for r, _, _ in self._readers]
+            for c in conds:
+                ws.attach(c)
+            self._ws = (ws, conds)
+        return self._ws[0]
+
+    def _take_pass(self) -> list[tuple[int, int, Received]]:
+        from cyclonedds._clayer import ddspy_take
+
+        out = []
+        for r, name, msgtype in self._readers:
+            got = ddspy_take(r._ref, self._mask, 64)
+            if isinstance(got, int):
+                continue
+            for data, info in got:
+                if not info.valid_data:
+                    continue
+                st = getattr(info, "source_timestamp", 0) or 0
+                rec = Received(name, msgtype, bytes(data), st * 1e-9, self._writer(r, info))
+                out.append((st, len(out), rec))
+        return out
+
+    def take_ordered(self) -> list[Received]:
+        """Every sample waiting, in the order it was written (source time stamp), not
+        reader by reader: passes are taken until one finds nothing (so a sample written
+        before one already taken cannot be left for a later wake-up), then sorted. A
+        simulator's encoders, GNSS and clock of one period thus arrive in its order."""
+        batch = self._take_pass()
+        for _ in range(50):
+            if not batch or not (more := self._take_pass()):
+                break
+            batch += [(st, len(batch) + i, rec) for i, (st, _, rec) in enumerate(more)]
+        batch.sort(key=lambda b: (b[0], b[1]))
+        return [rec for _, _, rec in batch]
+
+    def wait_take(self, timeout: float) -> list[Received]:
+        """Wait up to ``timeout`` [s] for data, then :meth:`take_ordered` (no thread: for a
+        caller that polls, such as the simulated vehicle)."""
+        ws = self._attach()
+        if timeout > 0:
+            ws.wait(int(timeout * 1e9))
+        return self.take_ordered()
+
+    def start(self, on_sample: Callable[[Received], None], period: float = 0.02) -> None:
+        """Start the reader thread: ``on_sample`` for every sample taken (in write order)."""
+        ws = self._attach()
 
         def loop() -> None:
             while not self._stop.is_set():
                 ws.wait(int(period * 1e9))
-                for r, name, msgtype in self._readers:
-                    got = ddspy_take(r._ref, mask, 64)
-                    if isinstance(got, int):
-                        continue
-                    for data, info in got:
-                        if not info.valid_data:
-                            continue
-                        st = getattr(info, "source_timestamp", 0) or 0
-                        on_sample(
-                            Received(name, msgtype, bytes(data), st * 1e-9, self._writer(r, info))
-                        )
+                for rec in self.take_ordered():
+                    on_sample(rec)
 
         self._thread = threading.Thread(target=loop, name="orchardnav-dds", daemon=True)
         self._thread.start()
 
-    @staticmethod
-    def _writer(reader: Any, info: Any) -> str:
+    def _writer(self, reader: Any, info: Any) -> str:
+        """The writer's GUID, looked up once per publication handle (the lookup costs
+        ~0.25 ms: per sample it was most of the node's receive time)."""
         h = getattr(info, "publication_handle", None)
         if not h:
             return ""
+        cache = self._guids
+        if h in cache:
+            return cache[h]
         try:
             ep = reader.get_matched_publication_data(h)
         except Exception:  # not matched any more
             return ""
-        return str(getattr(ep, "key", "")) if ep is not None else ""
+        guid = str(getattr(ep, "key", "")) if ep is not None else ""
+        if guid:
+            cache[h] = guid
+        return guid
 
     def close(self) -> None:
         """Stop the reader thread, then delete the entities in order (children first):
