@@ -96,7 +96,7 @@ class Node:
         self.n_fix = 0
         self.n_commands = 0
         self.t_diag = -math.inf
-        self.rx_input = math.nan  # monotonic arrival of the newest input not yet commanded
+        self.rx_input = math.nan  # monotonic arrival of the oldest input not yet commanded
         self.cmd_latency = math.nan  # last tick's input-to-command latency [s]
         self.t_ticked = -math.inf  # tick_on_clock: time of the last tick
 
@@ -395,7 +395,7 @@ class Node:
     def handle(self, ev: Any) -> None:
         """Apply one event (main thread only)."""
         rx = getattr(ev, "rx", math.nan)
-        if math.isfinite(rx) and not rx <= self.rx_input:
+        if math.isfinite(rx) and not rx >= self.rx_input:  # the oldest since the command
             self.rx_input = rx
         if isinstance(ev, E.Encoders):
             self._encoders(ev)
