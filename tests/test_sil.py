@@ -25,6 +25,7 @@ pytest.importorskip("cyclonedds", reason="cyclonedds (orchardnav[ros2]) not inst
 
 import cyclonedds.idl.types as t
 from cyclonedds.idl import IdlStruct
+
 from node_support import loopback_env, wait_for
 
 DOMAIN = 100 + os.getpid() % 100  # apart from other test runs on this machine
