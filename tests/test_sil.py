@@ -285,3 +285,21 @@ def test_nmea_epoch_parses_back_with_the_receiver_parser():
     assert list(log.fix) == [4, 3]
     np.testing.assert_allclose(log.h_acc, [0.012 * math.sqrt(2), 0.2 * math.sqrt(2)], rtol=1e-3)
     assert abs(log.heading[0] - 0.3) < 1e-6 and math.isnan(log.heading[1])
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["sil", "no-such-scenario"], "no-such-scenario"),
+        (["sil", "straight", "--transport", "nmea"], "--realtime"),
+        (["sim-vehicle", "straight", "--lockstep", "--nmea-port", "0"], "--lockstep"),
+    ],
+)
+def test_bad_sil_arguments_are_one_line_errors(args, needle):
+    p = subprocess.run(
+        [sys.executable, "-m", "orchardnav", *args, "--domain-id", str(DOMAIN)],
+        capture_output=True, text=True, timeout=60, env=loopback_env(),
+    )  # fmt: skip
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and needle in lines[0], p.stderr
+    assert lines[0].startswith("error: ")
