@@ -331,6 +331,14 @@ CASES: list[tuple[str, list[str]]] = [
     ("node-dbc-missing", ["node", "--can", "virtual:x", "--dbc", "{missing.csv}"]),
     ("node-enable-dds-no-dds", ["node", "--gnss", "tcp://127.0.0.1:1", "--enable-source", "dds"]),
     ("node-bad-distro", ["node", "--transport", "dds", "--ros-distro", "rolling"]),
+    # ---- software in the loop
+    ("sil-unknown-scenario", ["sil", "no-such-scenario"]),
+    ("sil-scenario-syntax", ["sil", "{syntax.toml}"]),
+    ("sil-bad-transport", ["sil", "straight", "--transport", "zenoh"]),
+    ("sil-nmea-lockstep", ["sil", "straight", "--transport", "nmea"]),
+    ("sim-vehicle-missing", ["sim-vehicle", "{missing.toml}"]),
+    ("sim-vehicle-bad-transport", ["sim-vehicle", "straight", "--transport", "zenoh"]),
+    ("sim-vehicle-lockstep-nmea", ["sim-vehicle", "straight", "--lockstep", "--nmea-port", "0"]),
     # ---- unknown command / option
     ("unknown-command", ["frobnicate"]),
     ("unknown-option", ["run", "straight", "--colour", "red"]),

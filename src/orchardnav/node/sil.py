@@ -109,6 +109,17 @@ def plan(
     return SilPlan(sim, node, env, outdir)
 
 
+def _die_with_parent() -> None:
+    """In the child (Linux): SIGINT when ``sil`` itself dies, so that a killed supervisor
+    leaves no node running (the node then sends its final zero command)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGINT)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _describe(rc: int) -> str:
     if rc < 0:
         try:
@@ -164,6 +175,7 @@ def run_sil(pl: SilPlan, announce: Any = None, timeout: float | None = None) -> 
             procs[name] = subprocess.Popen(
                 cmd, env=pl.env, stdin=subprocess.DEVNULL, stdout=logs[name],
                 stderr=subprocess.STDOUT, start_new_session=True,
+                preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
             )  # fmt: skip
         if announce is not None:
             announce(
