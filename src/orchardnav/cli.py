@@ -6,11 +6,30 @@ Heavy imports (numpy, matplotlib, ...) happen inside the commands so that
 
 from __future__ import annotations
 
+import contextlib
+import os
 import sys
+import traceback
+from typing import Annotated, Any
 
 import typer
+import typer.core
 
-from orchardnav.errors import UserError
+from orchardnav.errors import DEBUG_ENV, UserError, bug_message, debug_enabled, one_line
+
+
+class _Group(typer.core.TyperGroup):
+    """The top-level group: an exception escaping any command goes to :func:`report_failure`."""
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except (*_usage_error_types(), *_control_flow_types(), KeyboardInterrupt):
+            raise
+        except Exception as exc:
+            code = report_failure(exc)
+            ctx.exit(code)
+
 
 app = typer.Typer(
     name="orchardnav",
@@ -18,13 +37,50 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=_Group,
 )
 
 
-def fail(msg: str) -> None:
-    """Print a one-line error to stderr and exit with code 2."""
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(code=2)
+@app.callback()
+def _global_options(
+    debug: Annotated[
+        bool,
+        typer.Option(
+            "--debug",
+            help=f"Show the traceback of an error (same as {DEBUG_ENV}=1).",
+        ),
+    ] = False,
+) -> None:
+    if debug:
+        os.environ[DEBUG_ENV] = "1"
+
+
+def report_failure(exc: BaseException) -> int:
+    """The one CLI failure path: print one line on stderr for ``exc``, return the exit code.
+
+    * :class:`~orchardnav.errors.UserError` (bad input) and :class:`OSError` (a file that cannot
+      be read or written): ``error: <msg>``, exit 2.
+    * A broken stdout pipe (``orchardnav ... | head``): nothing, exit 1.
+    * Anything else is a bug: ``error: internal error (a bug): <Type>: <msg> — please report
+      it ...``, exit 1.
+
+    With ``ORCHARDNAV_DEBUG=1`` or ``--debug`` the traceback is printed first.
+    """
+    if isinstance(exc, BrokenPipeError):  # stdout closed early (e.g. piped into head)
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    if debug_enabled():
+        traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
+    if isinstance(exc, UserError):
+        typer.echo(f"error: {one_line(exc)}", err=True)
+        return 2
+    if isinstance(exc, OSError):
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        typer.echo(f"error: {where}{one_line(exc.strerror or exc)}", err=True)
+        return 2
+    typer.echo(bug_message(exc), err=True)
+    return 1
 
 
 def _register() -> None:
@@ -59,14 +115,19 @@ def _usage_error_types() -> tuple[type[BaseException], ...]:
     return tuple(types)
 
 
+def _control_flow_types() -> tuple[type[BaseException], ...]:
+    """Parser exceptions that end a command on purpose (``typer.Exit``, ``Abort``)."""
+    import click
+
+    return (typer.Exit, click.exceptions.Exit, click.exceptions.Abort)
+
+
 def main() -> None:
-    """Console-script entry point: user and usage errors become one line and exit code 2."""
+    """Console-script entry point: user and usage errors become one line and exit code 2, a bug
+    one line and exit code 1 (:func:`report_failure`)."""
     errors = _usage_error_types()
     try:
         rv = app(standalone_mode=False)
-    except UserError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        sys.exit(2)
     except errors as exc:
         if type(exc).__name__ == "NoArgsIsHelpError":
             ctx = getattr(exc, "ctx", None)
@@ -82,4 +143,6 @@ def main() -> None:
     except KeyboardInterrupt:
         typer.echo("error: interrupted", err=True)
         sys.exit(130)
+    except Exception as exc:  # raised outside a command (e.g. while registering them)
+        sys.exit(report_failure(exc))
     sys.exit(rv if isinstance(rv, int) else 0)

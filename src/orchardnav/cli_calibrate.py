@@ -18,27 +18,6 @@ from typing import Annotated, Any
 import typer
 
 
-def _fail(msg: str) -> None:
-    typer.echo(f"error: {' '.join(str(msg).split())}", err=True)
-    raise typer.Exit(code=2)
-
-
-def _guard(fn: Any, what: str) -> Any:
-    from orchardnav.errors import UserError
-
-    try:
-        return fn()
-    except typer.Exit:
-        raise
-    except UserError as exc:
-        _fail(str(exc))
-    except (ValueError, OSError) as exc:
-        _fail(f"{what}: {exc}")
-    except Exception as exc:  # one line, never a traceback
-        _fail(f"{what}: {type(exc).__name__}: {exc}")
-    return None
-
-
 def _fmt(v: float | None, unit: str, name: str) -> str:
     if v is None:
         return "-"
@@ -291,7 +270,7 @@ def register(app: typer.Typer) -> None:
             if out is not None:
                 typer.echo(f"wrote {out}")
 
-        _guard(run, str(log))
+        run()
 
     try:
         from orchardnav.cli_field import _write_route, route_app
@@ -340,7 +319,7 @@ def register(app: typer.Typer) -> None:
             typer.echo(route.note())
             typer.echo(f"wrote {note}")
 
-        _guard(run, "route calibration")
+        run()
 
 
 __all__ = ["calibrate_files", "register"]

@@ -20,12 +20,6 @@ from typing import Annotated, Any
 import typer
 
 
-def _fail(msg: str) -> None:
-    line = " ".join(str(msg).split())
-    typer.echo(f"error: {line}", err=True)
-    raise typer.Exit(code=2)
-
-
 def inspect_log(path: Path, fmt: str | None = None) -> dict[str, Any]:
     """Summary dict of a log (:meth:`GnssLog.summary` plus ``format``; bags add ``encoders``)."""
     from orchardnav.errors import UserError
@@ -93,29 +87,6 @@ route_app = typer.Typer(
 _OUT_HELP = "Output prefix: writes PREFIX.csv, PREFIX.geojson (with a datum) and PREFIX.png."
 _MAX_VIOLATION_LINES = 20
 _STRICT_HELP = "Make a minimum-radius violation an error (exit 2, no files written)."
-
-
-def _guard(fn: Any, *args: Any, what: str = "", **kwargs: Any) -> Any:
-    """Call fn; UserError -> one line + exit 2; any other exception too (never a traceback)."""
-    from orchardnav.errors import UserError
-
-    try:
-        return fn(*args, **kwargs)
-    except typer.Exit:
-        raise
-    except UserError as exc:
-        _fail(str(exc))
-    except BrokenPipeError:  # stdout closed early (e.g. piped into head): stop quietly
-        import os
-        import sys
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        raise typer.Exit(code=1) from None
-    except (ValueError, OSError) as exc:
-        _fail(f"{what}{exc}")
-    except Exception as exc:  # the CLI promises one line, never a traceback
-        _fail(f"{what}{type(exc).__name__}: {exc}")
-    return None
 
 
 def _prefix(out: Path) -> Path:
@@ -308,7 +279,7 @@ def route_generate(
         )
         _write_route(path, out, datum, r_min, strict, title)
 
-    _guard(run, what="route generate: ")
+    run()
 
 
 @route_app.command("fit")
@@ -350,7 +321,7 @@ def route_fit(
         title = f"B-spline through {xy.shape[0]} waypoints of {waypoints.name}"
         _write_route(path, out, datum, r_min, strict, title, waypoints=xy)
 
-    _guard(run, what=f"{waypoints}: ")
+    run()
 
 
 # ------------------------------------------------------------------------------ evaluate
@@ -676,16 +647,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
     ) -> None:
         """Show what is in a log: epochs, time span, rate, fix types, headings, bad lines."""
-        from orchardnav.errors import UserError
-
-        try:
-            summary = inspect_log(log, fmt)
-        except UserError as exc:
-            _fail(str(exc))
-            return
-        except Exception as exc:  # the CLI promises one line, never a traceback
-            _fail(f"{log}: cannot inspect ({type(exc).__name__}: {exc})")
-            return
+        summary = inspect_log(log, fmt)
         if as_json:
             typer.echo(json.dumps(summary, indent=2, allow_nan=False))
         else:
@@ -784,7 +746,7 @@ def register(app: typer.Typer) -> None:
                 if out is not None:
                     typer.echo("wrote " + ", ".join(res["files"]))
 
-        _guard(run, what=f"{track}: ")
+        run()
 
     @app.command("replay")
     def replay_cmd(
@@ -852,7 +814,7 @@ def register(app: typer.Typer) -> None:
             else:
                 _print_replay(summary)
 
-        _guard(run, what=f"{log}: ")
+        run()
 
 
 __all__ = ["evaluate_files", "inspect_log", "register", "replay_files", "route_app"]

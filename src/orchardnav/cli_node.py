@@ -16,11 +16,6 @@ from typing import Annotated, Any
 import typer
 
 
-def _fail(msg: str) -> None:
-    typer.echo(f"error: {' '.join(str(msg).split())}", err=True)
-    raise typer.Exit(code=2)
-
-
 def register(app: typer.Typer) -> None:
     @app.command("node")
     def node(
@@ -96,51 +91,42 @@ def register(app: typer.Typer) -> None:
 
             typer.echo(defaults_toml())
             return
-        try:
-            from orchardnav.node.config import load_config, parse_set
+        from orchardnav.node.config import load_config, parse_set
 
-            if transport not in (None, "dds", "none"):
-                raise UserError(f"--transport {transport!r}: expected dds or none")
-            if dbc is not None and not dbc.is_file():
-                raise UserError(f"--dbc {dbc}: no such file")
-            ov: dict[str, Any] = {
-                "dds.enabled": None if transport is None else transport == "dds",
-                "dds.ros_distro": ros_distro,
-                "dds.domain_id": domain_id,
-                "dds.namespace": namespace,
-                "dds.interfaces": list(interface) if interface else None,
-                "gnss.url": gnss,
-                "can.bus": can,
-                "can.dbc": str(dbc) if dbc else None,
-                "node.path": str(path) if path else None,
-                "node.vehicle": str(vehicle) if vehicle else None,
-                "node.resume": resume,
-                "node.boundary": str(boundary) if boundary else None,
-                "record.file": str(record) if record else None,
-                "record.overwrite": overwrite,
-                "enable.topic": enable_topic,
-                "enable.source": enable_source,
-                "node.estimate_only": estimate_only,
-                "watchdog.fix_max_age": fix_max_age,
-                "watchdog.encoder_max_age": encoder_max_age,
-                "node.rate_hz": rate,
-                "node.duration": duration,
-                "node.status": status,
-            }
-            if enable_topic and enable_source is None:
-                ov["enable.source"] = "dds"
-            ov.update(parse_set(list(set_ or [])))
-            cfg = load_config(config, ov)
-            from orchardnav.node.app import Node
+        if transport not in (None, "dds", "none"):
+            raise UserError(f"--transport {transport!r}: expected dds or none")
+        if dbc is not None and not dbc.is_file():
+            raise UserError(f"--dbc {dbc}: no such file")
+        ov: dict[str, Any] = {
+            "dds.enabled": None if transport is None else transport == "dds",
+            "dds.ros_distro": ros_distro,
+            "dds.domain_id": domain_id,
+            "dds.namespace": namespace,
+            "dds.interfaces": list(interface) if interface else None,
+            "gnss.url": gnss,
+            "can.bus": can,
+            "can.dbc": str(dbc) if dbc else None,
+            "node.path": str(path) if path else None,
+            "node.vehicle": str(vehicle) if vehicle else None,
+            "node.resume": resume,
+            "node.boundary": str(boundary) if boundary else None,
+            "record.file": str(record) if record else None,
+            "record.overwrite": overwrite,
+            "enable.topic": enable_topic,
+            "enable.source": enable_source,
+            "node.estimate_only": estimate_only,
+            "watchdog.fix_max_age": fix_max_age,
+            "watchdog.encoder_max_age": encoder_max_age,
+            "node.rate_hz": rate,
+            "node.duration": duration,
+            "node.status": status,
+        }
+        if enable_topic and enable_source is None:
+            ov["enable.source"] = "dds"
+        ov.update(parse_set(list(set_ or [])))
+        cfg = load_config(config, ov)
+        from orchardnav.node.app import Node
 
-            n = Node(cfg)
-            rc = n.run()
-        except typer.Exit:
-            raise
-        except UserError as exc:
-            _fail(str(exc))
-            return
-        except (ValueError, OSError) as exc:
-            _fail(f"node: {exc}")
-            return
+        n = Node(cfg)
+        rc = n.run()
         raise typer.Exit(code=rc)

@@ -21,7 +21,7 @@ def register(app: typer.Typer) -> None:
     """Add ``route rows`` to the ``route`` group (the app argument is not used: the group
     is ``cli_field.route_app``)."""
     try:
-        from orchardnav.cli_field import _guard, _prefix, route_app
+        from orchardnav.cli_field import _prefix, route_app
     except ImportError:  # field tools not built
         return
 
@@ -155,7 +155,7 @@ def register(app: typer.Typer) -> None:
                 )
             typer.echo("wrote " + ", ".join(str(f) for f in files))
 
-        _guard(run, what="route rows: ")
+        run()
 
 
 __all__ = ["register"]

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav.calibration.model import RESOLUTION, cluster_covariance, robust_weights
+from orchardnav.errors import UserError
 
 Array = NDArray[np.float64]
 
@@ -96,11 +97,11 @@ def fit_actuator(
     from scipy.optimize import least_squares
 
     if encoder_model not in ("mean", "instant"):
-        raise ValueError(f"encoder_model must be 'mean' or 'instant', not {encoder_model!r}")
+        raise UserError(f"encoder_model must be 'mean' or 'instant', not {encoder_model!r}")
     sel = (t_enc > t_cmd[0] + 1.0) & (t_enc <= t_cmd[-1] + 0.5)
     idx = np.flatnonzero(sel)
     if idx.size < 50:
-        raise ValueError("fewer than 50 encoder samples inside the span of the commands")
+        raise UserError("fewer than 50 encoder samples inside the span of the commands")
     lo = max(int(idx[0]) - 1, 0)
     te = t_enc[lo : int(idx[-1]) + 1]
     meas = [omega_left[lo : int(idx[-1]) + 1], omega_right[lo : int(idx[-1]) + 1]]

@@ -37,6 +37,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from orchardnav.errors import UserError
+
 Array = NDArray[np.float64]
 
 #: Global parameters of the kinematic fit, in this order (units: m, m, m, m, m, rad, s).
@@ -541,7 +543,7 @@ def fit_kinematics(
         g0[PARAMETERS.index(k)] = v
     prob = make_problem(data, options)
     if prob.n_windows < 2:
-        raise ValueError("fewer than two usable windows of encoder data with GNSS fixes")
+        raise UserError("fewer than two usable windows of encoder data with GNSS fixes")
     if prob.head_idx.size == 0:
         hold.setdefault("heading_offset", float(g0[5]))
     reasons: dict[str, str] = {}
@@ -550,7 +552,7 @@ def fit_kinematics(
     for _ in range(len(PARAMETERS) + 1):
         free = [i for i in range(len(PARAMETERS)) if i not in held and i not in unobs]
         if not free:
-            raise ValueError("no parameter left to estimate")
+            raise UserError("no parameter left to estimate")
         g, poses, (res, fun) = _solve(prob, g0, free, options)
         p = res.x
         steps = np.r_[_steps(g)[free], np.full(3 * prob.n_windows, 1e-5)]
@@ -618,7 +620,7 @@ def residual_rms(
     options = options or FitOptions()
     prob = make_problem(data, options)
     if prob.n_windows < 1:
-        raise ValueError("no usable window of encoder data with GNSS fixes")
+        raise UserError("no usable window of encoder data with GNSS fixes")
     poses = initial_poses(prob, np.asarray(g, dtype=float))
     r = residuals(prob, g, poses)
     n_p = prob.pos_idx.size

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from orchardnav.errors import UserError
 from orchardnav.paths.path import Path
 from orchardnav.paths.routes import chain_route
 
@@ -95,9 +96,9 @@ def calibration_route(
     """
     for name, v in (("straight", straight), ("radius", radius), ("speed", speed), ("ds", ds)):
         if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a positive number, got {v!r}")
+            raise UserError(f"{name} must be a positive number, got {v!r}")
     if not (math.isfinite(lead_out) and lead_out >= 0) or not (stop_time >= 0):
-        raise ValueError("lead_out and stop_time must be non-negative")
+        raise UserError("lead_out and stop_time must be non-negative")
     k = 1.0 / radius
     half, full = math.pi * radius, 2.0 * math.pi * radius
     kinds = ("row", "turn", "row", "turn", "row", "turn", "lead")

@@ -84,7 +84,7 @@ def _uniform_grid(length: float, ds: float) -> FloatArray:
 def _check_ds(ds: float) -> float:
     ds = float(ds)
     if not np.isfinite(ds) or ds <= 0.0:
-        raise ValueError(f"sample spacing ds must be a positive number of metres, got {ds!r}")
+        raise UserError(f"sample spacing ds must be a positive number of metres, got {ds!r}")
     return ds
 
 
@@ -480,7 +480,7 @@ class Path:
         """
         r_min = float(r_min)
         if not np.isfinite(r_min) or r_min <= 0.0:
-            raise ValueError(f"r_min must be a positive radius in metres, got {r_min!r}")
+            raise UserError(f"r_min must be a positive radius in metres, got {r_min!r}")
         bad = np.abs(self.curvature) > 1.0 / r_min + tol
         if not bad.any():
             return []
@@ -618,7 +618,7 @@ class Path:
             sg_b = np.broadcast_to(np.asarray(s_guess, dtype=float), px.shape)
             px, py, th, sg_b = np.broadcast_arrays(px, py, th, sg_b)
         if not (window_back >= 0.0 and window_ahead >= 0.0):
-            raise ValueError("window_back and window_ahead must be non-negative distances [m]")
+            raise UserError("window_back and window_ahead must be non-negative distances [m]")
         shape = px.shape
         qx, qy, qth = px.ravel(), py.ravel(), th.ravel()
         m = len(self)

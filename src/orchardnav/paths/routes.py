@@ -238,14 +238,14 @@ def _chain(
 def _positive(name: str, value: float) -> float:
     value = float(value)
     if not np.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
+        raise UserError(f"{name} must be a positive number, got {value!r}")
     return value
 
 
 def _non_negative(name: str, value: float) -> float:
     value = float(value)
     if not np.isfinite(value) or value < 0.0:
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+        raise UserError(f"{name} must be a non-negative number, got {value!r}")
     return value
 
 
@@ -315,7 +315,7 @@ def row_route(
     Raises ValueError for invalid arguments.
     """
     if isinstance(n_rows, bool) or int(n_rows) != n_rows or n_rows < 1:
-        raise ValueError(f"n_rows must be an integer >= 1, got {n_rows!r}")
+        raise UserError(f"n_rows must be an integer >= 1, got {n_rows!r}")
     n_rows = int(n_rows)
     row_length = _positive("row_length", row_length)
     spacing = _positive("spacing", spacing)
@@ -325,7 +325,7 @@ def row_route(
     lead_out = _non_negative("lead_out", lead_out)
     ds = _positive("ds", ds)
     if first_turn not in ("left", "right"):
-        raise ValueError(f"first_turn must be 'left' or 'right', got {first_turn!r}")
+        raise UserError(f"first_turn must be 'left' or 'right', got {first_turn!r}")
 
     prims: list[_Primitive] = []
     kinds: list[str] = []

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from orchardnav.errors import UserError
+
 Array = NDArray[np.float64]
 
 #: order of the parameters in a drawn (..., N_SOIL_PARAMS) array
@@ -110,7 +112,7 @@ def soil_class(name: str) -> SoilClass:
     try:
         return SOIL_CLASSES[name]
     except KeyError:
-        raise ValueError(f"unknown soil class '{name}' (known: {', '.join(SOIL_NAMES)})") from None
+        raise UserError(f"unknown soil class '{name}' (known: {', '.join(SOIL_NAMES)})") from None
 
 
 def draw_soil(cls: SoilClass, uniforms: Array) -> Array:

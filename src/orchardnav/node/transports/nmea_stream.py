@@ -26,6 +26,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
+from orchardnav.errors import UserError
 from orchardnav.node.events import Bad, GnssEpoch, Link
 from orchardnav.node.transports.base import Clock, Emit, ReaderThread
 
@@ -257,7 +258,7 @@ def parse_url(url: str) -> tuple[str, str, int, dict[str, str]]:
     try:
         port = u.port or 0
     except ValueError as exc:
-        raise ValueError(f"bad port in {url!r}") from exc
+        raise UserError(f"bad port in {url!r}") from exc
     return u.scheme, u.hostname or "", port, q
 
 
