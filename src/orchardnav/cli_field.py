@@ -7,8 +7,10 @@
     orchardnav replay LOG [--encoders CSV] [--reference REF] [--out DIR]
 
 See docs/field-tools.md. Heavy imports (numpy, pymap3d, pynmea2, pyubx2, rosbags, rich)
-happen inside the commands so that ``orchardnav --help`` stays instant. Every error is one
-line on stderr (``error: ...``) and exit code 2, never a traceback.
+happen inside the commands so that ``orchardnav --help`` stays instant. The commands are
+module-level functions; :func:`register` adds them to the app. Bad input raises
+:class:`~orchardnav.errors.UserError`; ``orchardnav.cli.report_failure`` prints it (one line,
+exit 2), and any other exception as a bug (one line, exit 1).
 """
 
 from __future__ import annotations
@@ -230,56 +232,52 @@ def route_generate(
     strict: Annotated[bool, typer.Option("--strict", help=_STRICT_HELP)] = False,
 ) -> None:
     """Generate a row route: N rows joined by headland turns (omega turns when D < 2 R)."""
+    import math
 
-    def run() -> None:
-        import math
+    import numpy as np
 
-        import numpy as np
+    from orchardnav.geometry.angles import wrap_angle
+    from orchardnav.geometry.frames import azimuth_deg_to_yaw
+    from orchardnav.io.route_io import check_datum
+    from orchardnav.paths import Path as RefPath
+    from orchardnav.paths import row_route
 
-        from orchardnav.geometry.angles import wrap_angle
-        from orchardnav.geometry.frames import azimuth_deg_to_yaw
-        from orchardnav.io.route_io import check_datum
-        from orchardnav.paths import Path as RefPath
-        from orchardnav.paths import row_route
-
-        if first_turn not in ("left", "right"):
-            raise _user_error(f"--first-turn must be 'left' or 'right', not {first_turn!r}")
-        if not math.isfinite(azimuth):
-            raise _user_error("--azimuth must be a finite number of degrees")
-        datum = check_datum(origin_lat, origin_lon)
-        _check_route_size(rows, length, spacing, r_min, headland, lead_in, lead_out, ds)
-        try:
-            base = row_route(
-                n_rows=rows,
-                row_length=length,
-                spacing=spacing,
-                r_min=r_min,
-                headland=headland,
-                lead_in=lead_in,
-                lead_out=lead_out,
-                first_turn=first_turn,
-                ds=ds,
-            )
-        except ValueError as exc:
-            raise _user_error(f"route generate: {exc}") from None
-        yaw = float(azimuth_deg_to_yaw(azimuth))
-        c, s_ = math.cos(yaw), math.sin(yaw)
-        path = RefPath(
-            s=base.s,
-            x=c * base.x - s_ * base.y,
-            y=s_ * base.x + c * base.y,
-            heading=wrap_angle(np.asarray(base.heading) + yaw),
-            curvature=base.curvature,
-            segment=base.segment,
-            segment_kinds=base.segment_kinds,
+    if first_turn not in ("left", "right"):
+        raise _user_error(f"--first-turn must be 'left' or 'right', not {first_turn!r}")
+    if not math.isfinite(azimuth):
+        raise _user_error("--azimuth must be a finite number of degrees")
+    datum = check_datum(origin_lat, origin_lon)
+    _check_route_size(rows, length, spacing, r_min, headland, lead_in, lead_out, ds)
+    try:
+        base = row_route(
+            n_rows=rows,
+            row_length=length,
+            spacing=spacing,
+            r_min=r_min,
+            headland=headland,
+            lead_in=lead_in,
+            lead_out=lead_out,
+            first_turn=first_turn,
+            ds=ds,
         )
-        title = (
-            f"{rows} row(s) x {length:g} m, spacing {spacing:g} m, r_min {r_min:g} m, "
-            f"azimuth {azimuth:g} deg"
-        )
-        _write_route(path, out, datum, r_min, strict, title)
-
-    run()
+    except ValueError as exc:
+        raise _user_error(f"route generate: {exc}") from None
+    yaw = float(azimuth_deg_to_yaw(azimuth))
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    path = RefPath(
+        s=base.s,
+        x=c * base.x - s_ * base.y,
+        y=s_ * base.x + c * base.y,
+        heading=wrap_angle(np.asarray(base.heading) + yaw),
+        curvature=base.curvature,
+        segment=base.segment,
+        segment_kinds=base.segment_kinds,
+    )
+    title = (
+        f"{rows} row(s) x {length:g} m, spacing {spacing:g} m, r_min {r_min:g} m, "
+        f"azimuth {azimuth:g} deg"
+    )
+    _write_route(path, out, datum, r_min, strict, title)
 
 
 @route_app.command("fit")
@@ -309,19 +307,15 @@ def route_fit(
     strict: Annotated[bool, typer.Option("--strict", help=_STRICT_HELP)] = False,
 ) -> None:
     """Fit a cubic B-spline through surveyed waypoints and check the minimum radius."""
+    from orchardnav.io.route_io import check_datum, read_waypoints_enu
+    from orchardnav.paths import Path as RefPath
 
-    def run() -> None:
-        from orchardnav.io.route_io import check_datum, read_waypoints_enu
-        from orchardnav.paths import Path as RefPath
-
-        if not (ds > 0):
-            raise _user_error(f"--ds must be a positive spacing in metres, got {ds}")
-        xy, datum = read_waypoints_enu(waypoints, check_datum(datum_lat, datum_lon))
-        path = RefPath.from_waypoints(xy, ds=ds)
-        title = f"B-spline through {xy.shape[0]} waypoints of {waypoints.name}"
-        _write_route(path, out, datum, r_min, strict, title, waypoints=xy)
-
-    run()
+    if not (ds > 0):
+        raise _user_error(f"--ds must be a positive spacing in metres, got {ds}")
+    xy, datum = read_waypoints_enu(waypoints, check_datum(datum_lat, datum_lon))
+    path = RefPath.from_waypoints(xy, ds=ds)
+    title = f"B-spline through {xy.shape[0]} waypoints of {waypoints.name}"
+    _write_route(path, out, datum, r_min, strict, title, waypoints=xy)
 
 
 # ------------------------------------------------------------------------------ evaluate
@@ -615,6 +609,182 @@ def _print_replay(s: dict[str, Any]) -> None:
     typer.echo("wrote " + ", ".join(s["files"]))
 
 
+# ------------------------------------------------------------------------------ commands
+def inspect_cmd(
+    log: Annotated[
+        Path,
+        typer.Argument(
+            help="GNSS log: NMEA, UBX, ROS 1/2 bag (file or directory) or CSV.",
+            show_default=False,
+        ),
+    ],
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print the summary as JSON to stdout.")
+    ] = False,
+    fmt: Annotated[
+        str | None,
+        typer.Option("--format", help="nmea, ubx, rosbag or csv (default: detected)."),
+    ] = None,
+) -> None:
+    """Show what is in a log: epochs, time span, rate, fix types, headings, bad lines."""
+    summary = inspect_log(log, fmt)
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2, allow_nan=False))
+    else:
+        _print_table(summary)
+
+
+def evaluate_cmd(
+    reference: Annotated[
+        Path,
+        typer.Option(
+            "--reference",
+            help="Reference: route CSV (orchardnav route), waypoint CSV or GeoJSON.",
+            show_default=False,
+        ),
+    ],
+    track: Annotated[
+        Path,
+        typer.Option(
+            "--track", help="Recorded GNSS log (NMEA, UBX, bag, CSV).", show_default=False
+        ),
+    ],
+    trim: Annotated[
+        float, typer.Option("--trim", help="Drop M metres at each end of every segment.")
+    ] = 0.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            help="Directory for evaluation.json, errors.csv, path.png, lateral_error.png.",
+        ),
+    ] = None,
+    datum_lat: Annotated[
+        float | None,
+        typer.Option(
+            "--datum-lat", help="Datum latitude [deg] (default: the reference's first point)."
+        ),
+    ] = None,
+    datum_lon: Annotated[
+        float | None, typer.Option("--datum-lon", help="Datum longitude [deg].")
+    ] = None,
+    fmt: Annotated[
+        str | None, typer.Option("--format", help="Log format (default: detected).")
+    ] = None,
+    lever_forward: Annotated[
+        float, typer.Option("--lever-forward", help="Antenna ahead of the reference point [m].")
+    ] = 0.0,
+    lever_left: Annotated[
+        float, typer.Option("--lever-left", help="Antenna left of the reference point [m].")
+    ] = 0.0,
+    vehicle: Annotated[
+        Path | None,
+        typer.Option(
+            "--vehicle",
+            help="vehicle.toml (orchardnav calibrate): take the lever arm from it.",
+            show_default=False,
+        ),
+    ] = None,
+) -> None:
+    """Lateral and heading errors of a recorded drive against a reference (Table 1)."""
+    lf, ll = lever_forward, lever_left
+    if vehicle is not None:
+        from orchardnav.vehicle.file import load_vehicle_file
+
+        if lf or ll:
+            raise _user_error("--vehicle and --lever-forward/--lever-left: give one")
+        vf = load_vehicle_file(vehicle)
+        lf, ll = vf.lever_forward, vf.lever_left
+    res, path, err = evaluate_files(reference, track, trim, datum_lat, datum_lon, fmt, lf, ll)
+    if out is not None:
+        from orchardnav.evaluation.drive import plot_drive
+
+        if out.exists() and not out.is_dir():
+            raise _user_error(f"--out {out}: exists and is not a directory")
+        out.mkdir(parents=True, exist_ok=True)
+        files = [out / "evaluation.json", err.to_csv(out / "errors.csv")]
+        files += plot_drive(path, err, out, title=f"{track.name} vs {reference.name}")
+        res["files"] = [str(f) for f in files]
+        _write_json(res, out / "evaluation.json")
+    med = res["lateral"]["mean"]
+    if med is not None and med > 5.0:
+        typer.echo(
+            f"warning: mean |e_y| is {med:.1f} m: wrong reference, datum or log?",
+            err=True,
+        )
+    if as_json:
+        typer.echo(json.dumps(res, indent=2, allow_nan=False))
+    else:
+        _print_evaluation(res)
+        if out is not None:
+            typer.echo("wrote " + ", ".join(res["files"]))
+
+
+def replay_cmd(
+    log: Annotated[
+        Path,
+        typer.Argument(help="GNSS log (NMEA, UBX, bag, CSV).", show_default=False),
+    ],
+    encoders: Annotated[
+        Path | None,
+        typer.Option(
+            "--encoders",
+            help="Sprocket speeds: CSV t,omega_left,omega_right [s, rad/s] or a bag with "
+            "JointState (default: the log's own JointState when it is a bag).",
+        ),
+    ] = None,
+    reference: Annotated[
+        Path | None,
+        typer.Option("--reference", help="Reference route (route CSV, waypoints, GeoJSON)."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", help="Output directory (default: ./<log name>_replay).", show_default=False
+        ),
+    ] = None,
+    datum_lat: Annotated[
+        float | None, typer.Option("--datum-lat", help="Datum latitude [deg].")
+    ] = None,
+    datum_lon: Annotated[
+        float | None, typer.Option("--datum-lon", help="Datum longitude [deg].")
+    ] = None,
+    fmt: Annotated[
+        str | None, typer.Option("--format", help="Log format (default: detected).")
+    ] = None,
+    method: Annotated[
+        str | None,
+        typer.Option(
+            "--method",
+            help="Method to run (default: the record's own for a navigation record, "
+            "else proposed).",
+            show_default=False,
+        ),
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    vehicle: Annotated[
+        Path | None,
+        typer.Option(
+            "--vehicle",
+            help="vehicle.toml (orchardnav calibrate): vehicle parameters, lever arm, "
+            "heading offset.",
+            show_default=False,
+        ),
+    ] = None,
+) -> None:
+    """Run the on-vehicle pipeline over a log or a navigation record (run --bag): the
+    estimate, commands where a path is known, estimate.csv and a ROS 2 bag (MCAP)."""
+    target = out if out is not None else Path.cwd() / f"{log.stem or 'log'}_replay"
+    summary = replay_files(
+        log, target, encoders, reference, datum_lat, datum_lon, fmt, method, vehicle
+    )
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2, allow_nan=False))
+    else:
+        _print_replay(summary)
+
+
 def register(app: typer.Typer) -> None:
     """Add the field-tool commands to ``app``.
 
@@ -629,192 +799,19 @@ def register(app: typer.Typer) -> None:
         def _group() -> None:
             pass
 
-    @app.command("inspect")
-    def inspect_cmd(
-        log: Annotated[
-            Path,
-            typer.Argument(
-                help="GNSS log: NMEA, UBX, ROS 1/2 bag (file or directory) or CSV.",
-                show_default=False,
-            ),
-        ],
-        as_json: Annotated[
-            bool, typer.Option("--json", help="Print the summary as JSON to stdout.")
-        ] = False,
-        fmt: Annotated[
-            str | None,
-            typer.Option("--format", help="nmea, ubx, rosbag or csv (default: detected)."),
-        ] = None,
-    ) -> None:
-        """Show what is in a log: epochs, time span, rate, fix types, headings, bad lines."""
-        summary = inspect_log(log, fmt)
-        if as_json:
-            typer.echo(json.dumps(summary, indent=2, allow_nan=False))
-        else:
-            _print_table(summary)
-
+    app.command("inspect")(inspect_cmd)
     app.add_typer(route_app, name="route")
-
-    @app.command("evaluate")
-    def evaluate_cmd(
-        reference: Annotated[
-            Path,
-            typer.Option(
-                "--reference",
-                help="Reference: route CSV (orchardnav route), waypoint CSV or GeoJSON.",
-                show_default=False,
-            ),
-        ],
-        track: Annotated[
-            Path,
-            typer.Option(
-                "--track", help="Recorded GNSS log (NMEA, UBX, bag, CSV).", show_default=False
-            ),
-        ],
-        trim: Annotated[
-            float, typer.Option("--trim", help="Drop M metres at each end of every segment.")
-        ] = 0.0,
-        as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
-        out: Annotated[
-            Path | None,
-            typer.Option(
-                "--out",
-                help="Directory for evaluation.json, errors.csv, path.png, lateral_error.png.",
-            ),
-        ] = None,
-        datum_lat: Annotated[
-            float | None,
-            typer.Option(
-                "--datum-lat", help="Datum latitude [deg] (default: the reference's first point)."
-            ),
-        ] = None,
-        datum_lon: Annotated[
-            float | None, typer.Option("--datum-lon", help="Datum longitude [deg].")
-        ] = None,
-        fmt: Annotated[
-            str | None, typer.Option("--format", help="Log format (default: detected).")
-        ] = None,
-        lever_forward: Annotated[
-            float, typer.Option("--lever-forward", help="Antenna ahead of the reference point [m].")
-        ] = 0.0,
-        lever_left: Annotated[
-            float, typer.Option("--lever-left", help="Antenna left of the reference point [m].")
-        ] = 0.0,
-        vehicle: Annotated[
-            Path | None,
-            typer.Option(
-                "--vehicle",
-                help="vehicle.toml (orchardnav calibrate): take the lever arm from it.",
-                show_default=False,
-            ),
-        ] = None,
-    ) -> None:
-        """Lateral and heading errors of a recorded drive against a reference (Table 1)."""
-
-        def run() -> None:
-            lf, ll = lever_forward, lever_left
-            if vehicle is not None:
-                from orchardnav.vehicle.file import load_vehicle_file
-
-                if lf or ll:
-                    raise _user_error("--vehicle and --lever-forward/--lever-left: give one")
-                vf = load_vehicle_file(vehicle)
-                lf, ll = vf.lever_forward, vf.lever_left
-            res, path, err = evaluate_files(
-                reference, track, trim, datum_lat, datum_lon, fmt, lf, ll
-            )
-            if out is not None:
-                from orchardnav.evaluation.drive import plot_drive
-
-                if out.exists() and not out.is_dir():
-                    raise _user_error(f"--out {out}: exists and is not a directory")
-                out.mkdir(parents=True, exist_ok=True)
-                files = [out / "evaluation.json", err.to_csv(out / "errors.csv")]
-                files += plot_drive(path, err, out, title=f"{track.name} vs {reference.name}")
-                res["files"] = [str(f) for f in files]
-                _write_json(res, out / "evaluation.json")
-            med = res["lateral"]["mean"]
-            if med is not None and med > 5.0:
-                typer.echo(
-                    f"warning: mean |e_y| is {med:.1f} m: wrong reference, datum or log?",
-                    err=True,
-                )
-            if as_json:
-                typer.echo(json.dumps(res, indent=2, allow_nan=False))
-            else:
-                _print_evaluation(res)
-                if out is not None:
-                    typer.echo("wrote " + ", ".join(res["files"]))
-
-        run()
-
-    @app.command("replay")
-    def replay_cmd(
-        log: Annotated[
-            Path,
-            typer.Argument(help="GNSS log (NMEA, UBX, bag, CSV).", show_default=False),
-        ],
-        encoders: Annotated[
-            Path | None,
-            typer.Option(
-                "--encoders",
-                help="Sprocket speeds: CSV t,omega_left,omega_right [s, rad/s] or a bag with "
-                "JointState (default: the log's own JointState when it is a bag).",
-            ),
-        ] = None,
-        reference: Annotated[
-            Path | None,
-            typer.Option("--reference", help="Reference route (route CSV, waypoints, GeoJSON)."),
-        ] = None,
-        out: Annotated[
-            Path | None,
-            typer.Option(
-                "--out", help="Output directory (default: ./<log name>_replay).", show_default=False
-            ),
-        ] = None,
-        datum_lat: Annotated[
-            float | None, typer.Option("--datum-lat", help="Datum latitude [deg].")
-        ] = None,
-        datum_lon: Annotated[
-            float | None, typer.Option("--datum-lon", help="Datum longitude [deg].")
-        ] = None,
-        fmt: Annotated[
-            str | None, typer.Option("--format", help="Log format (default: detected).")
-        ] = None,
-        method: Annotated[
-            str | None,
-            typer.Option(
-                "--method",
-                help="Method to run (default: the record's own for a navigation record, "
-                "else proposed).",
-                show_default=False,
-            ),
-        ] = None,
-        as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
-        vehicle: Annotated[
-            Path | None,
-            typer.Option(
-                "--vehicle",
-                help="vehicle.toml (orchardnav calibrate): vehicle parameters, lever arm, "
-                "heading offset.",
-                show_default=False,
-            ),
-        ] = None,
-    ) -> None:
-        """Run the on-vehicle pipeline over a log or a navigation record (run --bag): the
-        estimate, commands where a path is known, estimate.csv and a ROS 2 bag (MCAP)."""
-
-        def run() -> None:
-            target = out if out is not None else Path.cwd() / f"{log.stem or 'log'}_replay"
-            summary = replay_files(
-                log, target, encoders, reference, datum_lat, datum_lon, fmt, method, vehicle
-            )
-            if as_json:
-                typer.echo(json.dumps(summary, indent=2, allow_nan=False))
-            else:
-                _print_replay(summary)
-
-        run()
+    app.command("evaluate")(evaluate_cmd)
+    app.command("replay")(replay_cmd)
 
 
-__all__ = ["evaluate_files", "inspect_log", "register", "replay_files", "route_app"]
+__all__ = [
+    "evaluate_cmd",
+    "evaluate_files",
+    "inspect_cmd",
+    "inspect_log",
+    "register",
+    "replay_cmd",
+    "replay_files",
+    "route_app",
+]
