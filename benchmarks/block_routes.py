@@ -77,9 +77,9 @@ def pictures(out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from orchardnav.io.route_io import SEGMENT_COLOURS
-    from orchardnav.io.rows_io import plot_block_route
     from orchardnav.paths.block import block_route
+    from orchardnav.report.colours import SEGMENT_COLOURS
+    from orchardnav.report.routes import plot_block_route
 
     out.mkdir(parents=True, exist_ok=True)
     files = []

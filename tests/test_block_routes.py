@@ -174,7 +174,7 @@ def test_acceptance_block_auto_turns_and_the_strict_omega(tmp_path: FsPath) -> N
 
 
 def test_rows_file_layouts_and_geodetic(tmp_path: FsPath) -> None:
-    from orchardnav.io.route_io import check_datum, to_geodetic
+    from orchardnav.geometry.datum import check_datum, to_geodetic
 
     wide = tmp_path / "wide.csv"
     wide.write_text("id,start_x,start_y,end_x,end_y\nA,0,0,40,0\nB,0,3.5,40,3.6\n")

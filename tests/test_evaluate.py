@@ -12,8 +12,9 @@ import pytest
 
 from orchardnav.errors import UserError
 from orchardnav.evaluation.drive import drive_errors, evaluate_drive, segment_bounds
+from orchardnav.geometry.datum import to_geodetic
 from orchardnav.io.record import GnssLog
-from orchardnav.io.route_io import to_geodetic, write_route_csv
+from orchardnav.io.route_io import write_route_csv
 from orchardnav.paths import Path, row_route, row_segments, straight_route
 
 DATUM = (46.0664, 11.1211, 0.0)
@@ -231,7 +232,7 @@ def test_static_real_log_against_a_line_through_it(gnss_file):
 
     log = read_log(gnss_file("nmea_navsat_driver-static-rtk.log"))
     datum = log.datum()
-    from orchardnav.io.route_io import to_enu
+    from orchardnav.geometry.datum import to_enu
 
     x, y = to_enu(log.lat, log.lon, datum)
     line = Path.from_waypoints([[x[0], y[0]], [x[-1], y[-1]]], ds=0.005)

@@ -20,6 +20,7 @@ from orchardnav.evaluation.replay import (
     read_encoder_csv,
     replay_log,
 )
+from orchardnav.geometry.datum import to_geodetic
 from orchardnav.io import read_log
 from orchardnav.io.bagwriter import (
     TOPIC_COMMANDS,
@@ -34,7 +35,7 @@ from orchardnav.io.bagwriter import (
     write_trial_bag,
 )
 from orchardnav.io.record import EncoderLog, GnssLog
-from orchardnav.io.route_io import to_geodetic, write_route_csv
+from orchardnav.io.route_io import write_route_csv
 from orchardnav.paths import row_route
 from orchardnav.sensors.fix import FixType
 from orchardnav.vehicle.params import TrackedVehicleParams

@@ -305,7 +305,7 @@ def register(app: typer.Typer) -> None:
 
         def run() -> None:
             from orchardnav.calibration.route import calibration_route
-            from orchardnav.io.route_io import check_datum
+            from orchardnav.geometry.datum import check_datum
 
             datum = check_datum(origin_lat, origin_lon)
             route = calibration_route(straight=straight, radius=radius, speed=speed)

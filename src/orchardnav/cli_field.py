@@ -122,7 +122,8 @@ def _write_route(
     title: str,
     waypoints: Any = None,
 ) -> None:
-    from orchardnav.io.route_io import plot_route, write_route_csv, write_route_geojson
+    from orchardnav.io.route_io import write_route_csv, write_route_geojson
+    from orchardnav.report.routes import plot_route
 
     if r_min is None or not (r_min > 0):
         raise _user_error(f"--r-min must be a positive radius in metres, got {r_min}")
@@ -237,8 +238,8 @@ def route_generate(
     import numpy as np
 
     from orchardnav.geometry.angles import wrap_angle
+    from orchardnav.geometry.datum import check_datum
     from orchardnav.geometry.frames import azimuth_deg_to_yaw
-    from orchardnav.io.route_io import check_datum
     from orchardnav.paths import Path as RefPath
     from orchardnav.paths import row_route
 
@@ -307,7 +308,8 @@ def route_fit(
     strict: Annotated[bool, typer.Option("--strict", help=_STRICT_HELP)] = False,
 ) -> None:
     """Fit a cubic B-spline through surveyed waypoints and check the minimum radius."""
-    from orchardnav.io.route_io import check_datum, read_waypoints_enu
+    from orchardnav.geometry.datum import check_datum
+    from orchardnav.io.route_io import read_waypoints_enu
     from orchardnav.paths import Path as RefPath
 
     if not (ds > 0):
@@ -397,8 +399,9 @@ def evaluate_files(
 ) -> tuple[dict[str, Any], Any, Any]:
     """(result dict, reference Path, DriveErrors) of a track file against a reference file."""
     from orchardnav.evaluation.drive import drive_errors, summarize_drive
+    from orchardnav.geometry.datum import check_datum
     from orchardnav.io.detect import read_log
-    from orchardnav.io.route_io import check_datum, read_route
+    from orchardnav.io.route_io import read_route
 
     path, datum = read_route(reference, check_datum(datum_lat, datum_lon))
     log = read_log(track, fmt=fmt.lower() if fmt else None)
@@ -471,9 +474,10 @@ def replay_files(
 
         vf = load_vehicle_file(vehicle)
     from orchardnav.evaluation.replay import replay_log
+    from orchardnav.geometry.datum import check_datum
     from orchardnav.io.bagwriter import write_replay_bag
     from orchardnav.io.detect import detect_format, read_log
-    from orchardnav.io.route_io import check_datum, read_route
+    from orchardnav.io.route_io import read_route
 
     datum = check_datum(datum_lat, datum_lon)
     if encoders is None and log_path.exists() and detect_format(log_path) == "rosbag":
@@ -698,7 +702,7 @@ def evaluate_cmd(
         lf, ll = vf.lever_forward, vf.lever_left
     res, path, err = evaluate_files(reference, track, trim, datum_lat, datum_lon, fmt, lf, ll)
     if out is not None:
-        from orchardnav.evaluation.drive import plot_drive
+        from orchardnav.report.drive import plot_drive
 
         if out.exists() and not out.is_dir():
             raise _user_error(f"--out {out}: exists and is not a directory")

@@ -93,12 +93,12 @@ def register(app: typer.Typer) -> None:
             from orchardnav.errors import UserError
             from orchardnav.io.route_io import write_route_csv, write_route_geojson
             from orchardnav.io.rows_io import (
-                plot_block_route,
                 read_boundary,
                 read_rows,
                 write_segments_csv,
             )
             from orchardnav.paths.block import block_route
+            from orchardnav.report.routes import plot_block_route
 
             rows, datum = read_rows(rows_csv, crs=crs)
             poly = None if boundary is None else read_boundary(boundary, datum, crs)

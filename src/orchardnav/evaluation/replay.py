@@ -44,8 +44,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav.errors import UserError
+from orchardnav.geometry.datum import Datum, to_geodetic
 from orchardnav.io.record import EncoderLog, GnssLog
-from orchardnav.io.route_io import Datum, to_geodetic
 from orchardnav.paths.path import Path
 
 Array = NDArray[np.float64]

@@ -1,4 +1,5 @@
-"""Reference routes on disk: route CSV, surveyed waypoints (CSV, GeoJSON), previews; lever arm.
+"""Reference routes on disk: route CSV, surveyed waypoints (CSV, GeoJSON). Previews are in
+:mod:`orchardnav.report.routes`, datum and lever arm in :mod:`orchardnav.geometry`.
 
 Formats (see ``docs/field-tools.md``):
 
@@ -34,14 +35,15 @@ from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from orchardnav import limits
 from orchardnav.errors import UserError
-from orchardnav.paths.path import Path
 
-Datum = tuple[float, float, float]
-"""(lat0 [deg], lon0 [deg], h0 [m]) of the local ENU frame."""
+# Moved to geometry/ (issue 10); re-exported here for code written against route_io.
+from orchardnav.geometry.datum import Datum, check_datum, recover_datum, to_enu, to_geodetic
+from orchardnav.geometry.lever_arm import antenna_to_reference, reference_to_antenna
+from orchardnav.paths.path import Path
 
 ROUTE_COLUMNS: tuple[str, ...] = (
     "lat",
@@ -60,100 +62,6 @@ _X = ("x", "e", "east", "easting")
 _Y = ("y", "n", "north", "northing")
 #: Consecutive waypoints closer than this [m] are duplicates (an error, see read_waypoints).
 DUPLICATE_TOL = 1e-3
-_DATUM_CONSISTENCY_TOL = 0.01  # [m] route CSV: x/y and lat/lon must agree this well
-
-SEGMENT_COLOURS = {
-    "row": "tab:green",
-    "turn": "tab:blue",
-    "lead": "0.5",
-    "path": "tab:green",
-    "reverse": "tab:purple",
-}
-
-
-# ------------------------------------------------------------------------------ lever arm
-def antenna_to_reference(
-    x: ArrayLike, y: ArrayLike, yaw: ArrayLike, lever_forward: float, lever_left: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Reference point (e.g. the track centre) from the antenna position, ENU [m].
-
-    The antenna sits ``lever_forward`` [m] ahead of and ``lever_left`` [m] to the left of
-    the reference point in the body frame; ``yaw`` [rad] is the vehicle heading. So
-    reference = antenna - R(yaw) [lever_forward, lever_left] (the simulator's GNSS model
-    puts the antenna at reference + R(yaw) [f, l]). Arrays broadcast.
-    """
-    x, y, yaw = (np.asarray(v, dtype=float) for v in (x, y, yaw))
-    c, s = np.cos(yaw), np.sin(yaw)
-    return x - (lever_forward * c - lever_left * s), y - (lever_forward * s + lever_left * c)
-
-
-def reference_to_antenna(
-    x: ArrayLike, y: ArrayLike, yaw: ArrayLike, lever_forward: float, lever_left: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Inverse of :func:`antenna_to_reference`: antenna position from the reference point."""
-    return antenna_to_reference(x, y, yaw, -lever_forward, -lever_left)
-
-
-# ------------------------------------------------------------------------------ datum
-def check_datum(lat0: float | None, lon0: float | None, h0: float = 0.0) -> Datum | None:
-    """Validate a (lat0, lon0) pair given on the command line; both or neither."""
-    if lat0 is None and lon0 is None:
-        return None
-    if lat0 is None or lon0 is None:
-        raise UserError("give both the datum latitude and longitude, or neither")
-    lat0, lon0 = float(lat0), float(lon0)
-    if not (math.isfinite(lat0) and -90.0 <= lat0 <= 90.0):
-        raise UserError(f"datum latitude must be within [-90, 90] degrees, got {lat0}")
-    if not (math.isfinite(lon0) and -180.0 <= lon0 <= 360.0):
-        raise UserError(f"datum longitude must be within [-180, 360] degrees, got {lon0}")
-    return (lat0, lon0, float(h0))
-
-
-def to_enu(lat: ArrayLike, lon: ArrayLike, datum: Datum) -> tuple[NDArray, NDArray]:
-    """Horizontal ENU (x, y) [m] of lat/lon [deg] about ``datum``, at the datum height."""
-    from orchardnav.geometry.frames import geodetic_to_enu
-
-    lat = np.asarray(lat, dtype=float)
-    e, n, _ = geodetic_to_enu(lat, lon, np.full(lat.shape, datum[2]), *datum)
-    return np.asarray(e, dtype=float), np.asarray(n, dtype=float)
-
-
-def to_geodetic(x: ArrayLike, y: ArrayLike, datum: Datum) -> tuple[NDArray, NDArray]:
-    """lat/lon [deg] of ENU (x, y) [m] about ``datum`` (up = 0: the datum height)."""
-    from orchardnav.geometry.frames import enu_to_geodetic
-
-    x = np.asarray(x, dtype=float)
-    lat, lon, _ = enu_to_geodetic(x, y, np.zeros(x.shape), *datum)
-    return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
-
-
-def recover_datum(lat: ArrayLike, lon: ArrayLike, x: ArrayLike, y: ArrayLike) -> Datum:
-    """The datum (h0 = 0) about which the points (lat, lon) have ENU coordinates (x, y).
-
-    Starts at the first point shifted by -(x0, y0) and corrects the datum until the first
-    point maps onto (x0, y0) (a few fixed-point steps; the ENU map is close to a shift).
-    Raises :class:`UserError` when the other points do not agree within 1 cm (the file's
-    x/y and lat/lon columns describe different routes).
-    """
-    lat, lon, x, y = (np.asarray(v, dtype=float) for v in (lat, lon, x, y))
-    datum: Datum = (float(lat[0]), float(lon[0]), 0.0)
-    la, lo = to_geodetic(-x[0], -y[0], datum)
-    datum = (float(la), float(lo), 0.0)
-    for _ in range(6):
-        e, n = to_enu(lat[0], lon[0], datum)
-        rx, ry = float(x[0] - e), float(y[0] - n)
-        if math.hypot(rx, ry) < 1e-7:
-            break
-        la, lo = to_geodetic(-rx, -ry, datum)
-        datum = (float(la), float(lo), 0.0)
-    e, n = to_enu(lat, lon, datum)
-    worst = float(np.max(np.hypot(e - x, n - y)))
-    if worst > _DATUM_CONSISTENCY_TOL:
-        raise UserError(
-            f"the x,y and lat,lon columns disagree by up to {worst:.3f} m; "
-            "remove one pair of columns"
-        )
-    return datum
 
 
 # ------------------------------------------------------------------------------ writers
@@ -224,77 +132,6 @@ def write_route_geojson(
         },
     }
     out.write_text(json.dumps(feature, indent=1, allow_nan=False) + "\n")
-    return out
-
-
-def plot_route(
-    path: Path,
-    out: str | os.PathLike[str],
-    r_min: float | None = None,
-    title: str | None = None,
-    waypoints: NDArray[np.float64] | None = None,
-) -> FsPath:
-    """PNG preview: the route coloured by segment kind (violations of ``r_min`` in red,
-    waypoints as dots) above its curvature over arc length with the +/- 1/r_min bounds."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = FsPath(out)
-    fig, (ax, axk) = plt.subplots(
-        2, 1, figsize=(10, 8), gridspec_kw={"height_ratios": [3, 1]}, layout="constrained"
-    )
-    seen: set[str] = set()
-    # one run of samples per segment id (ids are contiguous along a route): linear in the
-    # samples, not segments x samples
-    seg = np.asarray(path.segment)
-    cut = np.flatnonzero(np.diff(seg)) + 1
-    run_lo = np.r_[0, cut]
-    run_hi = np.r_[cut, seg.size]  # exclusive
-    first: dict[int, int] = {}
-    last: dict[int, int] = {}
-    for a, b in zip(run_lo.tolist(), run_hi.tolist(), strict=True):
-        sid = int(seg[a])
-        first.setdefault(sid, a)
-        last[sid] = b - 1
-    for sid, kind in enumerate(path.segment_kinds):
-        if sid not in first:
-            continue
-        lo, hi = first[sid], min(last[sid] + 2, len(path))  # close the gap to the next segment
-        ax.plot(
-            path.x[lo:hi],
-            path.y[lo:hi],
-            color=SEGMENT_COLOURS.get(kind, "tab:green"),
-            lw=1.6,
-            label=kind if kind not in seen else None,
-        )
-        seen.add(kind)
-    ax.plot(path.x[0], path.y[0], "k^", ms=8, label="start")
-    ax.plot(path.x[-1], path.y[-1], "ks", ms=7, label="end")
-    if waypoints is not None:
-        ax.plot(waypoints[:, 0], waypoints[:, 1], "k.", ms=5, label="waypoints")
-    axk.plot(path.s, path.curvature, color="tab:blue", lw=1.0)
-    if r_min is not None:
-        bad = np.abs(path.curvature) > 1.0 / r_min + 1e-6
-        if bad.any():
-            xb = np.where(bad, path.x, np.nan)
-            yb = np.where(bad, path.y, np.nan)
-            ax.plot(xb, yb, color="tab:red", lw=3.0, label=f"radius < {r_min:g} m")
-            axk.plot(path.s, np.where(bad, path.curvature, np.nan), color="tab:red", lw=2.0)
-        for k in (1.0 / r_min, -1.0 / r_min):
-            axk.axhline(k, color="tab:red", ls="--", lw=0.8)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("east x [m]")
-    ax.set_ylabel("north y [m]")
-    ax.grid(True, lw=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(title or f"route: {path.length:.1f} m")
-    axk.set_xlabel("arc length s [m]")
-    axk.set_ylabel("curvature [1/m]")
-    axk.grid(True, lw=0.3)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
     return out
 
 
@@ -726,7 +563,6 @@ __all__ = [
     "Waypoints",
     "antenna_to_reference",
     "check_datum",
-    "plot_route",
     "read_route",
     "read_waypoints",
     "read_waypoints_enu",

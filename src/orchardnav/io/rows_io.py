@@ -225,7 +225,7 @@ def write_boundary_geojson(
     poly: FloatArray, out: str | os.PathLike[str], datum: Datum | None = None
 ) -> FsPath:
     """Write a polygon as a GeoJSON Feature: [lon, lat] with a datum, else local x/y."""
-    from orchardnav.io.route_io import to_geodetic
+    from orchardnav.geometry.datum import to_geodetic
 
     out = FsPath(out)
     ring = np.asarray(poly, float)
@@ -267,61 +267,7 @@ def write_segments_csv(br: BlockRoute, out: str | os.PathLike[str]) -> FsPath:
     return out
 
 
-def plot_block_route(br: BlockRoute, out: str | os.PathLike[str], title: str) -> FsPath:
-    """PNG: the route by segment kind, the boundary, the row ids, pivots and cusps, the
-    turns that do not fit in red."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from orchardnav.io.route_io import SEGMENT_COLOURS
-
-    out = FsPath(out)
-    p = br.path
-    fig, ax = plt.subplots(figsize=(10, 9), layout="constrained")
-    if br.boundary is not None:
-        ring = np.vstack([br.boundary, br.boundary[:1]])
-        ax.plot(ring[:, 0], ring[:, 1], color="k", lw=1.2, label="boundary")
-    seg = np.asarray(p.segment)
-    cut = np.flatnonzero(np.diff(seg)) + 1
-    seen: set[str] = set()
-    bad = {t.index for t in br.misfits}
-    for a, b in zip(np.r_[0, cut].tolist(), np.r_[cut, seg.size].tolist(), strict=True):
-        sid = int(seg[a])
-        kind = p.segment_kinds[sid]
-        colour = SEGMENT_COLOURS.get(kind, "tab:green")
-        label = kind
-        if br.segment_turns.get(sid) in bad:
-            colour, label = "tab:red", "turn that does not fit"
-        hi = min(b + 1, len(p))
-        ax.plot(p.x[a:hi], p.y[a:hi], color=colour, lw=1.3, label=None if label in seen else label)
-        seen.add(label)
-    st = p.stops
-    if st.s.size:
-        piv, cusp = st.index[st.pivot], st.index[~st.pivot]
-        if piv.size:
-            ax.plot(p.x[piv], p.y[piv], "o", ms=3, color="tab:orange", label="pivot")
-        if cusp.size:
-            ax.plot(p.x[cusp], p.y[cusp], "x", ms=5, color="tab:purple", label="cusp")
-    for r in br.rows:
-        mid = r.xy[r.xy.shape[0] // 2] if r.xy.shape[0] > 2 else r.xy.mean(axis=0)
-        ax.annotate(r.id, mid, fontsize=6, ha="center", va="center", color="0.3")
-    ax.plot(p.x[0], p.y[0], "k^", ms=8, label="start")
-    ax.plot(p.x[-1], p.y[-1], "ks", ms=7, label="end")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("east x [m]")
-    ax.set_ylabel("north y [m]")
-    ax.grid(True, lw=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(title)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
-
-
 __all__ = [
-    "plot_block_route",
     "read_boundary",
     "read_rows",
     "write_boundary_geojson",

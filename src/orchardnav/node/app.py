@@ -397,7 +397,8 @@ class Node:
             self.t_nav = max(self.t_nav, t)
 
     def _gnss(self, ev: E.GnssEpoch) -> None:
-        from orchardnav.io.route_io import antenna_to_reference, to_enu
+        from orchardnav.geometry.datum import to_enu
+        from orchardnav.geometry.lever_arm import antenna_to_reference
 
         if self.rec is not None:
             if ev.raw is not None:

@@ -6,15 +6,12 @@ from pathlib import Path as FsPath
 
 import numpy as np
 
+from orchardnav.report.colours import FIX_COLOURS
 from orchardnav.sensors.fix import FixType
 from orchardnav.sim.loop import LoopResult, TrialSeries
 
-FIX_COLOURS = {
-    FixType.RTK_FIXED: "tab:green",
-    FixType.RTK_FLOAT: "tab:orange",
-    FixType.DGPS: "tab:red",
-    FixType.SINGLE: "tab:purple",
-}
+# a simulated trial plots its fixes only (no-fix epochs carry no measurement)
+_SIM_FIX_COLOURS = {f: c for f, c in FIX_COLOURS.items() if f is not FixType.NONE}
 
 
 def _plt():
@@ -41,7 +38,7 @@ def plot_path(res: LoopResult, trial: int, out: FsPath) -> FsPath:
         ax.plot(d["x_est"], d["y_est"], lw=0.7, ls="--", label=f"{name}: estimate", zorder=3)
         if first:
             fx = d["fix"]
-            for f, c in FIX_COLOURS.items():
+            for f, c in _SIM_FIX_COLOURS.items():
                 m = fx == f
                 if np.any(m):
                     ax.scatter(

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from orchardnav.evaluation.stats import AbsErrorAccumulator
+from orchardnav.metrics import AbsErrorAccumulator
 from orchardnav.navigation.methods import Method
 from orchardnav.navigation.pipeline import CommandBatch, NavigationPipeline, PipelineParams
 from orchardnav.paths.path import Path, Projection

@@ -1,0 +1,73 @@
+"""Error statistics of one trial: streaming over B trials at once, or over one array.
+
+SPEC section 7. For |e|: max, min, mean, std (population, ddof = 0), RMSE and the signed
+mean of e; min <= mean <= RMSE <= max always holds (mean <= RMSE by Cauchy-Schwarz). A
+leaf module (numpy only): the simulator records with it (:mod:`orchardnav.sim.loop`) and
+the evaluation of logs and trials reads the same numbers (:mod:`orchardnav.evaluation`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+class AbsErrorAccumulator:
+    """Streaming statistics of |e| (and the signed mean of e) for B trials at once."""
+
+    def __init__(self, batch: int):
+        self.n = np.zeros(batch)
+        self.s1 = np.zeros(batch)  # sum |e|
+        self.s2 = np.zeros(batch)  # sum e^2
+        self.ss = np.zeros(batch)  # sum e (signed)
+        self.mx = np.full(batch, -np.inf)
+        self.mn = np.full(batch, np.inf)
+
+    def add(self, e: Array, mask: Array) -> None:
+        """Add samples e (B,) where mask (B,) is True and e is finite."""
+        m = mask & np.isfinite(e)
+        a = np.where(m, np.abs(e), 0.0)
+        self.n += m
+        self.s1 += a
+        self.s2 += a * a
+        self.ss += np.where(m, e, 0.0)
+        self.mx = np.where(m, np.maximum(self.mx, a), self.mx)
+        self.mn = np.where(m, np.minimum(self.mn, a), self.mn)
+
+    def result(self, b: int) -> dict[str, float]:
+        """Statistics of trial b: max, min, mean, std, rmse, signed_mean, n."""
+        return _finalize(self.n[b], self.s1[b], self.s2[b], self.ss[b], self.mx[b], self.mn[b])
+
+
+def _finalize(n: float, s1: float, s2: float, ss: float, mx: float, mn: float) -> dict[str, float]:
+    if n == 0:
+        nan = float("nan")
+        return dict(max=nan, min=nan, mean=nan, std=nan, rmse=nan, signed_mean=nan, n=0)
+    # clamps only absorb floating-point rounding: min <= mean <= rmse <= max holds exactly
+    mean = float(np.clip(s1 / n, mn, mx))
+    rmse = float(np.clip(np.sqrt(s2 / n), mean, mx))
+    std = float(np.sqrt(max(s2 / n - mean * mean, 0.0)))
+    return dict(
+        max=float(mx),
+        min=float(mn),
+        mean=mean,
+        std=std,
+        rmse=rmse,
+        signed_mean=float(ss / n),
+        n=int(n),
+    )
+
+
+def abs_error_stats(e: Array) -> dict[str, float]:
+    """Statistics of |e| for one array of samples (non-finite samples ignored)."""
+    e = np.asarray(e, dtype=float).ravel()
+    e = e[np.isfinite(e)]
+    a = np.abs(e)
+    if a.size == 0:
+        return _finalize(0, 0, 0, 0, 0, 0)
+    return _finalize(a.size, a.sum(), np.sum(a * a), e.sum(), a.max(), a.min())
+
+
+__all__ = ["AbsErrorAccumulator", "abs_error_stats"]

@@ -1,0 +1,25 @@
+"""The colours of every plot: one per GNSS fix type and one per path segment kind."""
+
+from __future__ import annotations
+
+from orchardnav.sensors.fix import FixType
+
+#: matplotlib colour of each fix type (field-log plots also show ``NONE``).
+FIX_COLOURS = {
+    FixType.RTK_FIXED: "tab:green",
+    FixType.RTK_FLOAT: "tab:orange",
+    FixType.DGPS: "tab:red",
+    FixType.SINGLE: "tab:purple",
+    FixType.NONE: "0.6",
+}
+
+#: matplotlib colour of each path segment kind (``Path.segment_kinds``).
+SEGMENT_COLOURS = {
+    "row": "tab:green",
+    "turn": "tab:blue",
+    "lead": "0.5",
+    "path": "tab:green",
+    "reverse": "tab:purple",
+}
+
+__all__ = ["FIX_COLOURS", "SEGMENT_COLOURS"]
