@@ -15,11 +15,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from orchardnav.errors import UserError
-from orchardnav.evaluation.replay import (
-    ESTIMATE_COLUMNS,
-    read_encoder_csv,
-    replay_log,
-)
+from orchardnav.evaluation.replay import ESTIMATE_COLUMNS, replay_log
 from orchardnav.geometry.datum import to_geodetic
 from orchardnav.io import read_log
 from orchardnav.io.bagwriter import (
@@ -36,6 +32,7 @@ from orchardnav.io.bagwriter import (
 )
 from orchardnav.io.record import EncoderLog, GnssLog
 from orchardnav.io.route_io import write_route_csv
+from orchardnav.io.wheel_csv import read_encoder_csv
 from orchardnav.paths import row_route
 from orchardnav.sensors.fix import FixType
 from orchardnav.vehicle.params import TrackedVehicleParams

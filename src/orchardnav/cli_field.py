@@ -441,7 +441,7 @@ def _load_encoders(enc: Path | None, log_path: Path) -> tuple[Any, str]:
             if got is None or len(got) == 0:
                 raise UserError(f"{enc}: no JointState wheel speeds in the bag")
             return got, str(enc)
-        from orchardnav.evaluation.replay import read_encoder_csv
+        from orchardnav.io.wheel_csv import read_encoder_csv
 
         return read_encoder_csv(enc), str(enc)
     try:

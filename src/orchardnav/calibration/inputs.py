@@ -21,7 +21,6 @@ no encoders, mismatched clocks, too short, no turns.
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 from dataclasses import dataclass
@@ -34,6 +33,7 @@ from numpy.typing import NDArray
 from orchardnav.calibration.model import DriveData
 from orchardnav.errors import UserError
 from orchardnav.io.record import EncoderLog, GnssLog
+from orchardnav.io.wheel_csv import read_command_csv  # re-exported (moved to io/)
 
 Array = NDArray[np.float64]
 
@@ -177,55 +177,6 @@ def read_calibration_bag(
     return log, enc, cm
 
 
-def read_command_csv(path: str | os.PathLike[str]) -> tuple[Array, Array, Array]:
-    """Sprocket commands (t, left, right) [s, rad/s] from a CSV with a header row naming
-    ``t`` and ``left``/``right`` (or ``cmd_left``/``cmd_right``, ``omega_left``/
-    ``omega_right``). Bad file -> :class:`UserError` naming the file and line."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read a command CSV ({exc})") from None
-    lines = [
-        (i + 1, ln)
-        for i, ln in enumerate(text.splitlines())
-        if ln.strip() and not ln.lstrip().startswith("#")
-    ]
-    if not lines:
-        raise UserError(f"{path}: empty command CSV (expected columns t,left,right)")
-    delim = max((",", ";", "\t"), key=lines[0][1].count)
-    header = [h.strip().lower() for h in next(csv.reader([lines[0][1]], delimiter=delim))]
-
-    def col(*names: str) -> int:
-        for nm in names:
-            if nm in header:
-                return header.index(nm)
-        raise UserError(
-            f"{path}: no column {names[0]!r} (expected t,left,right; columns: {', '.join(header)})"
-        )
-
-    it, il, ir = (
-        col("t"),
-        col("left", "cmd_left", "omega_left"),
-        col("right", "cmd_right", "omega_right"),
-    )
-    rows = []
-    for line, ln in lines[1:]:
-        cells = next(csv.reader([ln], delimiter=delim))
-        try:
-            rows.append((float(cells[it]), float(cells[il]), float(cells[ir])))
-        except (ValueError, IndexError):
-            raise UserError(f"{path}: line {line}: not a row of numbers t,left,right") from None
-    if not rows:
-        raise UserError(f"{path}: command CSV has a header but no rows")
-    a = np.array(rows)
-    order = np.argsort(a[:, 0], kind="stable")
-    a = a[order]
-    return a[:, 0], a[:, 1], a[:, 2]
-
-
 def load_drive(
     log: str | os.PathLike[str],
     encoders: str | os.PathLike[str] | None = None,
@@ -255,7 +206,7 @@ def load_drive(
             _, enc, cmd_b = read_calibration_bag(encoders, topics)
             cmd = cmd if cmd is not None else cmd_b
         else:
-            from orchardnav.evaluation.replay import read_encoder_csv
+            from orchardnav.io.wheel_csv import read_encoder_csv
 
             enc = read_encoder_csv(encoders)
     if enc is None or len(enc) < 2:

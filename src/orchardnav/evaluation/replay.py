@@ -46,6 +46,7 @@ from numpy.typing import NDArray
 from orchardnav.errors import UserError
 from orchardnav.geometry.datum import Datum, to_geodetic
 from orchardnav.io.record import EncoderLog, GnssLog
+from orchardnav.io.wheel_csv import read_encoder_csv  # re-exported (moved to io/)
 from orchardnav.paths.path import Path
 
 Array = NDArray[np.float64]
@@ -164,64 +165,6 @@ class ReplayResult:
                     ]
                 )
         return out
-
-
-def read_encoder_csv(path: str | os.PathLike[str]) -> EncoderLog:
-    """Sprocket speeds from a CSV with columns ``t, omega_left, omega_right`` [s, rad/s].
-
-    Column names are matched case-insensitively; ``#`` lines are comments; delimiter
-    ``,`` ``;`` or tab. A missing column, a non-numeric cell or an empty file is a
-    :class:`UserError` naming the file (and line).
-    """
-    path = FsPath(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a directory, not an encoder CSV") from None
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except UnicodeDecodeError:
-        raise UserError(f"{path}: not a text file; expected an encoder CSV") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    lines = [
-        (i + 1, ln)
-        for i, ln in enumerate(text.splitlines())
-        if ln.strip() and not ln.lstrip().startswith("#")
-    ]
-    if not lines:
-        raise UserError(f"{path}: empty encoder CSV (expected columns t,omega_left,omega_right)")
-    head = lines[0][1]
-    delim = max((",", ";", "\t"), key=head.count)
-    header = [h.strip().lower() for h in next(csv.reader([head], delimiter=delim))]
-    idx = {}
-    for name in ("t", "omega_left", "omega_right"):
-        if name not in header:
-            raise UserError(
-                f"{path}: no column {name!r} (expected t,omega_left,omega_right; "
-                f"columns: {', '.join(header)})"
-            )
-        idx[name] = header.index(name)
-    cols: dict[str, list[float]] = {k: [] for k in idx}
-    for line, row in ((n, r) for (n, ln) in lines[1:] for r in csv.reader([ln], delimiter=delim)):
-        if len(row) != len(header):
-            raise UserError(f"{path}: line {line}: {len(row)} cells, the header has {len(header)}")
-        for name, i in idx.items():
-            try:
-                cols[name].append(float(row[i]))
-            except ValueError:
-                raise UserError(
-                    f"{path}: line {line}: {name!r} is not a number: {row[i].strip()!r}"
-                ) from None
-    if not cols["t"]:
-        raise UserError(f"{path}: encoder CSV has a header but no samples")
-    return EncoderLog(
-        t=np.array(cols["t"]),
-        omega_left=np.array(cols["omega_left"]),
-        omega_right=np.array(cols["omega_right"]),
-        source=str(path),
-        time_base="as_given",
-    )
 
 
 def gnss_only_method(method: Any, q_add: tuple[float, float, float] = GNSS_ONLY_Q) -> Any:

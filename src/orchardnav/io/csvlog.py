@@ -37,9 +37,9 @@ from pathlib import Path
 from orchardnav import limits
 from orchardnav.errors import UserError
 from orchardnav.io.record import ARRAY_FIELDS, TIME_BASES, GnssLog
+from orchardnav.io.text import NAN_TOKENS, data_lines, parse_float, read_text, sniff_delimiter
 from orchardnav.sensors.fix import GGA_QUALITY_TO_FIX, FixType
 
-_NAN_TOKENS = {"", "nan", "na", "n/a", "none", "null", "-"}
 _FIX_NAMES = {ft.key: ft for ft in FixType} | {
     "fixed": FixType.RTK_FIXED,
     "float": FixType.RTK_FLOAT,
@@ -56,11 +56,6 @@ def _parse_fix(cell: str, codes: str) -> int:
     if not FixType.NONE <= v <= FixType.RTK_FIXED:
         raise ValueError(f"fix code {v} out of range")
     return v
-
-
-def _num(cell: str) -> float:
-    s = cell.strip()
-    return math.nan if s.lower() in _NAN_TOKENS else float(s)
 
 
 def read_csv(
@@ -98,25 +93,13 @@ def read_csv(
         default_fix = _FIX_NAMES[default_fix.lower()]
     default_fix = FixType(int(default_fix))
 
-    if path.is_file():
-        limits.check_file(path, limits.LOG_FILE)
-    try:
-        text = path.read_bytes().decode("utf-8-sig", errors="replace")
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a directory, not a CSV log") from None
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
-
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    text = read_text(path, "CSV log", limits.LOG_FILE, strict=False)
+    lines = [ln for _, ln in data_lines(text)]
     if not lines:
         raise UserError(f"{path}: empty CSV (no header row)")
     if delimiter is None:
-        head = lines[0]
-        delimiter = max((",", ";", "\t"), key=head.count)
-        if head.count(delimiter) == 0:
-            delimiter = ","
+        delimiter = sniff_delimiter(lines[0])
+    assert delimiter is not None
     limits.check(lines[0].count(delimiter) + 1, limits.CSV_COLUMNS, "header", str(path))
     rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=delimiter))
     header = [h.strip() for h in rows[0]]
@@ -167,8 +150,8 @@ def read_csv(
             cell = row[i]
             try:
                 if fld != "fix":
-                    vals[fld] = _num(cell)
-                elif cell.strip().lower() in _NAN_TOKENS - _FIX_NAMES.keys():
+                    vals[fld] = parse_float(cell)
+                elif cell.strip().lower() in NAN_TOKENS - _FIX_NAMES.keys():
                     vals[fld] = math.nan
                 else:
                     vals[fld] = float(_parse_fix(cell, fix_codes))

@@ -60,8 +60,8 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from orchardnav.errors import UserError
 from orchardnav.io.record import GnssLog
+from orchardnav.io.text import read_bytes
 from orchardnav.sensors.fix import GGA_QUALITY_TO_FIX, FixType
 
 #: Radial 1-sigma horizontal error [m] at HDOP = 1 per fix type, for ``h_acc`` when the
@@ -530,14 +530,7 @@ def read_nmea(
     if isinstance(source, bytes | bytearray):
         return parse_nmea_bytes(bytes(source), heading_offset=heading_offset)
     path = Path(source)
-    try:
-        data = path.read_bytes()
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a directory, not an NMEA log") from None
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    data = read_bytes(path, "NMEA log")
     return parse_nmea_bytes(data, source=str(path), heading_offset=heading_offset)
 
 

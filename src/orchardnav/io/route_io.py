@@ -26,11 +26,10 @@ first point unless one is given; a route CSV's datum is recovered from its own
 from __future__ import annotations
 
 import csv
-import io
 import json
 import math
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
@@ -43,6 +42,7 @@ from orchardnav.errors import UserError
 # Moved to geometry/ (issue 10); re-exported here for code written against route_io.
 from orchardnav.geometry.datum import Datum, check_datum, recover_datum, to_enu, to_geodetic
 from orchardnav.geometry.lever_arm import antenna_to_reference, reference_to_antenna
+from orchardnav.io.text import CsvTable, read_text
 from orchardnav.paths.path import Path
 
 ROUTE_COLUMNS: tuple[str, ...] = (
@@ -137,32 +137,15 @@ def write_route_geojson(
 
 # ------------------------------------------------------------------------------ readers
 def _read_text(path: FsPath, what: str) -> str:
-    if path.is_file():
-        limits.check_file(path, limits.ROUTE_FILE)
-    try:
-        data = path.read_bytes()
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a directory, not a {what}") from None
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    if not data.strip():
-        raise UserError(f"{path}: empty file")
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise UserError(f"{path}: not a text file (not UTF-8); expected a {what}") from None
+    """A route/waypoint/rows file's text (size-limited, UTF-8, not empty) or a UserError."""
+    return read_text(path, what, limits.ROUTE_FILE, allow_empty=False)
 
 
-def _num(cell: str, path: FsPath, line: int, col: str) -> float:
-    s = cell.strip()
-    if s.lower() in ("", "nan", "na", "none", "null"):
-        return math.nan
-    try:
-        return float(s)
-    except ValueError:
-        raise UserError(f"{path}: line {line}: column {col!r} is not a number: {s!r}") from None
+def _table(text: str, path: FsPath, max_rows: limits.Limit, what: str) -> CsvTable:
+    """The CSV table of a route/waypoint/rows file (its header must hold a delimiter)."""
+    return CsvTable(
+        text, path, max_rows, what, "not a CSV with a header naming lat,lon or x,y columns"
+    )
 
 
 def _find(header: Sequence[str], names: Sequence[str]) -> int | None:
@@ -196,76 +179,6 @@ class Waypoints:
     def __len__(self) -> int:
         a = self.latlon if self.latlon is not None else self.xy
         return 0 if a is None else int(a.shape[0])
-
-
-def _data_lines(text: str) -> Iterator[tuple[int, str]]:
-    """(line number, line) of the non-blank, non-comment lines, without a list of them."""
-    for i, ln in enumerate(io.StringIO(text, newline=None), start=1):
-        ln = ln.rstrip("\n")
-        if ln.strip() and not ln.lstrip().startswith("#"):
-            yield i, ln
-
-
-class _Table:
-    """A delimited text table read lazily: the header now, the rows on each pass.
-
-    The header's column count is checked against :data:`orchardnav.limits.CSV_COLUMNS`
-    and the number of data rows against ``max_rows`` before any cell is parsed, so a
-    hostile file is refused in one cheap scan; the rows are then parsed in one streaming
-    pass per call of :meth:`rows` (memory: the text plus the columns asked for).
-    """
-
-    def __init__(self, text: str, path: FsPath, max_rows: limits.Limit, what: str) -> None:
-        first = next(_data_lines(text), None)
-        if first is None:
-            raise UserError(f"{path}: empty file (only comments)")
-        head = first[1]
-        delim = max((",", ";", "\t"), key=head.count)
-        if head.count(delim) == 0:
-            raise UserError(
-                f"{path}: not a CSV with a header naming lat,lon or x,y columns "
-                f"(first line: {head[:40]!r})"
-            )
-        limits.check(head.count(delim) + 1, limits.CSV_COLUMNS, "header", str(path))
-        self.text, self.path, self.delim = text, path, delim
-        self.header = [h.strip() for h in next(csv.reader([head], delimiter=delim))]
-        self.n = sum(1 for _ in _data_lines(text)) - 1
-        limits.check(self.n, max_rows, what, str(path))
-
-    def rows(self) -> Iterator[tuple[int, list[str]]]:
-        """(line number, cells) of every data row, parsed as the pass goes."""
-        line = [0]
-
-        def feed() -> Iterator[str]:
-            for i, ln in _data_lines(self.text):
-                line[0] = i
-                yield ln
-
-        reader = csv.reader(feed(), delimiter=self.delim)
-        next(reader, None)  # the header
-        for r in reader:
-            yield line[0], r
-
-    def columns(
-        self, wanted: dict[str, int], strings: dict[str, int] | None = None
-    ) -> tuple[dict[str, NDArray[np.float64]], dict[str, list[str]], NDArray[np.intp]]:
-        """Numeric columns ``wanted`` (name -> index), string columns ``strings`` and the
-        line number of every row, in one pass. One-line UserError for a row whose cell
-        count differs from the header's or a non-numeric cell."""
-        ncol = len(self.header)
-        num = {k: np.empty(self.n) for k in wanted}
-        txt: dict[str, list[str]] = {k: [] for k in (strings or {})}
-        lines = np.empty(self.n, dtype=np.intp)
-        k = 0
-        for k, (ln, r) in enumerate(self.rows()):
-            if len(r) != ncol:
-                raise UserError(f"{self.path}: line {ln}: {len(r)} cells, the header has {ncol}")
-            lines[k] = ln
-            for name, i in wanted.items():
-                num[name][k] = _num(r[i], self.path, ln, name)
-            for name, i in (strings or {}).items():
-                txt[name].append(r[i].strip())
-        return num, txt, lines
 
 
 def _is_route_csv(header: Sequence[str]) -> bool:
@@ -310,7 +223,7 @@ def read_waypoints(path: str | os.PathLike[str]) -> Waypoints:
     text = _read_text(path, "waypoint CSV or GeoJSON file")
     if path.suffix.lower() in (".geojson", ".json") or text.lstrip().startswith("{"):
         return _read_geojson(text, path)
-    table = _Table(text, path, limits.WAYPOINTS, "waypoints")
+    table = _table(text, path, limits.WAYPOINTS, "waypoints")
     header = table.header
     ilat, ilon = _find(header, _LAT), _find(header, _LON)
     ix, iy = _find(header, _X), _find(header, _Y)
@@ -414,7 +327,7 @@ def _read_geojson(text: str, path: FsPath) -> Waypoints:
 def _read_route_csv(
     text: str, path: FsPath, datum: Datum | None, ds: float | None
 ) -> tuple[Path, Datum | None]:
-    table = _Table(text, path, limits.PATH_SAMPLES, "route samples")
+    table = _table(text, path, limits.PATH_SAMPLES, "route samples")
     low = [h.strip().lower() for h in table.header]
     wanted = {
         name: low.index(name)
@@ -514,7 +427,7 @@ def read_route(
     fp = FsPath(path)
     text = _read_text(fp, "route CSV, waypoint CSV or GeoJSON file")
     if fp.suffix.lower() not in (".geojson", ".json") and not text.lstrip().startswith("{"):
-        header = _Table(text, fp, limits.PATH_SAMPLES, "route samples").header
+        header = _table(text, fp, limits.PATH_SAMPLES, "route samples").header
         if _is_route_csv(header):
             return _read_route_csv(text, fp, datum, ds)
     wp = read_waypoints(fp)

@@ -39,7 +39,7 @@ from orchardnav.io.route_io import (
     Datum,
     _find,
     _read_text,
-    _Table,
+    _table,
     check_datum,
     parse_json,
     to_enu,
@@ -89,7 +89,7 @@ def read_rows(
     distinct points."""
     path = FsPath(file)
     text = _read_text(path, "rows CSV")
-    table = _Table(text, path, limits.WAYPOINTS, "row points")
+    table = _table(text, path, limits.WAYPOINTS, "row points")
     h = table.header
     iid = _find(h, _ID)
     wide = _wide_columns(h)

@@ -55,8 +55,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from orchardnav.errors import UserError
 from orchardnav.io.record import GnssLog
+from orchardnav.io.text import read_bytes
 from orchardnav.sensors.fix import FixType
 
 SYNC = b"\xb5\x62"
@@ -311,14 +311,7 @@ def read_ubx(
     if isinstance(source, bytes | bytearray):
         return parse_ubx_bytes(bytes(source), **opts)
     path = Path(source)
-    try:
-        data = path.read_bytes()
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a directory, not a UBX log") from None
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    data = read_bytes(path, "UBX log")
     return parse_ubx_bytes(data, source=str(path), **opts)
 
 

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path as FsPath
 
-import numpy as np
-
 from orchardnav.errors import UserError
 from orchardnav.paths.block import BlockRoute
 from orchardnav.paths.path import Path
@@ -59,26 +57,8 @@ def build_path(route: RouteSpec, source_dir: str = ".") -> Path:
     file = FsPath(source_dir) / str(route.file)
     if not file.is_file():
         raise UserError(f"route.file: {file}: no such file")
-    import csv
+    from orchardnav.io.route_io import read_waypoints_enu
 
-    from orchardnav import limits
-
-    limits.check_file(file, limits.ROUTE_FILE)
-    with file.open(newline="", encoding="utf-8") as fh:
-        n_lines = sum(1 for _ in fh) - 1  # cheap scan before parsing
-        limits.check(n_lines, limits.WAYPOINTS, "waypoints", str(file))
-        fh.seek(0)
-        reader = csv.reader(fh)
-        header = next(reader, [])
-        limits.check(len(header), limits.CSV_COLUMNS, "header", str(file))
-        cols = [h.strip() for h in header]
-        if not {"x", "y"} <= set(cols):
-            raise UserError(f"{file}: needs columns x,y (ENU metres)")
-        ix, iy = cols.index("x"), cols.index("y")
-        try:
-            xy = np.array([[float(r[ix]), float(r[iy])] for r in reader if r])
-        except (ValueError, IndexError) as exc:
-            raise UserError(f"{file}: {exc}") from None
-    if xy.shape[0] == 0:
-        raise UserError(f"{file}: needs columns x,y (ENU metres)")
+    # the one waypoint reader: x,y (ENU m) or lat,lon columns (ENU about the first point)
+    xy, _ = read_waypoints_enu(file)
     return Path.from_waypoints(xy)

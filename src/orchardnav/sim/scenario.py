@@ -31,8 +31,9 @@ NonNeg = Annotated[float, Field(ge=0)]
 @dataclass(config=STRICT)
 class RouteSpec:
     """The reference path. ``rows``: the row route generator; ``straight``; ``circle``
-    (counter-clockwise, ``laps`` laps); ``waypoints``: a CSV with x,y columns (ENU m),
-    fitted with the cubic B-spline (path relative to the scenario file); ``rows_file``: a
+    (counter-clockwise, ``laps`` laps); ``waypoints``: a waypoint file (``io.route_io``:
+    x,y columns, ENU m, or lat,lon, ENU about the first point), fitted
+    with the cubic B-spline (path relative to the scenario file); ``rows_file``: a
     block's ROWS.csv (``file``) driven in ``order`` with ``turn`` headland turns at
     ``r_min`` (``orchardnav route rows``), optionally inside a ``boundary`` GeoJSON
     polygon with ``clearance`` [m] (also the simulated navigator's geofence); ``extension``
