@@ -243,6 +243,35 @@ class PoseEstimator:
     def model_names(self) -> list[str]:
         return [h.name for h in self.config.hypotheses]
 
+    @property
+    def n_models(self) -> int:
+        """Number of motion models (hypotheses)."""
+        return self.imm.n_models
+
+    def mode_probabilities(self, state: EstimatorState) -> Array:
+        """Mode probabilities (N, r)."""
+        return state.imm.mu
+
+    def take(self, state: EstimatorState, idx: NDArray[np.intp]) -> EstimatorState:
+        """The state of the vehicles ``idx``."""
+        imm = state.imm
+        return EstimatorState(
+            imm._replace(x=imm.x[idx], P=imm.P[idx], mu=imm.mu[idx]),
+            state.reject_run[idx],
+            state.last_fix[idx],
+        )
+
+    def put(
+        self, state: EstimatorState, idx: NDArray[np.intp], part: EstimatorState
+    ) -> EstimatorState:
+        """``state`` with the vehicles ``idx`` replaced by ``part``."""
+        imm, pi = state.imm, part.imm
+        x, P, mu = imm.x.copy(), imm.P.copy(), imm.mu.copy()
+        x[idx], P[idx], mu[idx] = pi.x, pi.P, pi.mu
+        run, last = state.reject_run.copy(), state.last_fix.copy()
+        run[idx], last[idx] = part.reject_run, part.last_fix
+        return EstimatorState(imm._replace(x=x, P=P, mu=mu), run, last)
+
     def init(
         self, x0: Array, fix: Array | None = None, h_acc: Array | None = None
     ) -> EstimatorState:

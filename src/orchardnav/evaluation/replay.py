@@ -488,7 +488,7 @@ def replay_record(
     ).astype(np.int8)
     src = np.concatenate([np.arange(e.shape[0]), np.arange(g.shape[0]), np.arange(ticks.size)])
     order = np.lexsort((kind, ev_t))
-    r = nav.estimator.imm.n_models
+    r = nav.estimator.n_models
     K = ticks.size
     cmds = np.zeros((K, 2))
     pose = np.full((K, 3), np.nan)

@@ -39,7 +39,7 @@ every command is finite.
 from __future__ import annotations
 
 import dataclasses
-from typing import Annotated, NamedTuple
+from typing import Annotated, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,7 +53,8 @@ from orchardnav.control.tracks import (
     limit_yaw_rate,
     sprocket_speeds,
 )
-from orchardnav.estimation.tracked import EstimatorState, PoseEstimator, lateral_std
+from orchardnav.estimation.registry import make_estimator
+from orchardnav.estimation.tracked import lateral_std
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.geometry.polygon import check_polygon, signed_margin
 from orchardnav.navigation.drive import DriveModel
@@ -151,24 +152,6 @@ class CommandBatch(NamedTuple):
     at_end: BoolArray  # (N,) the estimate reached the end of the path
 
 
-def _take(state: EstimatorState, idx: NDArray[np.intp]) -> EstimatorState:
-    imm = state.imm
-    return EstimatorState(
-        imm._replace(x=imm.x[idx], P=imm.P[idx], mu=imm.mu[idx]),
-        state.reject_run[idx],
-        state.last_fix[idx],
-    )
-
-
-def _put(state: EstimatorState, idx: NDArray[np.intp], part: EstimatorState) -> EstimatorState:
-    imm, pi = state.imm, part.imm
-    x, P, mu = imm.x.copy(), imm.P.copy(), imm.mu.copy()
-    x[idx], P[idx], mu[idx] = pi.x, pi.P, pi.mu
-    run, last = state.reject_run.copy(), state.last_fix.copy()
-    run[idx], last[idx] = part.reject_run, part.last_fix
-    return EstimatorState(imm._replace(x=x, P=P, mu=mu), run, last)
-
-
 class NavigationPipeline:
     """Estimator + integrity + controller state and step for N vehicles of one method.
 
@@ -220,9 +203,9 @@ class NavigationPipeline:
         self.drive_model = drive_model or DriveModel()
         if not method.integrity_speed:  # the monitor still stops; it does not slow down
             self.integrity = dataclasses.replace(self.integrity, slow_speed_factor=1.0)
-        self.estimator = PoseEstimator(method.estimator, self.vehicle)
+        self.estimator = make_estimator(method.estimator, self.vehicle)
         n = self.n
-        self.state: EstimatorState | None = None  # rows of vehicles without estimate: unused
+        self.state: Any = None  # the estimator's state; rows of vehicles without estimate: unused
         self.has_estimate = np.zeros(n, dtype=bool)
         self.t_filter = np.full(n, np.nan)  # time of the estimate [s] (NaN: none yet)
         self.t_enc = np.full(n, -np.inf)  # last accepted encoder reading [s]
@@ -296,10 +279,10 @@ class NavigationPipeline:
                         self.state = self.estimator.predict(self.state, u, h)
                 else:
                     idx = np.flatnonzero(sel)
-                    part = _take(self.state, idx)
+                    part = self.estimator.take(self.state, idx)
                     for _ in range(k):
                         part = self.estimator.predict(part, u[idx], h)
-                    self.state = _put(self.state, idx, part)
+                    self.state = self.estimator.put(self.state, idx, part)
         self.t_filter = np.where(ok, t, self.t_filter)
         return ok
 
@@ -455,9 +438,9 @@ class NavigationPipeline:
         part = self.estimator.init(x0, batch.fix[idx], batch.h_acc[idx])
         if self.state is None:
             full = self.estimator.init(np.zeros((self.n, 3)))
-            self.state = _put(full, idx, part)
+            self.state = self.estimator.put(full, idx, part)
         else:
-            self.state = _put(self.state, idx, part)
+            self.state = self.estimator.put(self.state, idx, part)
         self.has_estimate = self.has_estimate | sel
         if self.path is not None:
             # from the route's start when the vehicle is near it (a closed route's start
@@ -688,10 +671,11 @@ class NavigationPipeline:
 
     def mode_probabilities(self) -> Array:
         """(N, r) mode probabilities (NaN rows without estimate)."""
-        r = self.estimator.imm.n_models
+        r = self.estimator.n_models
         if self.state is None:
             return np.full((self.n, r), np.nan)
-        return np.where(self.has_estimate[:, None], self.state.mu, np.nan)
+        mu = self.estimator.mode_probabilities(self.state)
+        return np.where(self.has_estimate[:, None], mu, np.nan)
 
     def slip(self) -> Array:
         """(N, 3) mode-weighted slip [i_l, i_r, alpha] for the held reading."""

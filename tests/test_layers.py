@@ -1,0 +1,148 @@
+"""The import rules of docs/architecture.md, pinned: the on-vehicle runtime loads no
+simulator, evaluation, report or plotting code; estimation knows nothing of the simulated
+world; sim and evaluation import one way; readers (io) neither plot nor evaluate.
+
+The static rules read every module's imports with ``ast`` (function-local, lazy imports
+included), so a rule cannot be dodged by importing inside a function.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "orchardnav"
+
+
+def _module_name(f: Path) -> str:
+    parts = f.relative_to(SRC.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _is_type_checking(node: ast.AST) -> bool:
+    test = getattr(node, "test", None)
+    return isinstance(node, ast.If) and (
+        (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING")
+        or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+    )
+
+
+def _runtime_nodes(tree: ast.AST):
+    """Every node except those under ``if TYPE_CHECKING:`` (annotations only, never run)."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            if _is_type_checking(child):
+                todo.extend(child.orelse)
+            else:
+                todo.append(child)
+
+
+def _imports() -> dict[str, set[str]]:
+    """Module -> every module it imports at run time (``from a.b import c`` counts as
+    ``a.b`` and ``a.b.c``), top-level and inside functions."""
+    out: dict[str, set[str]] = defaultdict(set)
+    for f in SRC.rglob("*.py"):
+        mod = _module_name(f)
+        for node in _runtime_nodes(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                out[mod].add(node.module)
+                out[mod].update(f"{node.module}.{a.name}" for a in node.names)
+            elif isinstance(node, ast.Import):
+                out[mod].update(a.name for a in node.names)
+    return out
+
+
+IMPORTS = _imports()
+
+
+def _package(mod: str) -> str:
+    """``orchardnav.sim.loop`` -> ``sim``; ``orchardnav.runtime`` -> ``runtime``."""
+    parts = mod.split(".")
+    return parts[1] if parts[0] == "orchardnav" and len(parts) > 1 else ""
+
+
+def _package_graph() -> dict[str, set[str]]:
+    g: dict[str, set[str]] = defaultdict(set)
+    for mod, targets in IMPORTS.items():
+        a = _package(mod)
+        for t in targets:
+            b = _package(t)
+            if b and b != a:
+                g[a].add(b)
+    return g
+
+
+def _offending(package: str, forbidden: tuple[str, ...]) -> list[str]:
+    return sorted(
+        f"{mod} -> {t}"
+        for mod, targets in IMPORTS.items()
+        if _package(mod) == package
+        for t in targets
+        if t.split(".")[0] in forbidden or _package(t) in forbidden
+    )
+
+
+def test_the_import_reader_sees_the_tree():
+    # a broken reader would pass every rule below
+    assert len(IMPORTS) > 80
+    assert "orchardnav.navigation.pipeline" in IMPORTS["orchardnav.runtime"]
+
+
+def test_runtime_loads_no_sim_evaluation_report_or_matplotlib():
+    code = (
+        "import sys, orchardnav.runtime\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib' or "
+        "m.startswith(('orchardnav.sim', 'orchardnav.evaluation', 'orchardnav.report')))\n"
+        "print(','.join(bad))\n"
+        "print('orchardnav.navigation.pipeline' in sys.modules)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    bad, loaded = r.stdout.splitlines()
+    assert bad == ""
+    assert loaded == "True"  # the check ran after the runtime's own imports
+
+
+def test_estimation_imports_nothing_from_world_or_sim():
+    assert _offending("estimation", ("world", "sim")) == []
+
+
+def test_no_cycle_between_sim_and_evaluation():
+    g = _package_graph()
+    assert "sim" in g["evaluation"]  # evaluation runs the simulator ...
+    assert "evaluation" not in g["sim"], _offending("sim", ("evaluation",))  # ... not back
+
+
+def _reachable(g: dict[str, set[str]], start: str) -> set[str]:
+    seen, todo = set(), [start]
+    while todo:
+        for b in g.get(todo.pop(), ()):
+            if b not in seen:
+                seen.add(b)
+                todo.append(b)
+    return seen
+
+
+@pytest.mark.parametrize(
+    ("low", "high"),
+    [("sim", "evaluation"), ("sim", "report"), ("evaluation", "report"), ("io", "evaluation"),
+     ("navigation", "sim"), ("estimation", "navigation"), ("geometry", "paths")],
+)  # fmt: skip
+def test_lower_layers_do_not_reach_higher_ones(low, high):
+    assert high not in _reachable(_package_graph(), low)
+
+
+def test_readers_do_not_plot_or_evaluate():
+    assert _offending("io", ("matplotlib", "report", "evaluation", "sim")) == []
+
+
+def test_geometry_is_a_leaf():
+    allowed = {"geometry", "errors", "limits", "_types"}
+    assert {b for b in _package_graph()["geometry"]} <= allowed
