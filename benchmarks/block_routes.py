@@ -168,14 +168,14 @@ def main() -> None:
                 lr = run_closed_loop(sc, [METHODS[meth]], seeds, record=set(range(len(seeds))))
                 wall = time.perf_counter() - t0
                 run = lr.runs[meth]
-                fin = [tr["finished"] for tr in run.trials]
+                fin = [tr.finished for tr in run.trials]
                 ey = [leg_aware_errors(lr.path, run.series[i].data) for i in range(len(seeds))]
                 res[meth] = dict(
                     finished=f"{sum(fin)}/{len(fin)}",
-                    time_s=[round(tr["time_s"], 1) for tr in run.trials],
+                    time_s=[round(tr.time_s, 1) for tr in run.trials],
                     rmse_m=round(float(np.mean([np.sqrt(np.mean(e**2)) for e in ey])), 4),
                     max_m=round(float(np.mean([np.max(np.abs(e)) for e in ey])), 3),
-                    stops=[tr["safety"]["stops"] for tr in run.trials],
+                    stops=[tr.safety.stops for tr in run.trials],
                     wall_s=round(wall, 1),
                     length_m=round(lr.path.length, 2),
                 )

@@ -83,7 +83,7 @@ def rmse(sc, seeds, vehicle_file=None):
     if vehicle_file is not None:
         sc = apply_vehicle_file(sc, vehicle_file)
     tr = run_closed_loop(sc, get_methods(["proposed"]), seeds).runs["proposed"].trials
-    return float(np.mean([t["lateral"]["rmse"] for t in tr])), [t["finished"] for t in tr]
+    return float(np.mean([t.lateral.rmse for t in tr])), [t.finished for t in tr]
 
 
 def main() -> None:

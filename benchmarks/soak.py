@@ -164,19 +164,19 @@ def main() -> int:
             r, run = res[m.name], out.runs[m.name]
             for n, tr in enumerate(run.trials):
                 d = run.series[n].data
-                r["sim_s"] += tr["time_s"]
+                r["sim_s"] += tr.time_s
                 r["trials"] += 1
-                r["departures"] += tr["safety"]["departures"]
-                if tr["safety"]["departures"] or tr["lateral"]["max"] > 0.5:
+                r["departures"] += tr.safety.departures
+                if tr.safety.departures or tr.lateral.max > 0.5:
                     r["departure_seeds"].append(tr["seed"])
-                r["departures_any"] += int(tr["lateral"]["max"] > 0.5)
-                r["stops"] += tr["safety"]["stops"]
-                r["unfinished"] += int(not tr["finished"])
-                r["rejected"] += sum(tr["rejected"].values())
+                r["departures_any"] += int(tr.lateral.max > 0.5)
+                r["stops"] += tr.safety.stops
+                r["unfinished"] += int(not tr.finished)
+                r["rejected"] += sum(tr.rejected.to_dict().values())
                 err = float(np.max(np.hypot(d["x"] - d["x_est"], d["y"] - d["y_est"])))
                 r["max_pos_err"] = max(r["max_pos_err"], err)
-                if tr["lateral"]["max"] > r["max_e_y"]:
-                    r["max_e_y"], r["worst_seed"] = tr["lateral"]["max"], tr["seed"]
+                if tr.lateral.max > r["max_e_y"]:
+                    r["max_e_y"], r["worst_seed"] = tr.lateral.max, tr.seed
         done = min(r["sim_s"] for r in res.values()) / 3600.0
         print(
             f"  seeds ..{seed - 1}: {done:.2f} h simulated, {time.perf_counter() - t0:.0f} s",

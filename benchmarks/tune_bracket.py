@@ -23,7 +23,7 @@ v = [replace(base, name=f"p_{a}_{b}", gains=replace(base.gains, k_e=a, k_theta=b
 t0 = time.perf_counter()
 res = run_closed_loop(sc, v, seeds)
 out = [
-    {"params": p, "rmse": float(np.mean([t["lateral"]["rmse"] for t in res.runs[m.name].trials]))}
+    {"params": p, "rmse": float(np.mean([t.lateral.rmse for t in res.runs[m.name].trials]))}
     for p, m in zip(grid, v, strict=True)
 ]
 print(json.dumps({"proposed_stage1_bracket": out, "wall_s": time.perf_counter() - t0}, indent=1))

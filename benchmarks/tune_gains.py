@@ -29,9 +29,7 @@ from orchardnav.sim.seeds import require_tuning_seeds
 
 def score(scenario, variants: list[Method], seeds: list[int]) -> list[float]:
     res = run_closed_loop(scenario, variants, seeds)
-    return [
-        float(np.mean([t["lateral"]["rmse"] for t in res.runs[v.name].trials])) for v in variants
-    ]
+    return [float(np.mean([t.lateral.rmse for t in res.runs[v.name].trials])) for v in variants]
 
 
 def tune_baseline(sc, seeds):

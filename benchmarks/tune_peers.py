@@ -83,9 +83,7 @@ DEFAULT_SCALE = {"pure-pursuit": 0.3, "mpc": 0.3, "ekf-robust": 30.0}
 
 def score(scenario, variants: list[Method], seeds: list[int], jobs: int) -> list[float]:
     res = run_trials(scenario, variants, seeds, n_jobs=jobs)
-    return [
-        float(np.mean([t["lateral"]["rmse"] for t in res.runs[v.name].trials])) for v in variants
-    ]
+    return [float(np.mean([t.lateral.rmse for t in res.runs[v.name].trials])) for v in variants]
 
 
 def estimator_variant(m: Method, infl: float, qs: float, ref: Method, ref_scale: float) -> Method:

@@ -389,7 +389,7 @@ def test_scenario_rows_file_runs_in_the_simulator(
     assert p.geofence is not None and p.stops.s.size == n_stops  # two turns, 2 stops each
     assert np.all(p.stops.pivot) == (turn == "auto")  # 2 m: pivots; three-point: cusps
     tr = res.runs["proposed"].trials[0]
-    assert tr["finished"] and tr["safety"]["stops"] == 0
+    assert tr.finished and tr.safety.stops == 0
     d = res.runs["proposed"].series[0].data
     a = np.column_stack([d["t"], d["x"], d["y"], d["theta"], d["v_cmd"], d["omega_cmd"]])
     log = np.column_stack([a, d["s_est"], d["e_y_est"], d["status"]])

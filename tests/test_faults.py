@@ -369,11 +369,11 @@ def test_closed_loop_gates_frequent_multipath_jumps():
     res = run_closed_loop(sc, get_methods(["proposed", "baseline"]), [0, 1])
     prop, base = res.runs["proposed"].trials, res.runs["baseline"].trials
     for t in prop:
-        assert t["rejected"]["position"] >= 5  # ~0.05 x 300 epochs jump
-        assert t["safety"]["departures"] == 0
-        assert t["lateral"]["max"] < 0.1
-    assert all(t["rejected"]["position"] == 0 for t in base)  # no gate
-    assert max(t["lateral"]["max"] for t in base) > max(t["lateral"]["max"] for t in prop)
+        assert t.rejected.position >= 5  # ~0.05 x 300 epochs jump
+        assert t.safety.departures == 0
+        assert t.lateral.max < 0.1
+    assert all(t.rejected.position == 0 for t in base)  # no gate
+    assert max(t.lateral.max for t in base) > max(t.lateral.max for t in prop)
 
 
 def test_closed_loop_applies_encoder_faults():
@@ -387,7 +387,7 @@ def test_closed_loop_applies_encoder_faults():
     m = get_methods(["proposed"])
     a = run_closed_loop(sc, m, [0]).runs["proposed"].trials[0]
     b = run_closed_loop(faulty, m, [0]).runs["proposed"].trials[0]
-    assert a["lateral"] != b["lateral"]
+    assert a.lateral != b.lateral
 
 
 # ------------------------------------------------------------------------------ runtime inputs

@@ -214,6 +214,6 @@ def test_a_mismatched_antenna_is_what_the_navigator_must_be_told():
     rmse = {}
     for name, sc in (("centred", base), ("told", told), ("not told", world)):
         tr = run_closed_loop(sc, m, [100000, 100001]).runs["proposed"].trials
-        rmse[name] = float(np.mean([t["lateral"]["rmse"] for t in tr]))
+        rmse[name] = float(np.mean([t.lateral.rmse for t in tr]))
     assert rmse["told"] < 1.5 * rmse["centred"] + 0.005
     assert rmse["not told"] > 0.07 and rmse["not told"] > 3 * rmse["told"]

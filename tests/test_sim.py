@@ -19,7 +19,7 @@ def _short(name, duration, **initial):
 
 
 def _rmse(res, method):
-    return [t["lateral"]["rmse"] for t in res.runs[method].trials]
+    return [t.lateral.rmse for t in res.runs[method].trials]
 
 
 def test_same_seed_gives_identical_results_whatever_the_batch():
@@ -37,17 +37,17 @@ def test_trial_statistics_are_ordered_and_series_are_consistent():
     res = run_closed_loop(sc, get_methods(["proposed", "baseline"]), [0, 1], record={0})
     for run in res.runs.values():
         for t in run.trials:
-            la = t["lateral"]
-            assert 0 <= la["min"] <= la["mean"] <= la["rmse"] <= la["max"]
-            assert t["heading"]["mean"] <= t["heading"]["max"]
-            m = t["lateral_measured"]
-            assert m["min"] <= m["mean"] <= m["rmse"] <= m["max"]
+            la = t.lateral
+            assert 0 <= la.min <= la.mean <= la.rmse <= la.max
+            assert t.heading.mean <= t.heading.max
+            m = t.lateral_measured
+            assert m.min <= m.mean <= m.rmse <= m.max
         ser = run.series[0]
         np.testing.assert_allclose(ser.mode_probs.sum(axis=1), 1.0, atol=1e-9)
         assert np.all(ser.data["sigma_lat"] > 0)
         # recorded errors reproduce the streamed statistics
         e = ser.data["e_y"][ser.data["active"] > 0]
-        assert np.sqrt(np.mean(e**2)) == pytest.approx(run.trials[0]["lateral"]["rmse"], rel=1e-9)
+        assert np.sqrt(np.mean(e**2)) == pytest.approx(run.trials[0].lateral.rmse, rel=1e-9)
     assert res.runs["proposed"].series[0].mode_probs.shape[1] == 3
 
 
@@ -68,6 +68,6 @@ def test_vehicle_stops_at_the_end_of_the_path():
     sc = dataclasses.replace(sc, route=dataclasses.replace(sc.route, length=15.0))
     res = run_closed_loop(sc, get_methods(["proposed"]), [0], record={0})
     t = res.runs["proposed"].trials[0]
-    assert t["finished"] and t["time_s"] < 20.0
+    assert t.finished and t.time_s < 20.0
     d = res.runs["proposed"].series[0].data
     assert d["s"][-1] == pytest.approx(15.0, abs=0.3)  # stopped at the end, not beyond

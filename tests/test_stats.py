@@ -13,6 +13,14 @@ from orchardnav.evaluation.stats import (
     mean_ci,
     paired_reduction,
 )
+from orchardnav.results import (
+    ErrorStats,
+    GnssCounts,
+    HeadingStats,
+    RejectedCounts,
+    SafetyCounts,
+    TrialResult,
+)
 
 
 def test_closed_form_values():
@@ -53,25 +61,30 @@ def test_ci_matches_student_t():
 
 def test_paired_reduction():
     r = paired_reduction(np.array([0.04, 0.02]), np.array([0.02, 0.015]))
-    assert r["pct"] == pytest.approx(100 * (0.03 - 0.0175) / 0.03)
-    assert r["per_trial_pct"] == pytest.approx([50.0, 25.0])
-    assert r["wins"] == 2
+    assert r.pct == pytest.approx(100 * (0.03 - 0.0175) / 0.03)
+    assert r.per_trial_pct == pytest.approx([50.0, 25.0])
+    assert r.wins == 2 and r.trials == 2
+
+
+def _trial(seed, e_lat, e_head):
+    lat = ErrorStats.from_dict(abs_error_stats(np.array(e_lat)))
+    head = HeadingStats.of(abs_error_stats(np.array(e_head)))
+    return TrialResult(
+        seed=seed, lateral=lat, heading=head, lateral_measured=lat, heading_measured=head,
+        finished=True, time_s=1.0, gnss=GnssCounts(1, {"rtk_fixed": 1}),
+        safety=SafetyCounts(0, 0, 0.0, 0.0), rejected=RejectedCounts(1, 2, 3, 4),
+    )  # fmt: skip
 
 
 def test_aggregate_keys_and_values():
-    trials = [
-        {
-            "lateral": abs_error_stats(np.array([0.01, 0.03])),
-            "heading": abs_error_stats(np.array([0.001])),
-        },
-        {
-            "lateral": abs_error_stats(np.array([0.02, 0.02])),
-            "heading": abs_error_stats(np.array([0.003])),
-        },
-    ]
+    trials = [_trial(0, [0.01, 0.03], [0.001]), _trial(1, [0.02, 0.02], [0.003])]
     a = aggregate(trials)
-    assert a["lateral"]["mean"] == pytest.approx(0.02)
-    assert a["lateral"]["max_mean"] == pytest.approx(0.025)
-    assert a["lateral"]["rmse"] == pytest.approx((np.sqrt(0.0005) + 0.02) / 2)
-    assert a["heading"]["mean"] == pytest.approx(0.002)
-    assert len(a["lateral"]["mean_ci95"]) == 2
+    assert a.lateral.mean == pytest.approx(0.02)
+    assert a.lateral.max_mean == pytest.approx(0.025)
+    assert a.lateral.rmse == pytest.approx((np.sqrt(0.0005) + 0.02) / 2)
+    assert a.heading.mean == pytest.approx(0.002)
+    assert len(a.lateral.mean_ci95) == 2
+    # headings carry no RMSE or minimum; the dict form leaves them out
+    assert a.heading.rmse is None and "rmse" not in a.to_dict()["heading"]
+    assert list(a.to_dict()["lateral"])[:3] == ["mean", "std", "mean_ci95"]
+    assert trials[0].rejected.total == 6

@@ -1,4 +1,5 @@
-"""Error statistics of one trial: streaming over B trials at once, or over one array.
+"""Error statistics of one trial (streaming over B trials at once, or over one array) and
+the mean with its confidence interval across trials.
 
 SPEC section 7. For |e|: max, min, mean, std (population, ddof = 0), RMSE and the signed
 mean of e; min <= mean <= RMSE <= max always holds (mean <= RMSE by Cauchy-Schwarz). A
@@ -7,6 +8,8 @@ the evaluation of logs and trials reads the same numbers (:mod:`orchardnav.evalu
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -70,4 +73,22 @@ def abs_error_stats(e: Array) -> dict[str, float]:
     return _finalize(a.size, a.sum(), np.sum(a * a), e.sum(), a.max(), a.min())
 
 
-__all__ = ["AbsErrorAccumulator", "abs_error_stats"]
+def mean_ci(values: Array, level: float = 0.95) -> dict[str, Any]:
+    """Mean, sample sd and the Student-t confidence interval of the mean of ``values``."""
+    from scipy import stats
+
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    n = v.size
+    if n == 0:
+        nan = float("nan")
+        return dict(mean=nan, std=nan, ci=[nan, nan], n=0)
+    m = float(v.mean())
+    if n == 1:
+        return dict(mean=m, std=0.0, ci=[m, m], n=1)
+    sd = float(v.std(ddof=1))
+    half = float(stats.t.ppf(0.5 + level / 2, n - 1) * sd / np.sqrt(n))
+    return dict(mean=m, std=sd, ci=[m - half, m + half], n=n)
+
+
+__all__ = ["AbsErrorAccumulator", "abs_error_stats", "mean_ci"]

@@ -33,6 +33,7 @@ from orchardnav.evaluation.consistency import consistency
 from orchardnav.evaluation.stats import mean_ci, paired_reduction
 from orchardnav.evaluation.summary import build_summary
 from orchardnav.io.toml_text import toml_value
+from orchardnav.results import TrialResult
 from orchardnav.sim.loop import LoopResult
 from orchardnav.sim.methods import ABLATION_NAMES, get_methods
 from orchardnav.sim.parallel import run_trials
@@ -125,23 +126,23 @@ def paired_comparison(base: Sequence[float], new: Sequence[float]) -> dict[str, 
         rmse_new=float(n.mean()),
         diff_mean=dc["mean"],
         diff_ci95=dc["ci"],
-        reduction_pct=red["pct"],
+        reduction_pct=red.pct,
         reduction_pct_ci95=[100.0 * c / mb for c in dc["ci"]],
-        per_trial_mean_pct=red["per_trial_mean_pct"],
-        per_trial_ci95_pct=red["per_trial_ci95_pct"],
-        wins=red["wins"],
-        trials=red["trials"],
+        per_trial_mean_pct=red.per_trial_mean_pct,
+        per_trial_ci95_pct=list(red.per_trial_ci95_pct),
+        wins=red.wins,
+        trials=red.trials,
         p_value=p,
         wilcoxon_p=w,
     )
 
 
-def clearance(trials: list[dict[str, Any]], limit: float = CLEARANCE_M) -> dict[str, Any]:
+def clearance(trials: Sequence[TrialResult], limit: float = CLEARANCE_M) -> dict[str, Any]:
     """Share of trials whose maximum |e_y| stays within ``limit`` [m] (row clearance), and
     of trials that also reached the end of the route (``success``): a vehicle that the
     integrity monitor stopped for good stays within the rows but does not do its job."""
-    mx = np.array([t["lateral"]["max"] for t in trials], dtype=float)
-    fin = np.array([bool(t.get("finished", True)) for t in trials])
+    mx = np.array([t.lateral.max for t in trials], dtype=float)
+    fin = np.array([bool(t.finished) for t in trials])
     ok = int(np.sum(mx <= limit))
     n = max(mx.size, 1)
     succ = int(np.sum((mx <= limit) & fin))
@@ -204,8 +205,8 @@ def control_effort(series: Sequence[Any]) -> dict[str, float]:
     )
 
 
-def _rmse(trials: list[dict[str, Any]]) -> np.ndarray:
-    return np.array([t["lateral"]["rmse"] for t in trials], dtype=float)
+def _rmse(trials: Sequence[TrialResult]) -> np.ndarray:
+    return np.array([t.lateral.rmse for t in trials], dtype=float)
 
 
 def add_extras(res: LoopResult, summary: dict[str, Any]) -> dict[str, Any]:

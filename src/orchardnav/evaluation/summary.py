@@ -6,7 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from orchardnav.evaluation.stats import aggregate, paired_reduction
+from orchardnav.evaluation.stats import paired_reduction
+from orchardnav.results import MethodSummary
 from orchardnav.sim.loop import LoopResult
 
 
@@ -30,40 +31,16 @@ def build_summary(res: LoopResult, seed: int, reference: str = "baseline") -> di
         "methods": {},
     }
     for name, run in res.runs.items():
-        out["methods"][name] = {
-            "description": run.method.description,
-            "trials": run.trials,
-            "aggregate": aggregate(run.trials),
-            "safety": {
-                "departures": int(sum(t["safety"]["departures"] for t in run.trials)),
-                "stops": int(sum(t["safety"]["stops"] for t in run.trials)),
-                "rejected_measurements": int(
-                    sum(
-                        t["rejected"]["position"]
-                        + t["rejected"]["heading"]
-                        + t["rejected"]["invalid"]
-                        for t in run.trials
-                    )
-                ),
-                "stop_time_s": float(sum(t["safety"]["stop_s"] for t in run.trials)),
-                "slow_time_s": float(sum(t["safety"]["slow_s"] for t in run.trials)),
-            },
-            "rejected_measurements": int(
-                sum(
-                    t["rejected"]["position"] + t["rejected"]["heading"] + t["rejected"]["invalid"]
-                    for t in run.trials
-                )
-            ),
-        }
+        out["methods"][name] = MethodSummary.of(run.method.description, run.trials).to_dict()
     comp: dict[str, Any] = {}
     names = list(res.runs)
     if reference in res.runs:
-        base = np.array([t["lateral"]["rmse"] for t in res.runs[reference].trials])
+        base = np.array([t.lateral.rmse for t in res.runs[reference].trials])
         for name in names:
             if name == reference:
                 continue
-            new = np.array([t["lateral"]["rmse"] for t in res.runs[name].trials])
-            comp[name] = paired_reduction(base, new)
+            new = np.array([t.lateral.rmse for t in res.runs[name].trials])
+            comp[name] = paired_reduction(base, new).to_dict()
         if "proposed" in comp:
             comp["lateral_rmse_reduction_pct"] = comp["proposed"]["pct"]
         comp["reference"] = reference

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +26,14 @@ from orchardnav.metrics import AbsErrorAccumulator
 from orchardnav.navigation.methods import Method
 from orchardnav.navigation.pipeline import CommandBatch, NavigationPipeline, PipelineParams
 from orchardnav.paths.path import Path, Projection
+from orchardnav.results import (
+    ErrorStats,
+    GnssCounts,
+    HeadingStats,
+    RejectedCounts,
+    SafetyCounts,
+    TrialResult,
+)
 from orchardnav.safety import integrity as ig
 from orchardnav.sensors import encoders as enc
 from orchardnav.sensors import gnss as gn
@@ -114,7 +121,7 @@ class MethodRun:
     """Per-trial statistics and recorded series of one method."""
 
     method: Method
-    trials: list[dict[str, Any]]
+    trials: list[TrialResult]
     series: dict[int, TrialSeries] = field(default_factory=dict)
     controller_stats: dict[str, float] | None = None
 
@@ -488,31 +495,31 @@ def _trial(
     fix_counts: Array,
     safety: dict[str, Array],
     pipe: NavigationPipeline,
-) -> dict[str, Any]:
+) -> TrialResult:
     """The statistics of trial n (batch index b) of one method."""
     head = acc["eth"].result(b)
     head_m = acc["eth_m"].result(b)
     c = {k: int(v[n]) for k, v in pipe.counters.items()}
     fin = bool(np.isfinite(finished_at[b]))
-    return dict(
+    return TrialResult(
         seed=int(seeds[n]),
-        lateral=acc["ey"].result(b),
-        heading={kk: head[kk] for kk in ("mean", "std", "max")},
-        lateral_measured=acc["ey_m"].result(b),
-        heading_measured={kk: head_m[kk] for kk in ("mean", "std", "max")},
+        lateral=ErrorStats.from_dict(acc["ey"].result(b)),
+        heading=HeadingStats.of(head),
+        lateral_measured=ErrorStats.from_dict(acc["ey_m"].result(b)),
+        heading_measured=HeadingStats.of(head_m),
         finished=fin,
         time_s=float(finished_at[b]) if fin else float(t_last),
-        gnss=dict(
+        gnss=GnssCounts(
             epochs=int(gnss_epochs[b]),
             fix_types={FixType(f).key: int(fix_counts[b, f]) for f in range(5)},
         ),
-        safety=dict(
+        safety=SafetyCounts(
             departures=int(safety["departures"][b]),
             stops=int(safety["stops"][b]),
             slow_s=float(safety["slow_s"][b]),
             stop_s=float(safety["stop_s"][b]),
         ),
-        rejected=dict(
+        rejected=RejectedCounts(
             position=c["gated_position"],
             heading=c["gated_heading"],
             invalid=c["non_finite"],
