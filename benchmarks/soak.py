@@ -9,33 +9,28 @@ docs/faults.md switched on: a 20 s GNSS outage mid-row 1, 30 s without heading m
 frequent 1-5 m multipath jumps, and in row 3 / the third turn a stuck left encoder (10 s),
 left-encoder spikes (5 s) and a right encoder reading zero (3 s).
 
-The estimator is instrumented from outside (``PoseEstimator.fused`` is wrapped, nothing in
-the package changes): after every control step of every vehicle it records the smallest
+The estimators are watched through the loop's observer hook (``run_closed_loop(...,
+observers=[...])``, :class:`orchardnav.sim.loop.StepObserver`; nothing is patched): after
+every control step of every vehicle with an estimate it records the smallest
 eigenvalue and the largest symmetry error of every model's and the fused covariance, and
 the largest deviation of the mode probabilities' sum from 1. Reported per method: those,
 the largest lateral error against the truth, the largest position error of the estimate,
 departures (|e_y| > 0.5 m while ``go``, as the summary counts them, and in any status),
 stops, trials that did not finish, and the wall time per simulated hour.
-
-Encoder faults need the loop to pass the time to the encoders (docs/faults.md); when it
-does not, the script says so and the encoder faults are inactive.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import inspect
 import json
 import sys
 import time
 
 import numpy as np
 
-from orchardnav.estimation.tracked import PoseEstimator
 from orchardnav.sensors.encoders import EncoderFault, EncoderParams
 from orchardnav.sensors.gnss import Outage
-from orchardnav.sim import loop as sim_loop
 from orchardnav.sim.loop import run_closed_loop
 from orchardnav.sim.methods import get_methods
 from orchardnav.sim.scenario import load_scenario
@@ -77,18 +72,21 @@ class Health:
         self.min_mu = min(self.min_mu, float(mu.min()))
 
 
-HEALTH: dict[int, Health] = {}
+class HealthObserver:
+    """A loop observer: the covariance and mode-probability health of every method."""
 
+    def __init__(self) -> None:
+        self.health: dict[str, Health] = {}
 
-def _instrument() -> None:
-    orig = PoseEstimator.fused
-
-    def fused(self, state):
-        x, P = orig(self, state)
-        HEALTH.setdefault(id(self.config), Health()).add(state, P)
-        return x, P
-
-    PoseEstimator.fused = fused
+    def __call__(self, t, methods, pipes, active) -> None:
+        for m, pipe in zip(methods, pipes, strict=True):
+            rows = np.flatnonzero(pipe.has_estimate)
+            if pipe.state is None or not rows.size:
+                continue
+            est = pipe.estimator
+            part = est.take(pipe.state, rows)
+            _, P_fused = est.fused(part)
+            self.health.setdefault(m.name, Health()).add(part, P_fused)
 
 
 def soak_scenario():
@@ -116,11 +114,6 @@ def soak_scenario():
     )
 
 
-def encoder_faults_active() -> bool:
-    src = inspect.getsource(sim_loop.run_closed_loop)
-    return "encoder_speeds(" in src and "t=t" in src
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=10.0, help="simulated hours per method")
@@ -130,14 +123,11 @@ def main() -> int:
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     args = ap.parse_args()
 
-    _instrument()
+    watch = HealthObserver()
     sc = soak_scenario()
     methods = get_methods([m.strip() for m in args.methods.split(",") if m.strip()])
-    active = encoder_faults_active()
     names = ", ".join(m.name for m in methods)
-    state = "ACTIVE" if active else "INACTIVE (sim/loop.py does not pass t=t)"
     print(f"soak: {args.hours:g} simulated h per method of '{sc.name}' ({names})", flush=True)
-    print(f"soak: encoder faults {state}", flush=True)
     res: dict[str, dict] = {
         m.name: dict(
             sim_s=0.0,
@@ -159,7 +149,7 @@ def main() -> int:
     while min(r["sim_s"] for r in res.values()) < args.hours * 3600.0:
         seeds = list(range(seed, seed + args.batch))
         seed += args.batch
-        out = run_closed_loop(sc, methods, seeds, record=set(range(len(seeds))))
+        out = run_closed_loop(sc, methods, seeds, record=set(range(len(seeds))), observers=[watch])
         for m in methods:
             r, run = res[m.name], out.runs[m.name]
             for n, tr in enumerate(run.trials):
@@ -185,7 +175,7 @@ def main() -> int:
     wall = time.perf_counter() - t0
     total_h = sum(r["sim_s"] for r in res.values()) / 3600.0
     for m in methods:
-        h = HEALTH.get(id(m.estimator), Health())
+        h = watch.health.get(m.name, Health())
         res[m.name].update(
             hours=res[m.name]["sim_s"] / 3600.0,
             covariance_min_eigenvalue=h.min_eig,
@@ -198,7 +188,7 @@ def main() -> int:
         )
     summary = dict(
         scenario=sc.name,
-        encoder_faults_active=active,
+        encoder_faults_active=True,  # the loop gives the encoders the time (sim.loop)
         wall_s=wall,
         wall_s_per_simulated_hour=wall / max(total_h, 1e-9),
         methods=res,

@@ -70,17 +70,24 @@ def test_integrate_equals_repeated_steps():
     np.testing.assert_allclose(np.cos(out[:, 2] - ref[:, 2]), 1.0, atol=1e-12)
 
 
-def test_process_noise_is_spd_and_matches_definition():
-    x = np.array([0.0, 0.0, 0.7])
-    u = np.array([6.0, 6.5])
-    eta = np.array([0.05, 0.05, 0.01])
-    su = np.array([0.2, 0.3])
-    qa = np.array([1e-4, 2e-4, 3e-4])
-    Q = K.process_noise(x, u, eta, T, R, B, su, qa)
-    G = K.jac_input(x, u, eta, T, R, B)
-    np.testing.assert_allclose(Q, G @ np.diag(su**2) @ G.T + np.diag(qa) * T)
-    np.testing.assert_allclose(Q, Q.T)
-    assert np.all(np.linalg.eigvalsh(Q) > 0)
+def test_model_bank_process_noise_is_spd_and_matches_definition():
+    # Q = G diag(sigma_u^2) G^T + diag(q_add) T for every model (the estimator's only Q)
+    from orchardnav.estimation.tracked import DEFAULT_HYPOTHESES, TrackedModelBank
+    from orchardnav.vehicle.params import TrackedVehicleParams
+
+    veh = TrackedVehicleParams()
+    bank = TrackedModelBank(DEFAULT_HYPOTHESES, veh)
+    x = np.tile(np.array([0.0, 0.0, 0.7]), (1, bank.n_models, 1))
+    u = np.array([[6.0, 6.5]])
+    _, _, Q = bank.predict_all(x, u, T)
+    eta = bank.eta(u)
+    r, b = veh.sprocket_radius, veh.track_gauge
+    for j, h in enumerate(DEFAULT_HYPOTHESES):
+        G = K.jac_input(x[0, j], u[0], eta[0, j], T, r, b)
+        want = G @ np.diag([h.sigma_u**2] * 2) @ G.T + np.diag(h.q_add) * T
+        np.testing.assert_allclose(Q[0, j], want, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(Q[0, j], Q[0, j].T, atol=1e-15)
+        assert np.all(np.linalg.eigvalsh(Q[0, j]) > 0)
 
 
 def test_fused_step_and_jacobians_equal_the_separate_functions():

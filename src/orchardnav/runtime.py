@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.control.tracks import CommandLimits
 from orchardnav.navigation.methods import METHODS, Method
 from orchardnav.navigation.pipeline import NavigationPipeline, PipelineParams
@@ -29,8 +30,6 @@ from orchardnav.safety import integrity as ig
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.vehicle.params import TrackedVehicleParams
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -17,12 +17,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.calibration.model import RESOLUTION, cluster_covariance, robust_weights
 from orchardnav.errors import UserError
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,8 @@ from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.calibration.actuator import ActuatorFit, fit_actuator
 from orchardnav.calibration.model import (
     PARAMETERS,
@@ -30,8 +30,6 @@ from orchardnav.calibration.model import (
 )
 from orchardnav.vehicle.file import CalibrationInfo, VehicleFile
 from orchardnav.vehicle.params import TrackedVehicleParams
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

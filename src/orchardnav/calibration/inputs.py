@@ -28,14 +28,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.calibration.model import DriveData
 from orchardnav.errors import UserError
 from orchardnav.io.record import EncoderLog, GnssLog
 from orchardnav.io.wheel_csv import read_command_csv  # re-exported (moved to io/)
-
-Array = NDArray[np.float64]
 
 DEFAULT_SIGMA_POS = 0.01  # [m] per axis, RTK fixed, when the log has no accuracy
 DEFAULT_SIGMA_HEAD = 0.0035  # [rad] dual-antenna heading, when the log has no accuracy

@@ -37,9 +37,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.errors import UserError
-
-Array = NDArray[np.float64]
 
 #: Global parameters of the kinematic fit, in this order (units: m, m, m, m, m, rad, s).
 PARAMETERS: tuple[str, ...] = (

@@ -23,14 +23,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-from numpy.typing import NDArray
-
 from orchardnav.errors import UserError
 from orchardnav.paths.path import Path
 from orchardnav.paths.routes import chain_route
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -23,12 +23,10 @@ from dataclasses import dataclass
 from pathlib import Path as FsPath
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.calibration.route import CalibrationRoute, calibration_route
 from orchardnav.vehicle.kinematics import body_velocity, step
-
-Array = NDArray[np.float64]
 
 LAT0, LON0 = 46.0664, 11.1211  # datum of the written logs (a vineyard near Trento)
 

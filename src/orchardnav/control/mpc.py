@@ -39,11 +39,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.control.registry import ControlInput, register
-
-Array = NDArray[np.float64]
 
 _V_MIN = 0.05  # [m/s] below this the vehicle is stopped: command 0, no solve
 

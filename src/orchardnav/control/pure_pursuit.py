@@ -26,12 +26,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.control.registry import ControlInput, register
 from orchardnav.geometry.angles import wrap_angle
-
-Array = NDArray[np.float64]
 
 _N_SEARCH = 48  # goal-point search samples along the path
 

@@ -18,8 +18,8 @@ from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.control.stanley import (
     FrontAxleStanleyGains,
     ImprovedStanleyGains,
@@ -33,8 +33,6 @@ from orchardnav.control.stanley import (
 from orchardnav.control.tracks import CommandLimits, yaw_rate_from_steer
 from orchardnav.paths.path import Path, Projection
 from orchardnav.vehicle.params import TrackedVehicleParams
-
-Array = NDArray[np.float64]
 
 
 class ControlInput(NamedTuple):

@@ -10,14 +10,11 @@ from __future__ import annotations
 from typing import Annotated
 
 import numpy as np
-from numpy.typing import NDArray
 from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
+from orchardnav._types import Array
 from orchardnav.vehicle.params import TrackedVehicleParams
-
-Array = NDArray[np.float64]
-
 
 Pos = Annotated[float, Field(gt=0)]
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
-Array = NDArray[np.float64]
+from orchardnav._types import Array
 
 
 def chi2_threshold(prob: float, dof: int) -> float:

@@ -20,12 +20,10 @@ from collections.abc import Callable, Sequence
 from typing import NamedTuple, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.estimation import kalman
 from orchardnav.geometry.angles import wrap_angle
-
-Array = NDArray[np.float64]
 
 
 class Model(Protocol):

@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.estimation.gating import chi2_threshold, gate
 from orchardnav.estimation.imm import IMM, IMMState, LinearMeasurement, MarkovRates, combine
 from orchardnav.estimation.kalman import innovation
@@ -22,7 +23,6 @@ from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.vehicle import kinematics
 from orchardnav.vehicle.params import TrackedVehicleParams
 
-Array = NDArray[np.float64]
 ANGLE_MASK = np.array([False, False, True])
 
 

@@ -30,11 +30,9 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.geometry.angles import wrap_angle
-
-Array = NDArray[np.float64]
 
 
 def chi2_bounds(dof: float, k: int, level: float = 0.95) -> tuple[float, float]:

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.errors import UserError
 from orchardnav.evaluation.stats import abs_error_stats
 from orchardnav.geometry.datum import Datum, to_enu
@@ -37,8 +38,6 @@ from orchardnav.geometry.lever_arm import antenna_to_reference
 from orchardnav.io.record import GnssLog
 from orchardnav.paths.path import Path
 from orchardnav.sensors.fix import FixType
-
-Array = NDArray[np.float64]
 
 EXCLUSION_REASONS = ("no_fix", "beyond_ends", "trimmed")
 _END_TOL = 1e-6  # [m] along-track offset beyond an end that counts as "beyond"

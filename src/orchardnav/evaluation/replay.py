@@ -43,13 +43,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.errors import UserError
 from orchardnav.geometry.datum import Datum, to_geodetic
 from orchardnav.io.record import EncoderLog, GnssLog
 from orchardnav.io.wheel_csv import read_encoder_csv  # re-exported (moved to io/)
 from orchardnav.paths.path import Path
-
-Array = NDArray[np.float64]
 
 #: Process noise [m^2/s, m^2/s, rad^2/s] of a replay without encoders (gnss_only_method).
 GNSS_ONLY_Q: tuple[float, float, float] = (0.5, 0.5, 0.05)

@@ -12,14 +12,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
 # The per-trial statistics live in orchardnav.metrics (a leaf the simulator can import
 # without importing evaluation); re-exported here.
+from orchardnav._types import Array
 from orchardnav.metrics import AbsErrorAccumulator, abs_error_stats, mean_ci
 from orchardnav.results import MethodAggregate, PairedReduction, TrialResult
-
-Array = NDArray[np.float64]
 
 __all__ = ["AbsErrorAccumulator", "abs_error_stats", "aggregate", "mean_ci", "paired_reduction"]
 

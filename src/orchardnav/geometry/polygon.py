@@ -11,9 +11,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from orchardnav import limits
+from orchardnav._types import Array as FloatArray
 from orchardnav.errors import UserError
-
-FloatArray = NDArray[np.float64]
 
 
 def _inside(px: FloatArray, py: FloatArray, poly: FloatArray) -> NDArray[np.bool_]:

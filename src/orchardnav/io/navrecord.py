@@ -22,13 +22,11 @@ from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.errors import UserError
 from orchardnav.io import bagwriter as bw
 from orchardnav.sensors.fix import FixType
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)

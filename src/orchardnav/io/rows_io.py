@@ -26,9 +26,9 @@ from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from orchardnav import limits
+from orchardnav._types import Array as FloatArray
 from orchardnav.errors import UserError
 from orchardnav.geometry.polygon import check_polygon
 from orchardnav.io.route_io import (
@@ -46,7 +46,6 @@ from orchardnav.io.route_io import (
 )
 from orchardnav.paths.block import BlockRoute, Row
 
-FloatArray = NDArray[np.float64]
 _ID = ("id", "row", "row_id", "name")
 
 

@@ -20,11 +20,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav import limits
+from orchardnav._types import Array
 from orchardnav.errors import UserError
 from orchardnav.io.record import EncoderLog
 from orchardnav.io.text import CsvTable, data_lines, read_text
-
-Array = NDArray[np.float64]
 
 
 def _table(path: Path, what: str, expected: str) -> CsvTable:

@@ -17,11 +17,11 @@ from __future__ import annotations
 from typing import Annotated
 
 import numpy as np
-from numpy.typing import NDArray
 from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
-Array = NDArray[np.float64]
+from orchardnav._types import Array
+
 Pos = Annotated[float, Field(gt=0)]
 
 

@@ -46,6 +46,7 @@ from numpy.typing import NDArray
 from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
+from orchardnav._types import Array, BoolArray
 from orchardnav.control.registry import ControlInput, make_memory, yaw_rate_command
 from orchardnav.control.tracks import (
     CommandLimits,
@@ -65,8 +66,6 @@ from orchardnav.sensors.encoders import check_speeds
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.vehicle.params import TrackedVehicleParams
 
-Array = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 Pos = Annotated[float, Field(gt=0)]
 NonNeg = Annotated[float, Field(ge=0)]
 

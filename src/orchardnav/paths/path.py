@@ -19,10 +19,9 @@ from scipy.interpolate import make_interp_spline
 from scipy.spatial import cKDTree
 
 from orchardnav import limits
+from orchardnav._types import Array as FloatArray
 from orchardnav.errors import UserError
 from orchardnav.geometry.angles import wrap_angle
-
-FloatArray = NDArray[np.float64]
 
 SEGMENT_KINDS = ("row", "turn", "lead", "path", "reverse")
 """Allowed values of :attr:`Path.segment_kinds`. A ``reverse`` segment is driven backwards

@@ -21,7 +21,8 @@ from numpy.typing import NDArray
 from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
-Array = NDArray[np.float64]
+from orchardnav._types import Array
+
 Pos = Annotated[float, Field(gt=0)]
 
 GO, SLOW, STOP = 0, 1, 2

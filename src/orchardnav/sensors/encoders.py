@@ -33,10 +33,11 @@ from numpy.typing import NDArray
 from pydantic import ConfigDict, Field, model_validator
 from pydantic.dataclasses import dataclass
 
+from orchardnav._types import Array
+
 if TYPE_CHECKING:
     from orchardnav.navigation.drive import DriveModel
 
-Array = NDArray[np.float64]
 STRICT = ConfigDict(extra="forbid", frozen=True)
 NonNeg = Annotated[float, Field(ge=0)]
 

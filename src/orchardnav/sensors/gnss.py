@@ -18,12 +18,12 @@ from numpy.typing import NDArray
 from pydantic import ConfigDict, Field, model_validator
 from pydantic.dataclasses import dataclass
 
+from orchardnav._types import Array
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.world.noise import ou_step
 
-Array = NDArray[np.float64]
 STRICT = ConfigDict(extra="forbid", frozen=True)
 Pos = Annotated[float, Field(gt=0)]
 NonNeg = Annotated[float, Field(ge=0)]

@@ -16,12 +16,13 @@ n of every method draws from the same generator (seed + n): common random number
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.metrics import AbsErrorAccumulator
 from orchardnav.navigation.methods import Method
 from orchardnav.navigation.pipeline import CommandBatch, NavigationPipeline, PipelineParams
@@ -41,9 +42,17 @@ from orchardnav.sensors.fix import FixType
 from orchardnav.sim.build import build_path
 from orchardnav.sim.scenario import Scenario
 from orchardnav.world import truth
-from orchardnav.world.noise import TrialNoise
+from orchardnav.world.noise import DrawBlock, NamedNoise
 
-Array = NDArray[np.float64]
+#: The random-draw blocks of a trial that share its generator ``default_rng(seed)``, in
+#: their historic column order (world/noise.py): published numbers depend on this layout.
+#: A new consumer of random numbers is NOT appended here: it is given to ``NamedNoise`` as
+#: an ``own`` block, with a generator of its own, so that no existing stream shifts.
+SHARED_BLOCKS = (
+    DrawBlock("world", n_normal=truth.N_NORMAL),
+    DrawBlock("encoders", n_normal=enc.N_NORMAL),
+    DrawBlock("gnss", n_normal=gn.N_NORMAL, n_uniform=gn.N_UNIFORM),
+)
 
 #: channels of a recorded time series, in order (one row per control period)
 SERIES_CHANNELS = (
@@ -174,8 +183,7 @@ class _Vehicles:
         self.gnss_every = round(sim.control_hz / scenario.gnss.rate_hz)
         self.M, self.N = n_methods, len(seeds)
         self.terrain = truth.Terrain(scenario.terrain, scenario.canopy)
-        n_norm = truth.N_NORMAL + enc.N_NORMAL + gn.N_NORMAL
-        self.noise = TrialNoise(seeds, n_normal=n_norm, n_uniform=gn.N_UNIFORM)
+        self.noise = NamedNoise(seeds, SHARED_BLOCKS)
         init_n = self.noise.initial(3 + gn.N_INITIAL)
         init_u = self.noise.initial_uniform(self.terrain.n_uniform)
         ini = scenario.initial
@@ -210,11 +218,11 @@ class _Vehicles:
         """The sensor outputs of control period k: time, encoder readings (B, 2), the GNSS
         epoch (or None) and the world normals for the period's integration."""
         t = k * self.dt
-        normals, uniforms = self.noise.step()
-        normals, uniforms = self.tile(normals), self.tile(uniforms)
-        nw = normals[:, : truth.N_NORMAL]
-        ne = normals[:, truth.N_NORMAL : truth.N_NORMAL + enc.N_NORMAL]
-        ng = normals[:, truth.N_NORMAL + enc.N_NORMAL :]
+        draws = self.noise.step()
+        nw = self.tile(draws.normal("world"))
+        ne = self.tile(draws.normal("encoders"))
+        ng = self.tile(draws.normal("gnss"))
+        uniforms = self.tile(draws.uniform("gnss"))
         w = self.world
         self.u_enc = enc.encoder_speeds(
             w.phi, self.phi_prev, self.dt, ne, self.sc.encoders, t=t, last=self.u_enc
@@ -286,126 +294,211 @@ def _n_steps(scenario: Scenario, path: Path) -> int:
     return round(t_end / dt)
 
 
+class StepObserver(Protocol):
+    """Called once per control period after every navigator commanded (read-only view).
+
+    ``pipes[i]`` is the pipeline of ``methods[i]`` (N vehicles; its estimator and state,
+    ``pipes[i].estimator`` / ``pipes[i].state``); ``active`` (M N,) marks the trials still
+    driving (index b = i N + n). Used by ``benchmarks/soak.py`` to watch the estimators'
+    health without patching them.
+    """
+
+    def __call__(
+        self, t: float, methods: list[Method], pipes: list[NavigationPipeline], active: Array
+    ) -> None: ...
+
+
+class _Stats:
+    """The streamed per-trial statistics of B trials (errors, GNSS, safety, the end)."""
+
+    def __init__(self, B: int):
+        self.acc = {k: AbsErrorAccumulator(B) for k in ("ey", "eth", "ey_m", "eth_m")}
+        self.gnss_epochs = np.zeros(B)
+        self.fix_counts = np.zeros((B, 5))
+        self.finished_at = np.full(B, np.nan)
+        self.departed = np.zeros(B, dtype=bool)
+        self.prev_status = np.zeros(B, dtype=np.int64)
+        self.safety = {k: np.zeros(B) for k in ("departures", "stops", "slow_s", "stop_s")}
+
+    def gnss(self, batch: gn.GnssBatch, active: Array) -> None:
+        self.gnss_epochs += active
+        self.fix_counts[np.arange(active.size), np.clip(batch.fix, 0, 4)] += active
+
+    def safety_step(
+        self, pt: Projection, use: Array, active: Array, status: Array, at_end: Array, dt: float
+    ) -> None:
+        sf = self.safety
+        dep = use & (np.abs(pt.e_y) > 0.5) & (status == ig.GO)
+        sf["departures"] += dep & ~self.departed
+        self.departed = dep
+        stop_now = active & (status == ig.STOP) & ~at_end
+        sf["stops"] += stop_now & (self.prev_status != ig.STOP)
+        sf["slow_s"] += dt * (active & (status == ig.SLOW))
+        sf["stop_s"] += dt * stop_now
+        self.prev_status = np.where(active, status, self.prev_status)
+
+
+@dataclass
+class _Run:
+    """Everything one closed-loop run carries from step to step."""
+
+    scenario: Scenario
+    methods: list[Method]
+    seeds: list[int]
+    path: Path
+    n_steps: int
+    veh: _Vehicles
+    pipes: list[NavigationPipeline]
+    slices: list[slice]
+    rec: _Recorder
+    stats: _Stats
+    active: Array
+    s_true: Array
+    legs: tuple[Array, Array]  # the path's leg bounds (s_lo, s_hi) [m]
+    observers: Sequence[StepObserver] = ()
+    t: float = 0.0
+
+
 def run_closed_loop(
     scenario: Scenario,
     methods: list[Method],
     seeds: list[int],
     record: set[int] | None = None,
     progress: Callable[[float], None] | None = None,
+    *,
+    observers: Sequence[StepObserver] = (),
 ) -> LoopResult:
-    """Run every method on every seed; record time series for trial indices in ``record``."""
-    path = build_path(scenario.route, scenario.source_dir)
-    n_steps = _n_steps(scenario, path)
-    M, N = len(methods), len(seeds)
-    veh = _Vehicles(scenario, path, list(seeds), M)
-    B, dt = veh.B, veh.dt
-    pipes = [make_pipeline(scenario, m, path, N) for m in methods]
-    slices = [slice(i * N, (i + 1) * N) for i in range(M)]
-    rec = _Recorder({i for i in (record or set()) if 0 <= i < N}, M, N, pipes)
-
-    length = path.length
-    leg_lo, leg_hi = path.leg_bounds()
-    n_legs = leg_lo.size
-    active = np.ones(B, dtype=bool)
-    s_true = np.zeros(B)
-    acc = {k: AbsErrorAccumulator(B) for k in ("ey", "eth", "ey_m", "eth_m")}
-    gnss_epochs = np.zeros(B)
-    fix_counts = np.zeros((B, 5))
-    finished_at = np.full(B, np.nan)
-    departed = np.zeros(B, dtype=bool)
-    prev_status = np.zeros(B, dtype=np.int64)
-    safety = {k: np.zeros(B) for k in ("departures", "stops", "slow_s", "stop_s")}
-    t = 0.0
-
-    for k in range(n_steps):
-        t, u_enc, batch, nw = veh.sense(k)
-        if batch is not None:
-            gnss_epochs += active
-            fix_counts[np.arange(B), np.clip(batch.fix, 0, 4)] += active
-
-        # --- the navigators: encoders, GNSS, command (what a vehicle's node does)
-        outs: list[CommandBatch] = []
-        for pipe, sl in zip(pipes, slices, strict=True):
-            pipe.encoders(t, u_enc[sl], active[sl])
-            if batch is not None:
-                sub = gn.GnssBatch(*(a[sl] for a in batch))
-                pipe.gnss(t, sub._replace(arrived=sub.arrived & active[sl]))
-            outs.append(pipe.command(t, active[sl]))
-        u_cmd = np.concatenate([o.u for o in outs])
-        status = np.concatenate([o.status for o in outs])
-        at_end = np.concatenate([o.at_end for o in outs])
-
-        # --- errors against the truth (and against the GNSS fix, what a field test sees)
-        qs = [veh.world.pose]
-        if batch is not None:
-            has = batch.position_present()
-            qs.append(np.where(np.isfinite(batch.z), batch.z, veh.world.pose))
-        q = np.concatenate(qs, axis=0)
-        sg = np.concatenate([s_true] * len(qs))
-        legs = {}
-        if n_legs > 1:  # a route with pivots or cusps: the truth stays on its navigator's leg
-            leg = np.minimum(np.concatenate([p.leg for p in pipes]), n_legs - 1)
-            legs = dict(s_lo=np.tile(leg_lo[leg], len(qs)), s_hi=np.tile(leg_hi[leg], len(qs)))
-        pr = path.project(
-            q[:, 0], q[:, 1], q[:, 2], s_guess=sg, window_back=1.0, window_ahead=2.0, **legs
-        )
-        pt = Projection(*(a[:B] for a in pr))
-        s_true = pt.s
-        use = active & (s_true < length - 1e-6)
-        acc["ey"].add(pt.e_y, use)
-        acc["eth"].add(pt.e_theta, use)
-        dep = use & (np.abs(pt.e_y) > 0.5) & (status == ig.GO)
-        safety["departures"] += dep & ~departed
-        departed = dep
-        stop_now = active & (status == ig.STOP) & ~at_end
-        safety["stops"] += stop_now & (prev_status != ig.STOP)
-        safety["slow_s"] += dt * (active & (status == ig.SLOW))
-        safety["stop_s"] += dt * stop_now
-        prev_status = np.where(active, status, prev_status)
-        ey_m = np.full(B, np.nan)
-        if batch is not None:
-            pm = Projection(*(a[B:] for a in pr))
-            ey_m = np.where(has, pm.e_y, np.nan)
-            acc["ey_m"].add(ey_m, use & has)
-            acc["eth_m"].add(pm.e_theta, use & has & np.isfinite(batch.z[:, 2]))
-
-        if rec:
-            rec.add(_row(t, veh, u_enc, batch, pipes, outs, pt, ey_m, active))
-
-        # --- the end of the path: the estimate reached the end -> stopped, finished
-        done = active & at_end
-        finished_at = np.where(done, t, finished_at)
-        active = active & ~done
-
-        veh.drive(u_cmd, nw)
-        if rec:
-            rec.set_slip(veh.slip)
-        if progress is not None and k % 200 == 0:
-            progress(k / n_steps)
-        if not np.any(active):
+    """Run every method on every seed; record time series for trial indices in ``record``;
+    call every ``observers`` entry after each control period (:class:`StepObserver`)."""
+    run = _setup(scenario, methods, seeds, record, observers)
+    for k in range(run.n_steps):
+        if not _step(run, k):
             break
-
-    runs: dict[str, MethodRun] = {}
-    for i, (m, pipe) in enumerate(zip(methods, pipes, strict=True)):
-        trials = [
-            _trial(
-                i * N + n, n, seeds, acc, finished_at, t, gnss_epochs, fix_counts, safety,
-                pipe,
-            )
-            for n in range(N)
-        ]  # fmt: skip
-        run = MethodRun(m, trials, controller_stats=pipe.controller_stats())
-        if rec:
-            run.series = rec.series(i, m, list(seeds))
-        runs[m.name] = run
+        if progress is not None and k % 200 == 0:
+            progress(k / run.n_steps)
     if progress is not None:
         progress(1.0)
-    viol = (
-        path.radius_violations(scenario.route.r_min)
-        if scenario.route.kind in ("rows", "waypoints")
-        else []
+    return _finish(run)
+
+
+def _setup(
+    scenario: Scenario,
+    methods: list[Method],
+    seeds: list[int],
+    record: set[int] | None,
+    observers: Sequence[StepObserver] = (),
+) -> _Run:
+    """The path, the simulated vehicles, one pipeline per method, the recorder, the stats."""
+    path = build_path(scenario.route, scenario.source_dir)
+    M, N = len(methods), len(seeds)
+    veh = _Vehicles(scenario, path, list(seeds), M)
+    pipes = [make_pipeline(scenario, m, path, N) for m in methods]
+    return _Run(
+        scenario=scenario,
+        methods=list(methods),
+        seeds=list(seeds),
+        path=path,
+        n_steps=_n_steps(scenario, path),
+        veh=veh,
+        pipes=pipes,
+        slices=[slice(i * N, (i + 1) * N) for i in range(M)],
+        rec=_Recorder({i for i in (record or set()) if 0 <= i < N}, M, N, pipes),
+        stats=_Stats(veh.B),
+        active=np.ones(veh.B, dtype=bool),
+        s_true=np.zeros(veh.B),
+        legs=path.leg_bounds(),
+        observers=tuple(observers),
     )
-    return LoopResult(scenario, path, list(seeds), runs, viol)
+
+
+def _navigate(run: _Run, t: float, u_enc: Array, batch: gn.GnssBatch | None) -> list[CommandBatch]:
+    """The navigators: encoders, GNSS, command (what a vehicle's node does)."""
+    outs: list[CommandBatch] = []
+    active = run.active
+    for pipe, sl in zip(run.pipes, run.slices, strict=True):
+        pipe.encoders(t, u_enc[sl], active[sl])
+        if batch is not None:
+            sub = gn.GnssBatch(*(a[sl] for a in batch))
+            pipe.gnss(t, sub._replace(arrived=sub.arrived & active[sl]))
+        outs.append(pipe.command(t, active[sl]))
+    return outs
+
+
+def _step(run: _Run, k: int) -> bool:
+    """Control period k: sense, navigate, score against the truth, record, drive.
+    Returns whether any trial is still driving."""
+    veh, path, st = run.veh, run.path, run.stats
+    B, dt = veh.B, veh.dt
+    t, u_enc, batch, nw = veh.sense(k)
+    run.t = t
+    active = run.active
+    if batch is not None:
+        st.gnss(batch, active)
+    outs = _navigate(run, t, u_enc, batch)
+    for obs in run.observers:
+        obs(t, run.methods, run.pipes, active)
+    u_cmd = np.concatenate([o.u for o in outs])
+    status = np.concatenate([o.status for o in outs])
+    at_end = np.concatenate([o.at_end for o in outs])
+
+    # --- errors against the truth (and against the GNSS fix, what a field test sees)
+    qs = [veh.world.pose]
+    if batch is not None:
+        has = batch.position_present()
+        qs.append(np.where(np.isfinite(batch.z), batch.z, veh.world.pose))
+    q = np.concatenate(qs, axis=0)
+    sg = np.concatenate([run.s_true] * len(qs))
+    legs = {}
+    leg_lo, leg_hi = run.legs
+    n_legs = leg_lo.size
+    if n_legs > 1:  # a route with pivots or cusps: the truth stays on its navigator's leg
+        leg = np.minimum(np.concatenate([p.leg for p in run.pipes]), n_legs - 1)
+        legs = dict(s_lo=np.tile(leg_lo[leg], len(qs)), s_hi=np.tile(leg_hi[leg], len(qs)))
+    pr = path.project(
+        q[:, 0], q[:, 1], q[:, 2], s_guess=sg, window_back=1.0, window_ahead=2.0, **legs
+    )
+    pt = Projection(*(a[:B] for a in pr))
+    run.s_true = pt.s
+    use = active & (pt.s < path.length - 1e-6)
+    st.acc["ey"].add(pt.e_y, use)
+    st.acc["eth"].add(pt.e_theta, use)
+    st.safety_step(pt, use, active, status, at_end, dt)
+    ey_m = np.full(B, np.nan)
+    if batch is not None:
+        pm = Projection(*(a[B:] for a in pr))
+        ey_m = np.where(has, pm.e_y, np.nan)
+        st.acc["ey_m"].add(ey_m, use & has)
+        st.acc["eth_m"].add(pm.e_theta, use & has & np.isfinite(batch.z[:, 2]))
+
+    if run.rec:
+        run.rec.add(_row(t, veh, u_enc, batch, run.pipes, outs, pt, ey_m, active))
+
+    # --- the end of the path: the estimate reached the end -> stopped, finished
+    done = active & at_end
+    st.finished_at = np.where(done, t, st.finished_at)
+    run.active = active & ~done
+
+    veh.drive(u_cmd, nw)
+    if run.rec:
+        run.rec.set_slip(veh.slip)
+    return bool(np.any(run.active))
+
+
+def _finish(run: _Run) -> LoopResult:
+    """Per-trial results and recorded series of every method."""
+    N = len(run.seeds)
+    runs: dict[str, MethodRun] = {}
+    for i, (m, pipe) in enumerate(zip(run.methods, run.pipes, strict=True)):
+        trials = [_trial(i * N + n, n, run.seeds, run.stats, run.t, pipe) for n in range(N)]
+        mr = MethodRun(m, trials, controller_stats=pipe.controller_stats())
+        if run.rec:
+            mr.series = run.rec.series(i, m, run.seeds)
+        runs[m.name] = mr
+    sc = run.scenario
+    viol = (
+        run.path.radius_violations(sc.route.r_min) if sc.route.kind in ("rows", "waypoints") else []
+    )
+    return LoopResult(sc, run.path, run.seeds, runs, viol)
 
 
 def _row(
@@ -485,18 +578,11 @@ def _row(
 
 
 def _trial(
-    b: int,
-    n: int,
-    seeds: list[int],
-    acc: dict[str, AbsErrorAccumulator],
-    finished_at: Array,
-    t_last: float,
-    gnss_epochs: Array,
-    fix_counts: Array,
-    safety: dict[str, Array],
-    pipe: NavigationPipeline,
+    b: int, n: int, seeds: list[int], st: _Stats, t_last: float, pipe: NavigationPipeline
 ) -> TrialResult:
     """The statistics of trial n (batch index b) of one method."""
+    acc, finished_at, safety = st.acc, st.finished_at, st.safety
+    gnss_epochs, fix_counts = st.gnss_epochs, st.fix_counts
     head = acc["eth"].result(b)
     head_m = acc["eth_m"].result(b)
     c = {k: int(v[n]) for k, v in pipe.counters.items()}

@@ -4,7 +4,6 @@ from orchardnav.vehicle.kinematics import (
     body_velocity,
     jac_input,
     jac_state,
-    process_noise,
     step,
 )
 from orchardnav.vehicle.params import TrackedVehicleParams
@@ -14,6 +13,5 @@ __all__ = [
     "body_velocity",
     "jac_input",
     "jac_state",
-    "process_noise",
     "step",
 ]

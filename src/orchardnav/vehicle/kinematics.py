@@ -17,11 +17,9 @@ The Jacobians carry the time step T that the paper's (7)-(8) omit.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.geometry.angles import wrap_angle
-
-Array = NDArray[np.float64]
 
 
 def body_velocity(u: Array, eta: Array, r: float, B: float) -> tuple[Array, Array]:
@@ -88,30 +86,6 @@ def step_with_jacobians(
     G[..., 2, 0] = -T * kl / B
     G[..., 2, 1] = T * kr / B
     return xp, A, G
-
-
-def process_noise(
-    x: Array,
-    u: Array,
-    eta: Array,
-    T: float,
-    r: float,
-    B: float,
-    sigma_u: Array,
-    q_add: Array,
-) -> Array:
-    """Dimensionally consistent process noise (..., 3, 3).
-
-    Q = G diag(sigma_u^2) G^T + diag(q_add) T, where ``sigma_u`` [rad/s] is the std of
-    the sprocket speed (input) noise and ``q_add`` [m^2/s, m^2/s, rad^2/s] the spectral
-    density of unmodelled position and yaw disturbances. This replaces the paper's (9),
-    which puts input variances on the state diagonal.
-    """
-    G = jac_input(x, u, eta, T, r, B)
-    su2 = np.asarray(sigma_u, dtype=float) ** 2
-    Q = np.einsum("...ik,k,...jk->...ij", G, su2, G)
-    Q = Q + np.eye(3) * (np.asarray(q_add, dtype=float) * T)
-    return Q
 
 
 def integrate(

@@ -11,11 +11,9 @@ whose drive would be identified, not known.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.vehicle.params import TrackedVehicleParams
-
-Array = NDArray[np.float64]
 
 
 def actuator_response(

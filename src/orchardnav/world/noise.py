@@ -1,13 +1,26 @@
 """One seeded generator per trial, drawn in fixed-size blocks so that a trial's draws
 do not depend on the batch it runs in (bit-identical results for any batch size or
-worker count, and common random numbers across methods)."""
+worker count, and common random numbers across methods).
+
+Named draw blocks (:class:`DrawBlock`, :class:`NamedNoise`): every consumer of random
+numbers (the world, the encoders, the GNSS receiver) reads its own named columns. The
+blocks that existed when the names were introduced (:data:`orchardnav.sim.loop.
+SHARED_BLOCKS`: world, encoders, gnss) share the trial's generator
+``np.random.default_rng(seed)`` in their historic column layout, so published numbers
+stay bit-identical. A block added later gets its own generator,
+``np.random.default_rng(np.random.SeedSequence([seed, stable_crc32(name)]))``: adding a
+sensor shifts no other stream, and its own draws depend only on the seed and its name.
+"""
 
 from __future__ import annotations
 
-import numpy as np
-from numpy.typing import NDArray
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass
 
-Array = NDArray[np.float64]
+import numpy as np
+
+from orchardnav._types import Array
 
 
 def ou_step(x: Array, n: Array, sigma: Array | float, tau: Array | float, dt: float) -> Array:
@@ -25,8 +38,19 @@ class TrialNoise:
     same world noise.
     """
 
-    def __init__(self, seeds: list[int], n_normal: int, n_uniform: int, block: int = 200):
-        self.gens = [np.random.default_rng(int(s)) for s in seeds]
+    def __init__(
+        self,
+        seeds: list[int],
+        n_normal: int,
+        n_uniform: int,
+        block: int = 200,
+        generators: Sequence[np.random.Generator] | None = None,
+    ):
+        self.gens = (
+            [np.random.default_rng(int(s)) for s in seeds]
+            if generators is None
+            else list(generators)
+        )
         self.n_normal, self.n_uniform, self.block = n_normal, n_uniform, block
         self._i = block
         self._normal = np.empty((len(seeds), block, n_normal))
@@ -49,3 +73,112 @@ class TrialNoise:
         i = self._i
         self._i += 1
         return self._normal[:, i], self._uniform[:, i]
+
+
+def stable_crc32(name: str) -> int:
+    """CRC-32 of ``name`` (UTF-8): the same number in every process and Python version
+    (unlike ``hash``), used to derive a named block's generator."""
+    return zlib.crc32(name.encode("utf-8"))
+
+
+def block_generator(seed: int, name: str) -> np.random.Generator:
+    """The own generator of draw block ``name`` of the trial with ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), stable_crc32(name)]))
+
+
+@dataclass(frozen=True)
+class DrawBlock:
+    """A named consumer of per-step random numbers: ``n_normal`` standard normals and
+    ``n_uniform`` uniforms on [0, 1) per step and trial."""
+
+    name: str
+    n_normal: int = 0
+    n_uniform: int = 0
+
+
+class StepDraws:
+    """One step's draws of every block, by name: ``normal(name)`` (B, n_normal),
+    ``uniform(name)`` (B, n_uniform)."""
+
+    def __init__(self, parts: dict[str, tuple[Array, Array]]):
+        self._parts = parts
+
+    def normal(self, name: str) -> Array:
+        return self._parts[name][0]
+
+    def uniform(self, name: str) -> Array:
+        return self._parts[name][1]
+
+    def names(self) -> list[str]:
+        return list(self._parts)
+
+
+class NamedNoise:
+    """Per-step draws for named blocks of B trials (see the module docstring).
+
+    ``shared`` blocks read consecutive columns of the trial's own generator (normals and
+    uniforms each in block order: the historic layout); each ``own`` block draws from
+    :func:`block_generator` (seed, name). Initial-condition draws (:meth:`initial`,
+    :meth:`initial_uniform`) come from the shared generator, before the first step.
+    """
+
+    def __init__(
+        self,
+        seeds: list[int],
+        shared: Sequence[DrawBlock],
+        own: Sequence[DrawBlock] = (),
+        block: int = 200,
+    ):
+        names = [b.name for b in (*shared, *own)]
+        if len(set(names)) != len(names):
+            raise ValueError(f"draw block names must be unique, got {names}")
+        self.shared = tuple(shared)
+        self.own = tuple(own)
+        self._base = TrialNoise(
+            seeds,
+            n_normal=sum(b.n_normal for b in shared),
+            n_uniform=sum(b.n_uniform for b in shared),
+            block=block,
+        )
+        self._own = {
+            b.name: TrialNoise(
+                seeds,
+                b.n_normal,
+                b.n_uniform,
+                block,
+                generators=[block_generator(s, b.name) for s in seeds],
+            )
+            for b in own
+        }
+
+    def initial(self, n: int) -> Array:
+        """(B, n) standard normals for the initial condition (shared generator)."""
+        return self._base.initial(n)
+
+    def initial_uniform(self, n: int) -> Array:
+        """(B, n) uniforms for the trial's fixed draws (shared generator)."""
+        return self._base.initial_uniform(n)
+
+    def step(self) -> StepDraws:
+        """The next step's draws of every block."""
+        normals, uniforms = self._base.step()
+        parts: dict[str, tuple[Array, Array]] = {}
+        i = j = 0
+        for b in self.shared:
+            parts[b.name] = (normals[:, i : i + b.n_normal], uniforms[:, j : j + b.n_uniform])
+            i += b.n_normal
+            j += b.n_uniform
+        for name, tn in self._own.items():
+            parts[name] = tn.step()
+        return StepDraws(parts)
+
+
+__all__ = [
+    "DrawBlock",
+    "NamedNoise",
+    "StepDraws",
+    "TrialNoise",
+    "block_generator",
+    "ou_step",
+    "stable_crc32",
+]

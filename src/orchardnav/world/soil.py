@@ -23,11 +23,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.errors import UserError
-
-Array = NDArray[np.float64]
 
 #: order of the parameters in a drawn (..., N_SOIL_PARAMS) array
 SOIL_PARAM_NAMES = (

@@ -36,9 +36,9 @@ Everything works on arrays with any leading shape; nothing is tuned to a method.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
-Array = NDArray[np.float64]
+from orchardnav._types import Array
+
 G = 9.81  # [m/s^2]
 MAX_SLIP = 0.95
 MIN_SLIP = -0.5

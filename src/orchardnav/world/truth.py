@@ -16,8 +16,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array
 from orchardnav.vehicle import kinematics
 from orchardnav.vehicle.params import TrackedVehicleParams
 from orchardnav.world.actuator import actuator_response
@@ -25,8 +25,6 @@ from orchardnav.world.noise import ou_step
 from orchardnav.world.params import CanopyParams, TerrainParams
 from orchardnav.world.soil import N_SOIL_PARAMS, draw_soil, soil_class
 from orchardnav.world.terramechanics import slip_from_physics
-
-Array = NDArray[np.float64]
 
 #: Normals one control period of the world consumes: OU common soil strength, strength
 #: of the left and right track, slip angle, yaw disturbance.
