@@ -33,6 +33,27 @@ def _table(path: Path, what: str, expected: str) -> CsvTable:
     return CsvTable(text, path, None, what)
 
 
+def _read(
+    path: Path, what: str, expected: str, spec: dict[str, tuple[str, ...]]
+) -> tuple[dict[str, Array], NDArray[np.intp]]:
+    """The columns of ``spec`` (key -> accepted names, case-insensitive), all finite."""
+    table = _table(path, what, expected)
+    idx: dict[str, int] = {}
+    for key, names in spec.items():
+        i = table.index(*names)
+        if i is None:
+            raise UserError(
+                f"{path}: no column {names[0]!r} (expected {expected}; "
+                f"columns: {', '.join(h.lower() for h in table.header)})"
+            )
+        idx[key] = i
+    cols, _, lines = table.columns(idx)
+    if not lines.size:
+        raise UserError(f"{path}: {what} has a header but no samples")
+    _finite(cols, lines, path)
+    return cols, lines
+
+
 def _finite(cols: dict[str, Array], lines: NDArray[np.intp], path: Path) -> None:
     for name, v in cols.items():
         bad = np.flatnonzero(~np.isfinite(v))
@@ -43,20 +64,8 @@ def _finite(cols: dict[str, Array], lines: NDArray[np.intp], path: Path) -> None
 def read_encoder_csv(path: str | os.PathLike[str]) -> EncoderLog:
     """Sprocket speeds from a CSV with columns ``t, omega_left, omega_right`` [s, rad/s]."""
     path = Path(path)
-    table = _table(path, "encoder CSV", "t,omega_left,omega_right")
-    idx: dict[str, int] = {}
-    for name in ("t", "omega_left", "omega_right"):
-        i = table.index(name)
-        if i is None:
-            raise UserError(
-                f"{path}: no column {name!r} (expected t,omega_left,omega_right; "
-                f"columns: {', '.join(h.lower() for h in table.header)})"
-            )
-        idx[name] = i
-    cols, _, lines = table.columns(idx)
-    if not cols["t"].size:
-        raise UserError(f"{path}: encoder CSV has a header but no samples")
-    _finite(cols, lines, path)
+    names = ("t", "omega_left", "omega_right")
+    cols, _ = _read(path, "encoder CSV", ",".join(names), {n: (n,) for n in names})
     return EncoderLog(
         t=cols["t"],
         omega_left=cols["omega_left"],
@@ -68,25 +77,12 @@ def read_encoder_csv(path: str | os.PathLike[str]) -> EncoderLog:
 
 def read_command_csv(path: str | os.PathLike[str]) -> tuple[Array, Array, Array]:
     """Sprocket commands (t, left, right) [s, rad/s], sorted by time (stable)."""
-    path = Path(path)
-    table = _table(path, "command CSV", "t,left,right")
-    idx: dict[str, int] = {}
-    for key, names in (
-        ("t", ("t",)),
-        ("left", ("left", "cmd_left", "omega_left")),
-        ("right", ("right", "cmd_right", "omega_right")),
-    ):
-        i = table.index(*names)
-        if i is None:
-            raise UserError(
-                f"{path}: no column {names[0]!r} (expected t,left,right; "
-                f"columns: {', '.join(table.header)})"
-            )
-        idx[key] = i
-    cols, _, lines = table.columns(idx)
-    if not cols["t"].size:
-        raise UserError(f"{path}: command CSV has a header but no rows")
-    _finite(cols, lines, path)
+    spec = {
+        "t": ("t",),
+        "left": ("left", "cmd_left", "omega_left"),
+        "right": ("right", "cmd_right", "omega_right"),
+    }
+    cols, _ = _read(Path(path), "command CSV", "t,left,right", spec)
     order = np.argsort(cols["t"], kind="stable")
     return cols["t"][order], cols["left"][order], cols["right"][order]
 
