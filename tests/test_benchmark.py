@@ -12,6 +12,14 @@ import pytest
 from scipy import stats
 
 from orchardnav.evaluation import benchmark as bm
+from orchardnav.results import (
+    ErrorStats,
+    GnssCounts,
+    HeadingStats,
+    RejectedCounts,
+    SafetyCounts,
+    TrialResult,
+)
 from orchardnav.sim.build import build_path
 from orchardnav.sim.scenario import builtin_names, load_scenario, parse_scenario
 
@@ -35,10 +43,16 @@ def test_paired_comparison_matches_a_paired_t_test():
 
 
 def test_clearance_share_counts_trials_within_half_a_metre():
-    trials = [
-        {"lateral": {"max": m}, "finished": f}
-        for m, f in ((0.1, True), (0.6, True), (0.5, False), (0.49, True))
-    ]
+    def trial(mx: float, fin: bool) -> TrialResult:
+        lat = ErrorStats(max=mx, min=0.0, mean=mx / 2, std=0.0, rmse=mx / 2, signed_mean=0.0, n=1)
+        head = HeadingStats(0.0, 0.0, 0.0)
+        return TrialResult(
+            seed=0, lateral=lat, heading=head, lateral_measured=lat, heading_measured=head,
+            finished=fin, time_s=1.0, gnss=GnssCounts(0, {}), safety=SafetyCounts(0, 0, 0, 0),
+            rejected=RejectedCounts(0, 0, 0, 0),
+        )  # fmt: skip
+
+    trials = [trial(m, f) for m, f in ((0.1, True), (0.6, True), (0.5, False), (0.49, True))]
     c = bm.clearance(trials)
     assert c["within"] == 3 and c["trials"] == 4 and c["share"] == pytest.approx(0.75)
     assert c["finished"] == 3 and c["success"] == 2 and c["success_share"] == 0.5

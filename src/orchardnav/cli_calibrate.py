@@ -138,7 +138,7 @@ def calibrate_files(
             encoder_model=encoder_model,
             checks=checks,
         )
-    except ValueError as exc:
+    except UserError as exc:  # the data cannot be fitted: name the log (a bug propagates)
         raise UserError(f"{log}: {exc}") from None
 
 

@@ -237,6 +237,7 @@ def route_generate(
 
     import numpy as np
 
+    from orchardnav.errors import UserError
     from orchardnav.geometry.angles import wrap_angle
     from orchardnav.geometry.datum import check_datum
     from orchardnav.geometry.frames import azimuth_deg_to_yaw
@@ -261,7 +262,7 @@ def route_generate(
             first_turn=first_turn,
             ds=ds,
         )
-    except ValueError as exc:
+    except UserError as exc:  # bad sizes: say which command (a bug propagates)
         raise _user_error(f"route generate: {exc}") from None
     yaw = float(azimuth_deg_to_yaw(azimuth))
     c, s_ = math.cos(yaw), math.sin(yaw)

@@ -195,7 +195,7 @@ def _chain(
     count = 0
     for xs, *_, ss in chunks():
         if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(ss))):
-            raise ValueError("route geometry is not finite")
+            raise UserError("route geometry is not finite (check the sizes given)")
         length = float(ss[-1])
         count += xs.size - 1
     if count < 1:
