@@ -13,6 +13,9 @@ FIX_COLOURS = {
     FixType.NONE: "0.6",
 }
 
+#: the fix types a simulated trial plots (no-fix epochs carry no measurement)
+SIM_FIX_COLOURS = {f: c for f, c in FIX_COLOURS.items() if f is not FixType.NONE}
+
 #: matplotlib colour of each path segment kind (``Path.segment_kinds``).
 SEGMENT_COLOURS = {
     "row": "tab:green",
@@ -22,4 +25,4 @@ SEGMENT_COLOURS = {
     "reverse": "tab:purple",
 }
 
-__all__ = ["FIX_COLOURS", "SEGMENT_COLOURS"]
+__all__ = ["FIX_COLOURS", "SEGMENT_COLOURS", "SIM_FIX_COLOURS"]

@@ -23,12 +23,8 @@ from typing import Any
 import numpy as np
 
 from orchardnav.report import markdown as md
-from orchardnav.report.colours import FIX_COLOURS
-from orchardnav.sensors.fix import FixType
+from orchardnav.report.colours import SIM_FIX_COLOURS
 from orchardnav.sim.loop import LoopResult
-
-# a simulated trial plots its fixes only (no-fix epochs carry no measurement)
-_SIM_FIX_COLOURS = {f: c for f, c in FIX_COLOURS.items() if f is not FixType.NONE}
 
 MAX_LINES = 7  # methods drawn in the line plots (all appear in the tables and box plots)
 
@@ -126,7 +122,7 @@ def fig_path(res: LoopResult, trial: int) -> str:
         ax.plot(d["x"], d["y"], lw=1.0, label=f"{name}: true", zorder=3)
         if first:
             ax.plot(d["x_est"], d["y_est"], lw=0.7, ls="--", label=f"{name}: estimate")
-            for f, c in _SIM_FIX_COLOURS.items():
+            for f, c in SIM_FIX_COLOURS.items():
                 m = d["fix"] == f
                 if np.any(m):
                     ax.scatter(d["z_x"][m], d["z_y"][m], s=2, color=c, label=f"GNSS {f.key}")

@@ -6,12 +6,8 @@ from pathlib import Path as FsPath
 
 import numpy as np
 
-from orchardnav.report.colours import FIX_COLOURS
-from orchardnav.sensors.fix import FixType
+from orchardnav.report.colours import SIM_FIX_COLOURS
 from orchardnav.sim.loop import LoopResult, TrialSeries
-
-# a simulated trial plots its fixes only (no-fix epochs carry no measurement)
-_SIM_FIX_COLOURS = {f: c for f, c in FIX_COLOURS.items() if f is not FixType.NONE}
 
 
 def _plt():
@@ -38,7 +34,7 @@ def plot_path(res: LoopResult, trial: int, out: FsPath) -> FsPath:
         ax.plot(d["x_est"], d["y_est"], lw=0.7, ls="--", label=f"{name}: estimate", zorder=3)
         if first:
             fx = d["fix"]
-            for f, c in _SIM_FIX_COLOURS.items():
+            for f, c in SIM_FIX_COLOURS.items():
                 m = fx == f
                 if np.any(m):
                     ax.scatter(
