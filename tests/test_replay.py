@@ -15,11 +15,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from orchardnav.errors import UserError
-from orchardnav.evaluation.replay import (
-    ESTIMATE_COLUMNS,
-    read_encoder_csv,
-    replay_log,
-)
+from orchardnav.evaluation.replay import ESTIMATE_COLUMNS, replay_log
+from orchardnav.geometry.datum import to_geodetic
 from orchardnav.io import read_log
 from orchardnav.io.bagwriter import (
     TOPIC_COMMANDS,
@@ -34,7 +31,8 @@ from orchardnav.io.bagwriter import (
     write_trial_bag,
 )
 from orchardnav.io.record import EncoderLog, GnssLog
-from orchardnav.io.route_io import to_geodetic, write_route_csv
+from orchardnav.io.route_io import write_route_csv
+from orchardnav.io.wheel_csv import read_encoder_csv
 from orchardnav.paths import row_route
 from orchardnav.sensors.fix import FixType
 from orchardnav.vehicle.params import TrackedVehicleParams

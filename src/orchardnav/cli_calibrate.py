@@ -18,27 +18,6 @@ from typing import Annotated, Any
 import typer
 
 
-def _fail(msg: str) -> None:
-    typer.echo(f"error: {' '.join(str(msg).split())}", err=True)
-    raise typer.Exit(code=2)
-
-
-def _guard(fn: Any, what: str) -> Any:
-    from orchardnav.errors import UserError
-
-    try:
-        return fn()
-    except typer.Exit:
-        raise
-    except UserError as exc:
-        _fail(str(exc))
-    except (ValueError, OSError) as exc:
-        _fail(f"{what}: {exc}")
-    except Exception as exc:  # one line, never a traceback
-        _fail(f"{what}: {type(exc).__name__}: {exc}")
-    return None
-
-
 def _fmt(v: float | None, unit: str, name: str) -> str:
     if v is None:
         return "-"
@@ -159,7 +138,7 @@ def calibrate_files(
             encoder_model=encoder_model,
             checks=checks,
         )
-    except ValueError as exc:
+    except UserError as exc:  # the data cannot be fitted: name the log (a bug propagates)
         raise UserError(f"{log}: {exc}") from None
 
 
@@ -291,7 +270,7 @@ def register(app: typer.Typer) -> None:
             if out is not None:
                 typer.echo(f"wrote {out}")
 
-        _guard(run, str(log))
+        run()
 
     try:
         from orchardnav.cli_field import _write_route, route_app
@@ -326,7 +305,7 @@ def register(app: typer.Typer) -> None:
 
         def run() -> None:
             from orchardnav.calibration.route import calibration_route
-            from orchardnav.io.route_io import check_datum
+            from orchardnav.geometry.datum import check_datum
 
             datum = check_datum(origin_lat, origin_lon)
             route = calibration_route(straight=straight, radius=radius, speed=speed)
@@ -340,7 +319,7 @@ def register(app: typer.Typer) -> None:
             typer.echo(route.note())
             typer.echo(f"wrote {note}")
 
-        _guard(run, "route calibration")
+        run()
 
 
 __all__ = ["calibrate_files", "register"]

@@ -21,7 +21,7 @@ def register(app: typer.Typer) -> None:
     """Add ``route rows`` to the ``route`` group (the app argument is not used: the group
     is ``cli_field.route_app``)."""
     try:
-        from orchardnav.cli_field import _guard, _prefix, route_app
+        from orchardnav.cli_field import _prefix, route_app
     except ImportError:  # field tools not built
         return
 
@@ -93,12 +93,12 @@ def register(app: typer.Typer) -> None:
             from orchardnav.errors import UserError
             from orchardnav.io.route_io import write_route_csv, write_route_geojson
             from orchardnav.io.rows_io import (
-                plot_block_route,
                 read_boundary,
                 read_rows,
                 write_segments_csv,
             )
             from orchardnav.paths.block import block_route
+            from orchardnav.report.routes import plot_block_route
 
             rows, datum = read_rows(rows_csv, crs=crs)
             poly = None if boundary is None else read_boundary(boundary, datum, crs)
@@ -155,7 +155,7 @@ def register(app: typer.Typer) -> None:
                 )
             typer.echo("wrote " + ", ".join(str(f) for f in files))
 
-        _guard(run, what="route rows: ")
+        run()
 
 
 __all__ = ["register"]

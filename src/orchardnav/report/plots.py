@@ -6,15 +6,8 @@ from pathlib import Path as FsPath
 
 import numpy as np
 
-from orchardnav.sensors.fix import FixType
+from orchardnav.report.colours import SIM_FIX_COLOURS
 from orchardnav.sim.loop import LoopResult, TrialSeries
-
-FIX_COLOURS = {
-    FixType.RTK_FIXED: "tab:green",
-    FixType.RTK_FLOAT: "tab:orange",
-    FixType.DGPS: "tab:red",
-    FixType.SINGLE: "tab:purple",
-}
 
 
 def _plt():
@@ -41,7 +34,7 @@ def plot_path(res: LoopResult, trial: int, out: FsPath) -> FsPath:
         ax.plot(d["x_est"], d["y_est"], lw=0.7, ls="--", label=f"{name}: estimate", zorder=3)
         if first:
             fx = d["fix"]
-            for f, c in FIX_COLOURS.items():
+            for f, c in SIM_FIX_COLOURS.items():
                 m = fx == f
                 if np.any(m):
                     ax.scatter(

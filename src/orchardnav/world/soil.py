@@ -23,9 +23,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
-Array = NDArray[np.float64]
+from orchardnav._types import Array
+from orchardnav.errors import UserError
 
 #: order of the parameters in a drawn (..., N_SOIL_PARAMS) array
 SOIL_PARAM_NAMES = (
@@ -110,7 +110,7 @@ def soil_class(name: str) -> SoilClass:
     try:
         return SOIL_CLASSES[name]
     except KeyError:
-        raise ValueError(f"unknown soil class '{name}' (known: {', '.join(SOIL_NAMES)})") from None
+        raise UserError(f"unknown soil class '{name}' (known: {', '.join(SOIL_NAMES)})") from None
 
 
 def draw_soil(cls: SoilClass, uniforms: Array) -> Array:
