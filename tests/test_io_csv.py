@@ -145,8 +145,11 @@ def test_missing_mapped_column_names_file_and_column(tmp_path):
     p.write_text("time,lat,lon\n1,2,3\n")
     with pytest.raises(UserError, match=r"trial\.csv: no column 'latitude' \(mapped to 'lat'\)"):
         read_csv(p, columns={"t": "time", "lat": "latitude"})
-    with pytest.raises(UserError, match=r"trial\.csv: no time column 't'"):
-        read_csv(p)
+    np.testing.assert_allclose(read_csv(p).t, [1.0])  # "time" is a known spelling of t
+    r = tmp_path / "when.csv"
+    r.write_text("when,lat,lon\n1,2,3\n")
+    with pytest.raises(UserError, match=r"when\.csv: no time column \(tried t, time, "):
+        read_csv(r)
     q = tmp_path / "noloc.csv"
     q.write_text("t,lat,speed\n1,2,3\n")
     with pytest.raises(UserError, match=r"noloc\.csv: no column 'lon'"):

@@ -103,6 +103,8 @@ class GnssLog:
     y: NDArray[np.float64] | None = None
     speed: NDArray[np.float64] | None = None
     course: NDArray[np.float64] | None = None
+    notes: tuple[str, ...] = ()
+    """What the reader decided (e.g. which CSV column went to which field); printed."""
 
     def __post_init__(self) -> None:
         n = np.asarray(self.t).shape[0] if np.ndim(self.t) else -1
@@ -126,6 +128,7 @@ class GnssLog:
         if self.time_base not in TIME_BASES:
             raise ValueError(f"GnssLog.time_base must be one of {sorted(TIME_BASES)}")
         object.__setattr__(self, "skipped", dict(self.skipped))
+        object.__setattr__(self, "notes", tuple(str(n) for n in self.notes))
         object.__setattr__(self, "bad_lines", int(self.bad_lines))
 
     # ------------------------------------------------------------------ construction
@@ -138,6 +141,7 @@ class GnssLog:
         bad_lines: int = 0,
         skipped: Mapping[str, int] | None = None,
         time_base: str = "unix",
+        notes: tuple[str, ...] = (),
         **columns: ArrayLike | None,
     ) -> GnssLog:
         """Build a log from the columns that are known; the others are filled.
@@ -165,6 +169,7 @@ class GnssLog:
             bad_lines=bad_lines,
             skipped=dict(skipped or {}),
             time_base=time_base,
+            notes=notes,
             **kw,
         )
 
@@ -315,6 +320,8 @@ class GnssLog:
             "bad_lines": int(self.bad_lines),
             "skipped": {str(k): int(v) for k, v in sorted(self.skipped.items())},
         }
+        if self.notes:
+            out["notes"] = list(self.notes)
         if self.time_base == "unix" and t.size:
             from datetime import UTC, datetime
 

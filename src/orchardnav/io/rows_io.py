@@ -47,7 +47,7 @@ from orchardnav.io.route_io import (
 from orchardnav.paths.block import BlockRoute, Row
 
 FloatArray = NDArray[np.float64]
-_ID = ("id", "row", "row_id", "name")
+_ID = ("id", "row", "row_id", "name", "strip", "strip_id", "scanline", "line")
 
 
 def _wide_columns(h: list[str]) -> tuple[list[int], bool] | None:
@@ -77,6 +77,10 @@ def _to_geodetic_from_crs(x: FloatArray, y: FloatArray, crs: str) -> tuple[Float
         raise UserError(f"--crs {crs}: not a coordinate reference system ({exc})") from None
     lon, lat = tr.transform(np.asarray(x, float), np.asarray(y, float))
     return np.asarray(lat, float), np.asarray(lon, float)
+
+
+to_geodetic_from_crs = _to_geodetic_from_crs
+"""(lat, lon) [deg] of x/y coordinates in ``crs`` (e.g. ``"EPSG:25832"``), via pyproj."""
 
 
 def read_rows(
