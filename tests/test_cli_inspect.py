@@ -91,7 +91,8 @@ def test_inspect_corrupted_but_readable(tmp_path, gnss_file):
             "no position fix in the log (1 epoch(s))",
         ),
         ("broken.bag", b"#ROSBAG V2.0\n\x00\x01garbage", "not a readable ROS bag"),
-        ("cols.csv", b"time,latitude\n1,2\n", "no time column"),
+        ("cols.csv", b"when,latitude\n1,2\n", "no time column"),
+        ("nolon.csv", b"time,latitude\n1,2\n", "no column 'lon'"),
     ],
 )
 def test_inspect_errors_are_one_line(tmp_path, name, data, fragment):
@@ -105,8 +106,12 @@ def test_inspect_missing_directory_and_bad_format(tmp_path, gnss_file):
     assert_one_line_error(run("inspect", str(tmp_path)), "is a directory")
     path = str(gnss_file("gpsd-trimble-nmea-rtk.log"))
     assert_one_line_error(run("inspect", path, "--format", "gpx"), "unknown log format 'gpx'")
-    # forcing the wrong reader: a text log read as UBX has no position
-    assert_one_line_error(run("inspect", path, "--format", "ubx"), "no position fix")
+    # forcing the wrong reader: CSV finds no columns in NMEA text
+    assert_one_line_error(run("inspect", path, "--format", "csv"), "no time column")
+    # the UBX reader reads the NMEA sentences of a (mixed) stream: the same epochs
+    as_ubx = json.loads(run("inspect", path, "--format", "ubx", "--json").stdout)
+    as_nmea = json.loads(run("inspect", path, "--json").stdout)
+    assert as_ubx["epochs"] == as_nmea["epochs"] and as_ubx["fix_types"] == as_nmea["fix_types"]
 
 
 def test_console_script_exit_code_and_stderr(tmp_path):

@@ -261,7 +261,9 @@ def test_bad_checksum_and_truncated_frame():
 
 def test_nmea_and_pure_garbage():
     log = parse_ubx_bytes(b"$GNGGA,1,2,3*00\r\n" + pvt(ITOW0) + b"\x00\x01\x02")
-    assert len(log) == 1 and log.skipped["garbage"] == 2
+    # the sentence is NMEA (with a wrong checksum: a bad NMEA line), the tail garbage
+    assert len(log) == 1 and log.skipped["garbage"] == 1
+    assert log.skipped["nmea:checksum"] == 1 and log.bad_lines == 2
     empty = parse_ubx_bytes(bytes(np.random.default_rng(1).integers(0, 256, 3000, dtype=np.uint8)))
     assert len(empty) == 0
 
@@ -305,3 +307,50 @@ def test_read_log_ubx_without_position(tmp_path):
         read_log(p)
     with pytest.raises(UserError, match="no such file"):
         read_ubx(tmp_path / "missing.ubx")
+
+
+def _nmea(n: int, step: int) -> list[list[bytes]]:
+    """Per epoch: GGA, RMC and GSV sentences (pynmea2) at the UTC times of stream()."""
+    import pynmea2
+
+    out = []
+    for k in range(n):
+        sec = (k * step) / 1000.0  # ITOW0 is 12:00:00 UTC on 2024-05-01
+        hms = f"1200{sec:05.2f}"
+        gga = pynmea2.GGA("GN", "GGA", (hms, "4846.40087", "N", "00854.72491", "E", "4",
+                                        "24", "0.8", "419.2", "M", "47.5", "M", "1.0", "0000"))
+        rmc = pynmea2.RMC("GN", "RMC", (hms, "A", "4846.40087", "N", "00854.72491", "E",
+                                        "1.94", "30.0", "010524", "", "", "R"))
+        gsv = pynmea2.GSV("GP", "GSV", ("1", "1", "01", "05", "40", "090", "45"))
+        out.append([(str(m) + "\r\n").encode() for m in (gga, rmc, gsv)])
+    return out
+
+
+def test_mixed_ubx_and_nmea_stream_reads_both_without_double_counting(tmp_path):
+    n, step = 10, 100
+    frames = stream(n, step)  # per epoch: NAV-PVT, HPPOSLLH, NAV-DOP, RELPOSNED
+    per = len(frames) // n
+    nmea = _nmea(n, step)
+    mixed = b"".join(
+        b"".join(nmea[k]) + b"".join(frames[k * per : (k + 1) * per]) for k in range(n)
+    )
+    ubx_only = parse_ubx_bytes(b"".join(frames))
+    log = parse_ubx_bytes(mixed)
+    assert log.bad_lines == 0 and "garbage" not in log.skipped
+    assert len(log) == len(ubx_only) == n
+    np.testing.assert_array_equal(log.lat, ubx_only.lat)  # UBX positions, not NMEA's
+    assert log.skipped["nmea_sentences"] == 3 * n
+    assert log.skipped["nmea_epochs_superseded"] == n and "nmea_epochs_used" not in log.skipped
+    p = tmp_path / "ublox.log"
+    p.write_bytes(mixed)  # NMEA first: still detected as a (mixed) UBX stream
+    assert detect_format(p) == "ubx" and len(read_log(p)) == n
+
+
+def test_mixed_stream_without_ubx_positions_gives_the_nmea_epochs():
+    clock = UBXMessage("NAV", "NAV-CLOCK", GET, iTOW=ITOW0).serialize()
+    nmea = _nmea(5, 200)
+    log = parse_ubx_bytes(b"".join(b"".join(s) + clock for s in nmea))
+    assert len(log) == 5 and log.bad_lines == 0
+    assert (log.fix == FixType.RTK_FIXED).all() and log.time_base == "unix"
+    np.testing.assert_allclose(np.diff(log.t), 0.2, atol=1e-6)
+    assert log.lat[0] == pytest.approx(48 + 46.40087 / 60, abs=1e-9)

@@ -10,7 +10,9 @@ Order of decision (:func:`detect_format`):
 4. otherwise the content of the first 64 KiB: whichever comes first of a UBX sync
    (``0xB5 0x62`` followed by a plausible header) and an NMEA sentence start (``$`` +
    five letters + ``,``, or ``$P`` + three letters); without either, printable text
-   whose first non-comment line has a delimiter is ``csv``.
+   whose first non-comment line has a delimiter is ``csv``. A UBX sync anywhere in those
+   bytes makes it ``ubx`` even when NMEA comes first (a mixed u-blox stream: the UBX
+   reader reads both; NMEA text never holds the byte 0xB5).
 
 Missing file, directory, empty file, unknown format, and a log without a single
 position epoch are :class:`~orchardnav.errors.UserError` naming the file.
@@ -61,9 +63,7 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     m_nmea = _NMEA_START.search(head)
     m_ubx = _UBX_START.search(head)
     if m_nmea or m_ubx:
-        if m_nmea and (not m_ubx or m_nmea.start() < m_ubx.start()):
-            return "nmea"
-        return "ubx"
+        return "ubx" if m_ubx else "nmea"
     text = head.decode("utf-8", errors="replace")
     first = next(
         (ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), ""

@@ -42,14 +42,24 @@ checksum fails counts as ``checksum`` (and the scan resumes one byte after its s
 a false sync inside garbage costs nothing), a frame cut by the end of the data as
 ``truncated``; ``bad_lines`` is the number of such bad chunks and frames. Frames that are
 intact but cannot be decoded count as ``undecodable``; other messages as
-``unused:<identity>``. NMEA sentences interleaved in the stream are garbage here
-(read them with :func:`orchardnav.io.nmea.read_nmea`).
+``unused:<identity>``.
+
+Mixed streams (a u-blox port sends NMEA and UBX interleaved by default): NMEA sentences
+between the frames (``$`` + an address + printable text up to the line end) are not
+garbage; they are read with :func:`orchardnav.io.nmea.parse_nmea_bytes` (their counters
+appear as ``nmea:<key>``, ``skipped["nmea_sentences"]`` counts them, a sentence with a
+wrong checksum is a bad line). Positions come from UBX (NAV-PVT/HPPOSLLH) when the UBX
+part has any; then an NMEA epoch is added only when both parts are in UTC and no UBX
+epoch lies within 0.05 s of it (``nmea_epochs_used``), else it is the same epoch told
+twice (``nmea_epochs_superseded``) -- nothing is counted twice. A stream whose UBX part
+has no position (e.g. only NAV-CLOCK or RXM) gives the NMEA epochs.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +70,8 @@ from orchardnav.io.record import GnssLog
 from orchardnav.sensors.fix import FixType
 
 SYNC = b"\xb5\x62"
+_NMEA_SENTENCE = re.compile(rb"\$[A-Z][A-Z0-9]{2,}[,*][\x20-\x7e]*(?:\r?\n|\Z)")
+_SAME_EPOCH_S = 0.05
 _WEEK_MS = 604_800_000
 
 
@@ -85,7 +97,7 @@ class _UEpoch:
     relpos: Any = None
 
 
-def _frames(data: bytes, skipped: Counter[str]):
+def _frames(data: bytes, skipped: Counter[str], nmea: list[bytes] | None = None):
     """Yield the intact UBX frames of ``data``; classify the bytes between them.
 
     A run of bytes between two intact frames (or before the first / after the last) is
@@ -110,8 +122,14 @@ def _frames(data: bytes, skipped: Counter[str]):
         elif data[a : a + 2] == SYNC and b == n:
             skipped["truncated"] += 1
             return
+        chunk = data[a:b]
+        if nmea is not None and b"$" in chunk:
+            nmea.extend(m.group(0) for m in _NMEA_SENTENCE.finditer(chunk))
+            chunk = _NMEA_SENTENCE.sub(b"", chunk)
+            if not chunk:
+                return
         skipped["garbage"] += 1
-        skipped["garbage_bytes"] += b - a
+        skipped["garbage_bytes"] += len(chunk)
 
     last_end = 0
     i = 0
@@ -147,7 +165,8 @@ def parse_ubx_bytes(
     epochs: dict[int, _UEpoch] = {}
     week = 0
     last_itow: int | None = None
-    for frame in _frames(bytes(data), skipped):
+    nmea: list[bytes] = []
+    for frame in _frames(bytes(data), skipped, nmea):
         try:
             msg = UBXReader.parse(frame)
             ident = msg.identity
@@ -263,7 +282,7 @@ def parse_ubx_bytes(
     speed = col("speed")
     has_speed = bool(np.any(np.isfinite(speed)))
     bad = sum(skipped[k] for k in ("garbage", "checksum", "truncated"))
-    return GnssLog(
+    log = GnssLog(
         t=t,
         lat=col("lat"),
         lon=col("lon"),
@@ -280,6 +299,60 @@ def parse_ubx_bytes(
         time_base=time_base,
         speed=speed if has_speed else None,
         course=azimuth_deg_to_yaw(col("course")) if has_speed else None,
+    )
+    if not nmea:
+        return log
+    from orchardnav.io.nmea import parse_nmea_bytes
+
+    nm = parse_nmea_bytes(b"".join(nmea), source=source, heading_offset=heading_offset)
+    return _merge(log, nm, len(nmea))
+
+
+def _merge(ubx: GnssLog, nm: GnssLog, n_sentences: int) -> GnssLog:
+    """One log of a mixed stream: UBX positions first, NMEA epochs that UBX lacks."""
+    import numpy as np
+
+    from orchardnav.io.record import ARRAY_FIELDS
+
+    skipped = Counter(ubx.skipped)
+    skipped["nmea_sentences"] = n_sentences
+    skipped.update({f"nmea:{k}": v for k, v in nm.skipped.items()})
+    u_pos = np.isfinite(ubx.lat) & np.isfinite(ubx.lon)
+    if not u_pos.any():
+        keep_u = np.zeros(len(ubx), dtype=bool)
+        keep_n = np.ones(len(nm), dtype=bool)
+    elif ubx.time_base == nm.time_base == "unix" and len(nm):
+        keep_u = np.ones(len(ubx), dtype=bool)
+        ut = np.sort(ubx.t[u_pos])
+        j = np.searchsorted(ut, nm.t)
+        lo, hi = ut[np.clip(j - 1, 0, ut.size - 1)], ut[np.clip(j, 0, ut.size - 1)]
+        keep_n = np.minimum(np.abs(nm.t - lo), np.abs(nm.t - hi)) > _SAME_EPOCH_S
+    else:
+        keep_u = np.ones(len(ubx), dtype=bool)
+        keep_n = np.zeros(len(nm), dtype=bool)
+    skipped["nmea_epochs_used"] = int(keep_n.sum())
+    skipped["nmea_epochs_superseded"] = int((~keep_n).sum())
+    if not keep_u.any():
+        skipped["ubx_epochs_without_position"] = len(ubx)
+    cols: dict[str, Any] = {}
+    for name in ARRAY_FIELDS:
+        a, b = getattr(ubx, name), getattr(nm, name)
+        if a is None and b is None:
+            continue
+        a = np.full(len(ubx), np.nan) if a is None else a
+        b = np.full(len(nm), np.nan) if b is None else b
+        cols[name] = np.concatenate([a[keep_u], b[keep_n]])
+    order = np.argsort(cols["t"], kind="stable")
+    cols = {k: v[order] for k, v in cols.items()}
+    t = cols.pop("t")
+    base = ubx.time_base if keep_u.any() else nm.time_base
+    return GnssLog.from_columns(
+        t,
+        source=ubx.source,
+        bad_lines=ubx.bad_lines + nm.bad_lines,
+        skipped={k: v for k, v in skipped.items() if v},
+        time_base=base,
+        **cols,
     )
 
 
