@@ -18,6 +18,9 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # plain help texts: rich markup would eat the units ("[m]", "[deg]") and typer's rich
+    # panels show boolean flags as "--json <bool>"
+    rich_markup_mode=None,
 )
 
 

@@ -14,6 +14,7 @@ from orchardnav.errors import UserError
 bench_app = typer.Typer(
     help="The paper's experiments, stress scenarios and the ablation (docs/benchmark.md).",
     no_args_is_help=True,
+    rich_markup_mode=None,  # plain help: "[m]" and "[deg]" stay, flags show as flags
 )
 
 Scale = Annotated[

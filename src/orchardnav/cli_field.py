@@ -87,7 +87,9 @@ def _print_table(s: dict[str, Any]) -> None:
 
 # ------------------------------------------------------------------------------ route
 route_app = typer.Typer(
-    help="Generate or fit reference routes (CSV, GeoJSON, PNG preview).", no_args_is_help=True
+    help="Generate or fit reference routes (CSV, GeoJSON, PNG preview).",
+    no_args_is_help=True,
+    rich_markup_mode=None,  # plain help: "[m]" and "[deg]" stay, flags show as flags
 )
 
 _OUT_HELP = "Output prefix: writes PREFIX.csv, PREFIX.geojson (with a datum) and PREFIX.png."

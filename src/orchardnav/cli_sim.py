@@ -12,7 +12,9 @@ import typer
 
 from orchardnav.errors import UserError
 
-scenario_app = typer.Typer(help="Inspect built-in scenarios.", no_args_is_help=True)
+scenario_app = typer.Typer(
+    help="Inspect built-in scenarios.", no_args_is_help=True, rich_markup_mode=None
+)
 
 
 class _Progress:
@@ -50,53 +52,58 @@ class _Progress:
             self.bar.stop()
 
 
-def _fmt(v: float, nd: int = 4) -> str:
-    return "nan" if v != v else f"{v:.{nd}f}"
+def _mm(v: float | None, nd: int = 1) -> str:
+    """Metres [m] as millimetres, ``nd`` decimals ("-" for None/NaN)."""
+    return "-" if v is None or v != v else f"{1000.0 * v:.{nd}f}"
+
+
+def _table(title: str) -> Any:
+    """A compact rich table that fits 80 columns: no vertical rules, one space between
+    columns; cells fold rather than being cut (never an ellipsis in a number)."""
+    from rich import box
+    from rich.markup import escape
+    from rich.table import Table
+
+    return Table(
+        title=escape(title),
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+        padding=(0, 1),
+        collapse_padding=True,
+        header_style="bold",
+    )
 
 
 def print_tables(summary: dict[str, Any]) -> None:
-    """The paper's Table 1 per method, the aggregate and the RMSE reduction."""
+    """The paper's Table 1 per method (|e_y| in mm, |e_theta| in mrad, as the paper
+    prints them), the aggregate and the RMSE reduction. Fits 80 columns."""
     from rich.console import Console
-    from rich.table import Table
+    from rich.markup import escape
 
     con = Console()
     con.print(
-        f"[bold]{summary['scenario']}[/bold]: {summary['description']}  "
+        f"[bold]{escape(summary['scenario'])}[/bold]: {escape(summary['description'])}  "
         f"(path {summary['path']['length_m']:.1f} m, {summary['trials']} trials, "
         f"seeds {summary['seeds'][0]}..{summary['seeds'][-1]})"
     )
     for name, m in summary["methods"].items():
-        t = Table(
-            title=f"{name}: |e_y| [m] against the true pose; |e_theta| [rad]", title_justify="left"
-        )
-        for c in (
-            "trial",
-            "seed",
-            "max",
-            "min",
-            "mean",
-            "std",
-            "RMSE",
-            "|e_θ| mean",
-            "|e_θ| max",
-            "RMSE (GNSS)",
-            "rejected",
-        ):
-            t.add_column(c, justify="right")
-        for i, tr in enumerate(m["trials"]):
+        t = _table(f"{name}: |e_y| [mm] against the true pose, |e_θ| [mrad]")
+        for c in ("seed", "max", "min", "mean", "std", "RMSE", "θ mean", "θ max", "GNSS", "rej"):
+            t.add_column(c, justify="right", no_wrap=False, overflow="fold")
+        for tr in m["trials"]:
             la, he = tr["lateral"], tr["heading"]
             rej = tr["rejected"]["position"] + tr["rejected"]["heading"]
             t.add_row(
-                str(i + 1),
                 str(tr["seed"]),
-                _fmt(la["max"]),
-                _fmt(la["min"], 6),
-                _fmt(la["mean"]),
-                _fmt(la["std"]),
-                _fmt(la["rmse"]),
-                _fmt(he["mean"]),
-                _fmt(he["max"]),
-                _fmt(tr["lateral_measured"]["rmse"]),
+                _mm(la["max"]),
+                _mm(la["min"], 3),
+                _mm(la["mean"]),
+                _mm(la["std"]),
+                _mm(la["rmse"]),
+                _mm(he["mean"], 2),
+                _mm(he["max"], 1),
+                _mm(tr["lateral_measured"]["rmse"]),
                 str(rej),
             )
         a = m["aggregate"]["lateral"]
@@ -105,23 +112,27 @@ def print_tables(summary: dict[str, Any]) -> None:
         t.add_section()
         t.add_row(
             "all",
-            "",
-            _fmt(a["max_mean"]),
-            _fmt(a["min_mean"], 6),
-            _fmt(a["mean"]),
-            _fmt(a["std"]),
-            _fmt(a["rmse"]),
-            _fmt(h["mean"]),
-            _fmt(h["max_mean"]),
-            _fmt(m["aggregate"]["lateral_measured"]["rmse"]),
+            _mm(a["max_mean"]),
+            _mm(a["min_mean"], 3),
+            _mm(a["mean"]),
+            _mm(a["std"]),
+            _mm(a["rmse"]),
+            _mm(h["mean"], 2),
+            _mm(h["max_mean"], 1),
+            _mm(m["aggregate"]["lateral_measured"]["rmse"]),
             str(m["rejected_measurements"]),
+            style="bold",
         )
         con.print(t)
         con.print(
-            f"  mean |e_y| {_fmt(a['mean'])} m (sd of trial means {_fmt(a['std'])}, 95 % CI "
-            f"{_fmt(ci[0])}-{_fmt(ci[1])}); RMSE per trial {_fmt(a['rmse_range'][0])}-"
-            f"{_fmt(a['rmse_range'][1])}, mean {_fmt(a['rmse'])}; mean max {_fmt(a['max_mean'])}; "
-            f"mean |e_θ| {_fmt(h['mean'])} rad (sd {_fmt(h['std'])})"
+            f"  mean |e_y| {_mm(a['mean'], 2)} mm (sd of trial means {_mm(a['std'], 2)}, "
+            f"95 % CI {_mm(ci[0], 2)} to {_mm(ci[1], 2)}); RMSE per trial "
+            f"{_mm(a['rmse_range'][0], 2)}-{_mm(a['rmse_range'][1], 2)}, mean "
+            f"{_mm(a['rmse'], 2)}; mean max {_mm(a['max_mean'], 2)} mm; mean |e_θ| "
+            f"{_mm(h['mean'], 2)} mrad (sd {_mm(h['std'], 2)}). 'all': means over the "
+            "trials (std: sd of the trial means); GNSS: RMSE of the measured positions; rej: "
+            "rejected measurements",
+            highlight=False,
         )
     comp = summary.get("comparison", {})
     ref = comp.get("reference")
@@ -130,8 +141,8 @@ def print_tables(summary: dict[str, Any]) -> None:
             continue
         ci = c["per_trial_ci95_pct"]
         con.print(
-            f"[bold]{name} vs {ref}[/bold]: lateral RMSE reduction {c['pct']:.1f} % "
-            f"(per-trial mean {c['per_trial_mean_pct']:.1f} %, "
+            f"[bold]{escape(name)} vs {escape(str(ref))}[/bold]: lateral RMSE reduction "
+            f"{c['pct']:.1f} % (per-trial mean {c['per_trial_mean_pct']:.1f} %, "
             f"95 % CI {ci[0]:.1f} to {ci[1]:.1f} %; "
             f"better in {c['wins']}/{c['trials']} trials)"
         )

@@ -281,7 +281,9 @@ def read_csv(
 
     n = len(data["t"])
     arrays = {k: np.asarray(v, dtype=float) for k, v in data.items()}
-    if crs is not None:
+    if crs is not None and geo:
+        notes.append(f"--crs {crs} not used: the log has lat/lon")
+    elif crs is not None:
         if not ("x" in arrays and "y" in arrays):
             raise UserError(f"{path}: --crs {crs} needs x,y (easting, northing) columns")
         from orchardnav.io.rows_io import to_geodetic_from_crs

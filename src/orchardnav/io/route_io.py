@@ -658,7 +658,10 @@ def _read_route_csv(
 
 
 def read_route(
-    path: str | os.PathLike[str], datum: Datum | None = None, ds: float | None = None
+    path: str | os.PathLike[str],
+    datum: Datum | None = None,
+    ds: float | None = None,
+    crs: str | None = None,
 ) -> tuple[Path, Datum | None]:
     """A reference path from a route CSV, a waypoint CSV or a GeoJSON file.
 
@@ -672,7 +675,9 @@ def read_route(
     * waypoints: cubic B-spline (:meth:`Path.from_waypoints`, ``ds`` default 0.05 m).
       Geodetic waypoints go to ENU about ``datum`` or else their first point (h0 = 0,
       or the mean GeoJSON height). Local x/y waypoints get ``datum`` as their frame.
-      Consecutive waypoints closer than 1 mm are an error.
+      Consecutive waypoints closer than 1 mm are an error. With ``crs`` (e.g.
+      ``"EPSG:25832"``), x/y waypoints are coordinates of that projected CRS, converted
+      to lat/lon through pyproj (the ``crs`` extra) and treated as geodetic waypoints.
     """
     fp = FsPath(path)
     text = _read_text(fp, "route CSV, waypoint CSV or GeoJSON file")
@@ -681,6 +686,11 @@ def read_route(
         if _is_route_csv(header):
             return _read_route_csv(text, fp, datum, ds)
     wp = read_waypoints(fp)
+    if crs is not None and wp.xy is not None:
+        from orchardnav.io.rows_io import to_geodetic_from_crs
+
+        lat, lon = to_geodetic_from_crs(wp.xy[:, 0], wp.xy[:, 1], crs)
+        wp = Waypoints(wp.source, latlon=np.column_stack([lat, lon]))
     xy, datum = _waypoints_enu(wp, fp, datum)
     step = 0.05 if ds is None else ds
     if wp.dense:
