@@ -21,14 +21,18 @@ from typing import Annotated, Any
 
 import typer
 
+from orchardnav import cli_logopts as _lo
 
-def inspect_log(path: Path, fmt: str | None = None) -> dict[str, Any]:
-    """Summary dict of a log (:meth:`GnssLog.summary` plus ``format``; bags add ``encoders``)."""
+
+def inspect_log(path: Path, fmt: str | None = None, opts: Any = None) -> dict[str, Any]:
+    """Summary dict of a log (:meth:`GnssLog.summary` plus ``format``; bags add ``encoders``).
+    ``opts``: a :class:`orchardnav.cli_logopts.LogOptions` (CSV columns, time window)."""
+    from orchardnav.cli_logopts import LogOptions, read_track
     from orchardnav.errors import UserError
-    from orchardnav.io.detect import detect_format, read_log
+    from orchardnav.io.detect import detect_format
 
     found = fmt.lower() if fmt else detect_format(path)
-    log = read_log(path, fmt=found)
+    log = read_track(path, found, opts or LogOptions(), quiet=True)
     summary = {"format": found, **log.summary()}
     if found == "rosbag":
         from orchardnav.io.rosbag import read_bag
@@ -79,6 +83,8 @@ def _print_table(s: dict[str, Any]) -> None:
             f"{enc['samples']} ({enc['left_joint']}, {enc['right_joint']})",
         )
     Console().print(table)
+    for note in s.get("notes", []):
+        typer.echo(f"note: {note}")
 
 
 # ------------------------------------------------------------------------------ route
@@ -396,14 +402,31 @@ def evaluate_files(
     fmt: str | None = None,
     lever_forward: float = 0.0,
     lever_left: float = 0.0,
+    opts: Any = None,
+    strip_width: float | None = None,
+    strip_angle: float = 20.0,
+    quiet: bool = False,
 ) -> tuple[dict[str, Any], Any, Any]:
-    """(result dict, reference Path, DriveErrors) of a track file against a reference file."""
+    """(result dict, reference, DriveErrors) of a track file against a reference file.
+
+    The reference is a route (a Path) or, for a coverage plan (strip table, GeoJSON
+    lines), a :class:`~orchardnav.io.plan_io.StripPlan` evaluated per strip
+    (``res["reference_kind"] == "coverage plan"``). ``opts``: the log options
+    (:class:`orchardnav.cli_logopts.LogOptions`)."""
+    from orchardnav.cli_logopts import LogOptions, evaluate_plan_files, read_track
     from orchardnav.evaluation.drive import drive_errors, summarize_drive
-    from orchardnav.io.detect import read_log
+    from orchardnav.io.plan_io import is_plan_file
     from orchardnav.io.route_io import check_datum, read_route
 
-    path, datum = read_route(reference, check_datum(datum_lat, datum_lon))
-    log = read_log(track, fmt=fmt.lower() if fmt else None)
+    opts = opts or LogOptions()
+    given = check_datum(datum_lat, datum_lon)
+    if is_plan_file(reference):
+        return evaluate_plan_files(
+            reference, track, trim, given, fmt, lever_forward, lever_left, opts,
+            strip_width, strip_angle, quiet,
+        )  # fmt: skip
+    path, datum = read_route(reference, given, crs=opts.crs)
+    log = read_track(track, fmt, opts, quiet)
     err = drive_errors(path, log, datum, trim, lever_forward, lever_left)
     res = summarize_drive(path, err)
     res.update(
@@ -412,6 +435,8 @@ def evaluate_files(
         datum=None if datum is None else {"lat": datum[0], "lon": datum[1], "h": datum[2]},
         trim_m=float(trim),
         lever_arm={"forward": float(lever_forward), "left": float(lever_left)},
+        reference_kind="route",
+        notes=list(log.notes),
     )
     if res["epochs_used"] == 0:
         ex = res["excluded"]
@@ -463,10 +488,15 @@ def replay_files(
     fmt: str | None = None,
     method: str | None = None,
     vehicle: Path | None = None,
+    opts: Any = None,
 ) -> dict[str, Any]:
     """Replay a log file; writes DIR/estimate.csv, DIR/replay.mcap, DIR/summary.json.
     ``vehicle``: a vehicle.toml whose parameters, lever arm and heading offset the
-    navigator uses (for a navigation record: instead of the recorded ones)."""
+    navigator uses (for a navigation record: instead of the recorded ones). ``opts``:
+    the log options (:class:`orchardnav.cli_logopts.LogOptions`)."""
+    from orchardnav.cli_logopts import LogOptions, read_track
+
+    opts = opts or LogOptions()
     vf = None
     if vehicle is not None:
         from orchardnav.vehicle.file import load_vehicle_file
@@ -474,7 +504,7 @@ def replay_files(
         vf = load_vehicle_file(vehicle)
     from orchardnav.evaluation.replay import replay_log
     from orchardnav.io.bagwriter import write_replay_bag
-    from orchardnav.io.detect import detect_format, read_log
+    from orchardnav.io.detect import detect_format
     from orchardnav.io.route_io import check_datum, read_route
 
     datum = check_datum(datum_lat, datum_lon)
@@ -486,8 +516,8 @@ def replay_files(
     method = method or "proposed"
     path = None
     if reference is not None:
-        path, datum = read_route(reference, datum)
-    log = read_log(log_path, fmt=fmt.lower() if fmt else None)
+        path, datum = read_route(reference, datum, crs=opts.crs)
+    log = read_track(log_path, fmt, opts)
     if path is not None and datum is None and log.has_geodetic:
         raise _user_error(
             f"{reference}: the reference is in local x,y and the log in lat/lon; give "
@@ -502,6 +532,7 @@ def replay_files(
     files.append(write_replay_bag(res, out / "replay.mcap", reference=path, overwrite=True))
     summary = res.summary()
     summary.update(
+        notes=list(log.notes),
         encoders=enc_label,
         reference=str(reference) if reference is not None else None,
         method=method if enc is not None else f"{method}/gnss-only",
@@ -627,9 +658,17 @@ def inspect_cmd(
         str | None,
         typer.Option("--format", help="nmea, ubx, rosbag or csv (default: detected)."),
     ] = None,
+    columns: _lo.Columns = None,
+    fix_codes: _lo.FixCodes = None,
+    heading_unit: _lo.HeadingUnit = None,
+    time_base: _lo.TimeBase = None,
+    start: _lo.From = None,
+    until: _lo.Until = None,
+    crs: _lo.Crs = None,
 ) -> None:
     """Show what is in a log: epochs, time span, rate, fix types, headings, bad lines."""
-    summary = inspect_log(log, fmt)
+    opts = _lo.LogOptions(columns, fix_codes, heading_unit, time_base, start, until, crs)
+    summary = inspect_log(log, fmt, opts)
     if as_json:
         typer.echo(json.dumps(summary, indent=2, allow_nan=False))
     else:
@@ -641,7 +680,9 @@ def evaluate_cmd(
         Path,
         typer.Option(
             "--reference",
-            help="Reference: route CSV (orchardnav route), waypoint CSV or GeoJSON.",
+            help="Reference: route CSV (orchardnav route), waypoint CSV, GeoJSON line, or a "
+            "coverage plan (strip table CSV with start/end per strip, or GeoJSON "
+            "MultiLineString / lines): then Table 1 per strip.",
             show_default=False,
         ),
     ],
@@ -652,7 +693,8 @@ def evaluate_cmd(
         ),
     ],
     trim: Annotated[
-        float, typer.Option("--trim", help="Drop M metres at each end of every segment.")
+        float,
+        typer.Option("--trim", help="Drop M metres [m] at each end of every segment or strip."),
     ] = 0.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
     out: Annotated[
@@ -688,6 +730,15 @@ def evaluate_cmd(
             show_default=False,
         ),
     ] = None,
+    strip_width: _lo.StripWidth = None,
+    strip_angle: _lo.StripAngle = 20.0,
+    columns: _lo.Columns = None,
+    fix_codes: _lo.FixCodes = None,
+    heading_unit: _lo.HeadingUnit = None,
+    time_base: _lo.TimeBase = None,
+    start: _lo.From = None,
+    until: _lo.Until = None,
+    crs: _lo.Crs = None,
 ) -> None:
     """Lateral and heading errors of a recorded drive against a reference (Table 1)."""
     lf, ll = lever_forward, lever_left
@@ -698,15 +749,22 @@ def evaluate_cmd(
             raise _user_error("--vehicle and --lever-forward/--lever-left: give one")
         vf = load_vehicle_file(vehicle)
         lf, ll = vf.lever_forward, vf.lever_left
-    res, path, err = evaluate_files(reference, track, trim, datum_lat, datum_lon, fmt, lf, ll)
+    opts = _lo.LogOptions(columns, fix_codes, heading_unit, time_base, start, until, crs)
+    res, path, err = evaluate_files(
+        reference, track, trim, datum_lat, datum_lon, fmt, lf, ll, opts,
+        strip_width, strip_angle, quiet=as_json,
+    )  # fmt: skip
+    plan = res["reference_kind"] == "coverage plan"
     if out is not None:
         from orchardnav.evaluation.drive import plot_drive
+        from orchardnav.evaluation.strips import plot_strips
 
         if out.exists() and not out.is_dir():
             raise _user_error(f"--out {out}: exists and is not a directory")
         out.mkdir(parents=True, exist_ok=True)
         files = [out / "evaluation.json", err.to_csv(out / "errors.csv")]
-        files += plot_drive(path, err, out, title=f"{track.name} vs {reference.name}")
+        title = f"{track.name} vs {reference.name}"
+        files += (plot_strips if plan else plot_drive)(path, err, out, title=title)
         res["files"] = [str(f) for f in files]
         _write_json(res, out / "evaluation.json")
     med = res["lateral"]["mean"]
@@ -718,7 +776,7 @@ def evaluate_cmd(
     if as_json:
         typer.echo(json.dumps(res, indent=2, allow_nan=False))
     else:
-        _print_evaluation(res)
+        (_lo.print_strip_evaluation if plan else _print_evaluation)(res)
         if out is not None:
             typer.echo("wrote " + ", ".join(res["files"]))
 
@@ -774,12 +832,20 @@ def replay_cmd(
             show_default=False,
         ),
     ] = None,
+    columns: _lo.Columns = None,
+    fix_codes: _lo.FixCodes = None,
+    heading_unit: _lo.HeadingUnit = None,
+    time_base: _lo.TimeBase = None,
+    start: _lo.From = None,
+    until: _lo.Until = None,
+    crs: _lo.Crs = None,
 ) -> None:
     """Run the on-vehicle pipeline over a log or a navigation record (run --bag): the
     estimate, commands where a path is known, estimate.csv and a ROS 2 bag (MCAP)."""
     target = out if out is not None else Path.cwd() / f"{log.stem or 'log'}_replay"
+    opts = _lo.LogOptions(columns, fix_codes, heading_unit, time_base, start, until, crs)
     summary = replay_files(
-        log, target, encoders, reference, datum_lat, datum_lon, fmt, method, vehicle
+        log, target, encoders, reference, datum_lat, datum_lon, fmt, method, vehicle, opts
     )
     if as_json:
         typer.echo(json.dumps(summary, indent=2, allow_nan=False))
