@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import sys
-from datetime import UTC, datetime, timedelta, timezone
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 import numpy as np
