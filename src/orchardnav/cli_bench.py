@@ -89,10 +89,16 @@ def _finish(bench: dict, exps: list, out: FsPath, json_out: bool, report: bool) 
     if json_out:
         typer.echo(to_json(bench))
     else:
-        typer.echo(benchmark_markdown(bench))
+        from orchardnav.report.console import print_benchmark
+
+        print_benchmark(bench)
+        if not report:
+            (out / "benchmark.md").write_text(benchmark_markdown(bench), encoding="utf-8")
+        typer.echo(f"every column, the consistency table and how to rerun: {out}/benchmark.md")
         typer.echo(
             f"wrote {out}/benchmark.json"
-            + (", benchmark.html, benchmark.md" if report else "")
+            + (", benchmark.html" if report else "")
+            + ", benchmark.md"
             + f"  ({bench['wall_time_s']:.1f} s)"
         )
 

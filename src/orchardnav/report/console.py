@@ -1,0 +1,125 @@
+"""Benchmark tables for an 80-column terminal: errors in mm and mrad as in the paper's
+Table 1 (unit in each title), fewer columns than the Markdown report (benchmark.md keeps
+every column, benchmark.json the SI values). Numbers are never cut: cells fold."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from orchardnav.report.markdown import _verdict
+
+
+def _mm(v: Any, nd: int = 1) -> str:
+    return "–" if v is None or v != v else f"{1000.0 * float(v):.{nd}f}"
+
+
+def _pct(v: Any) -> str:
+    return "–" if v is None or v != v else f"{float(v):.1f}%"
+
+
+def _table(title: str, columns: list[str]) -> Any:
+    from orchardnav.cli_sim import _table as table
+
+    t = table(title)
+    for i, c in enumerate(columns):
+        t.add_column(c, justify="left" if i < 2 else "right", overflow="fold")
+    return t
+
+
+def _paper(bench: dict[str, Any]) -> list[Any]:
+    t = _table(
+        "The paper's experiments: |e_y| [mm] against the true pose, |e_θ| [mrad]; GNSS: "
+        "RMSE against the GNSS-measured pose; red.: RMSE reduction vs the baseline",
+        ["exp.", "method", "n", "mean", "sd", "RMSE", "max", "θ mean", "GNSS", "red."],
+    )
+    last = None
+    for r in bench["table"]:
+        if last is not None and r["experiment"] != last:
+            t.add_section()
+        last = r["experiment"]
+        paper = r["source"] == "paper"
+        t.add_row(
+            r["experiment"], "PAPER" if paper else r["method"], str(r["trials"]),
+            _mm(r["lateral_mean"]), _mm(r["lateral_std"]), _mm(r["rmse_mean"]),
+            _mm(r["max_mean"]), _mm(r["heading_mean"]), _mm(r.get("rmse_measured_mean")),
+            _pct(r["reduction_pct"]), style="bold" if paper else None,
+        )  # fmt: skip
+    v = _table(
+        "Proposed method against the paper (|e_y| [mm], |e_θ| [mrad])",
+        ["exp.", "quantity", "paper", "orchardnav", "verdict"],
+    )
+    for name, s in bench["experiments"].items():
+        p = s.get("paper", {})
+        if "proposed" not in s["methods"]:
+            continue
+        la = s["methods"]["proposed"]["aggregate"]["lateral"]
+        he = s["methods"]["proposed"]["aggregate"]["heading"]
+        for key, ours, theirs in (
+            ("mean |e_y|", la["mean"], p.get("lateral", {}).get("mean")),
+            ("RMSE", la["rmse"], p.get("lateral", {}).get("rmse")),
+            ("mean max |e_y|", la["max_mean"], p.get("lateral", {}).get("max_mean")),
+            ("mean |e_θ|", he["mean"], p.get("heading", {}).get("mean")),
+        ):
+            if theirs is not None:
+                v.add_row(name, key, _mm(theirs), _mm(ours), _verdict(ours, theirs))
+        if "bound" in p.get("heading", {}):
+            b = p["heading"]["bound"]
+            v.add_row(name, "max |e_θ| (trial mean)", f"≤ {_mm(b)}", _mm(he["max_mean"]),
+                      "meets" if he["max_mean"] <= b else "misses")  # fmt: skip
+        red = s.get("comparison", {}).get("lateral_rmse_reduction_pct")
+        if p.get("lateral_rmse_reduction_pct") is not None and red is not None:
+            theirs = p["lateral_rmse_reduction_pct"]
+            v.add_row(name, "RMSE reduction", _pct(theirs), _pct(red),
+                      _verdict(red, theirs, higher_better=True))  # fmt: skip
+    return [t, v]
+
+
+def _stress(bench: dict[str, Any]) -> list[Any]:
+    t = _table(
+        "Stress scenarios: lateral RMSE and max [mm]; within: max |e_y| ≤ 0.5 m; success: "
+        "within and at the route's end; red.: RMSE reduction vs the baseline",
+        ["scenario", "method", "RMSE", "moving", "max", "worst", "within", "success", "red."],
+    )
+    for r in bench["table"]:
+        t.add_row(
+            r["scenario"], r["method"], _mm(r["rmse_mean"]), _mm(r.get("rmse_moving")),
+            _mm(r["max_mean"]), _mm(r["max_max"]), f"{100 * r['clearance_share']:.0f}%",
+            f"{100 * r.get('success_share', float('nan')):.0f}%",
+            _pct(r["reduction_vs_baseline_pct"]),
+        )  # fmt: skip
+    return [t]
+
+
+def _ablation(bench: dict[str, Any]) -> list[Any]:
+    t = _table(
+        "Ablation: lateral RMSE, mean max and Δ RMSE = variant − proposed [mm] (paired, "
+        "95 % CI); p: paired t / Wilcoxon",
+        ["variant", "RMSE", "max", "Δ RMSE", "95 % CI", "Δ", "p (t/W)", "worse"],
+    )
+    for r in bench["table"]:
+        if r["method"] == "proposed":
+            t.add_row(r["method"], _mm(r["rmse_mean"]), _mm(r["max_mean"]), *["–"] * 5)
+            continue
+        ci = r.get("delta_rmse_ci95") or [None, None]
+        p_t, p_w = r.get("p_value"), r.get("wilcoxon_p")
+        t.add_row(
+            r["method"], _mm(r["rmse_mean"]), _mm(r["max_mean"]), _mm(r["delta_rmse"], 2),
+            f"{_mm(ci[0], 2)}..{_mm(ci[1], 2)}", _pct(r["delta_pct"]),
+            f"{'–' if p_t is None else f'{p_t:.3f}'}/{'–' if p_w is None else f'{p_w:.3f}'}",
+            f"{r['worse_in']}/{r['trials']}",
+        )  # fmt: skip
+    return [t]
+
+
+def print_benchmark(bench: dict[str, Any]) -> None:
+    """Print the compact benchmark tables of a paper, stress or ablation benchmark."""
+    from rich.console import Console
+
+    con = Console()
+    kind = bench["benchmark"]
+    tables = {"paper": _paper, "stress": _stress, "ablation": _ablation}[kind](bench)
+    for t in tables:
+        con.print(t)
+
+
+__all__ = ["print_benchmark"]
