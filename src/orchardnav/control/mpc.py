@@ -101,7 +101,12 @@ def mpc_stats(reset: bool = False) -> dict[str, float]:
 
 
 def _osqp_setup(P: Any, q: Array, A: Any, l: Array, u: Array, g: MpcGains) -> Any:
-    import osqp
+    try:
+        import osqp
+    except ImportError:  # a core dependency; only a broken install lacks it
+        from orchardnav.errors import UserError
+
+        raise UserError("the mpc method needs osqp: pip install osqp") from None
 
     base = dict(
         verbose=False,

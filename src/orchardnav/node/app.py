@@ -197,7 +197,8 @@ class Node:
                         import serial  # noqa: F401
                     except ImportError:
                         raise UserError(
-                            f"--gnss {cfg.gnss.url}: needs pyserial (orchardnav[serial])"
+                            f"--gnss {cfg.gnss.url}: needs pyserial "
+                            "(pip install 'orchardnav[serial]')"
                         ) from None
                 from orchardnav.node.transports.nmea_stream import StreamSource
 

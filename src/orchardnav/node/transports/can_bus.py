@@ -19,7 +19,7 @@ from orchardnav.node.transports.base import Clock, Emit, ReaderThread
 
 def open_bus(spec: str) -> Any:
     """``INTERFACE:CHANNEL`` -> a python-can bus."""
-    import can
+    can = _extra("can", f"--can {spec}")
 
     iface, _, channel = spec.partition(":")
     if not iface or not channel:
@@ -30,8 +30,20 @@ def open_bus(spec: str) -> Any:
         raise UserError(f"--can {spec}: {exc}") from exc
 
 
+def _extra(module: str, what: str) -> Any:
+    """Import python-can or cantools, or one line naming the extra that installs them."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise UserError(
+            f"{what}: needs python-can and cantools (pip install 'orchardnav[can]')"
+        ) from None
+
+
 def load_dbc(path: str) -> Any:
-    import cantools
+    cantools = _extra("cantools", f"--dbc {path}")
 
     try:
         return cantools.database.load_file(path)
