@@ -252,3 +252,33 @@ def test_bad_plans_are_one_line(tmp_path):
     q.write_text("strip,x1,y1,x2,y2\n1,0,0,10,0\n1,0,3,10,3\n")
     with pytest.raises(UserError, match="strip id '1' appears more than once"):
         read_plan(q)
+
+
+# ---------------------------------------------------------------------- tables and help
+def test_run_tables_fit_80_columns_in_mm(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "COLUMNS": "80"}
+    r = subprocess.run(
+        [sys.executable, "-m", "orchardnav", "run", "straight", "--trials", "2", "--no-plots",
+         "--out", str(tmp_path / "o")],
+        capture_output=True, text=True, env=env, timeout=600,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    table = [ln for ln in r.stdout.splitlines() if not ln.startswith("wrote ")]  # long paths
+    assert "…" not in r.stdout and max(len(ln) for ln in table) <= 80
+    assert "|e_y| [mm]" in r.stdout and "[mrad]" in r.stdout
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    rmse = summary["methods"]["proposed"]["trials"][0]["lateral"]["rmse"]  # SI in the JSON
+    row = next(ln for ln in r.stdout.splitlines() if ln.split()[:1] == ["0"])
+    assert row.split()[5] == f"{1000 * rmse:.1f}"
+
+
+def test_help_keeps_units_and_shows_flags_as_flags():
+    r = runner.invoke(app, ["evaluate", "--help"], env={"COLUMNS": "80"})
+    assert r.exit_code == 0
+    assert "[deg]" in r.output and "[m]" in r.output
+    assert "<bool>" not in r.output and "--json " in r.output
+    assert "--heading-unit" in r.output and "azimuth_deg" in r.output
