@@ -429,7 +429,9 @@ def _commands() -> set[str]:
         timeout=60,
         env={**os.environ, "COLUMNS": "120"},
     )
-    return set(re.findall(r"^│ (\w[\w-]*) ", r.stdout, flags=re.M))
+    # the plain help (rich_markup_mode=None) lists "  name  description" under "Commands:"
+    listing = r.stdout.partition("Commands:")[2]
+    return set(re.findall(r"^  (\w[\w-]*)\s", listing, flags=re.M))
 
 
 @pytest.fixture(scope="session")

@@ -70,7 +70,7 @@ def test_table_per_strip_fits_80_columns_and_says_which_column(field):
     row = next(ln for ln in lines if ln.startswith(" 103 "))
     assert row.split()[7] == "49.8"  # signed mean [mm] of strip 103 (offset 50 mm)
     assert "[mm]" in r.stdout and "[mrad]" in r.stdout
-    assert "columns used: t=time" in r.stderr
+    assert "note: columns used: t=time" in r.stdout and r.stderr == ""
 
 
 def test_heading_column_of_another_layout_is_not_guessed(field):
@@ -171,7 +171,8 @@ def test_own_layout_heading_in_radians_is_kept(tmp_path):
     q = tmp_path / "other.csv"
     q.write_text("t,lat,lon,fix,heading,engine_rpm\n0,48,8,4,1.25,900\n")
     other = read_csv(q)
-    assert np.isnan(other.heading[0]) and "ignored 'heading'" in other.notes[1]
+    assert np.isnan(other.heading[0]) and other.notes[0].startswith("ignored 'heading'")
+    assert read_csv(p).notes == ()  # nothing found under another name: nothing to say
 
 
 def test_columns_option_and_time_window_errors(tmp_path):

@@ -32,7 +32,7 @@ def inspect_log(path: Path, fmt: str | None = None, opts: Any = None) -> dict[st
     from orchardnav.io.detect import detect_format
 
     found = fmt.lower() if fmt else detect_format(path)
-    log = read_track(path, found, opts or LogOptions(), quiet=True)
+    log = read_track(path, found, opts or LogOptions())
     summary = {"format": found, **log.summary()}
     if found == "rosbag":
         from orchardnav.io.rosbag import read_bag
@@ -391,6 +391,7 @@ def _print_evaluation(res: dict[str, Any]) -> None:
     if res.get("datum"):
         d = res["datum"]
         con.print(f"datum: lat {d['lat']:.9f}, lon {d['lon']:.9f}")
+    _lo.print_notes(res)
 
 
 def evaluate_files(
@@ -405,7 +406,6 @@ def evaluate_files(
     opts: Any = None,
     strip_width: float | None = None,
     strip_angle: float = 20.0,
-    quiet: bool = False,
 ) -> tuple[dict[str, Any], Any, Any]:
     """(result dict, reference, DriveErrors) of a track file against a reference file.
 
@@ -423,10 +423,10 @@ def evaluate_files(
     if is_plan_file(reference):
         return evaluate_plan_files(
             reference, track, trim, given, fmt, lever_forward, lever_left, opts,
-            strip_width, strip_angle, quiet,
+            strip_width, strip_angle,
         )  # fmt: skip
     path, datum = read_route(reference, given, crs=opts.crs)
-    log = read_track(track, fmt, opts, quiet)
+    log = read_track(track, fmt, opts)
     err = drive_errors(path, log, datum, trim, lever_forward, lever_left)
     res = summarize_drive(path, err)
     res.update(
@@ -639,6 +639,7 @@ def _print_replay(s: dict[str, Any]) -> None:
     if s["datum"]:
         t.add_row("datum", f"lat {s['datum']['lat']:.9f}, lon {s['datum']['lon']:.9f}")
     Console().print(t)
+    _lo.print_notes(s)
     typer.echo("wrote " + ", ".join(s["files"]))
 
 
@@ -752,7 +753,7 @@ def evaluate_cmd(
     opts = _lo.LogOptions(columns, fix_codes, heading_unit, time_base, start, until, crs)
     res, path, err = evaluate_files(
         reference, track, trim, datum_lat, datum_lon, fmt, lf, ll, opts,
-        strip_width, strip_angle, quiet=as_json,
+        strip_width, strip_angle,
     )  # fmt: skip
     plan = res["reference_kind"] == "coverage plan"
     if out is not None:

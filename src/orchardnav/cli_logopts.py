@@ -113,19 +113,28 @@ class LogOptions:
         return opts
 
 
-def read_track(path: Path, fmt: str | None, opts: LogOptions, quiet: bool = False) -> Any:
-    """Read a log with the command-line options and the time window; the reader's notes
-    (which CSV column went where, what was ignored) go to stderr unless ``quiet``."""
+def read_track(path: Path, fmt: str | None, opts: LogOptions) -> Any:
+    """Read a log with the command-line options and the time window. The reader's notes
+    (which CSV column went where, what was ignored: ``log.notes``) are printed by the
+    command with its result (:func:`print_notes`), so that an error stays one line."""
     from orchardnav.io.detect import detect_format, read_log
     from orchardnav.io.log_options import time_window
 
     found = fmt.lower() if fmt else detect_format(path)
     log = read_log(path, fmt=found, **opts.reader(found))
     log = time_window(log, opts.start, opts.until)
-    if not quiet:
-        for note in log.notes:
-            typer.echo(f"note: {path.name}: {note}", err=True)
     return log
+
+
+def print_notes(res: dict[str, Any]) -> None:
+    """The reader's notes of a result (``res["notes"]``), one ``note:`` line each."""
+    notes = res.get("notes") or []
+    if notes:
+        from rich.console import Console
+
+        con = Console()
+        for note in notes:  # wrapped to the terminal, no markup in file or column names
+            con.print(f"note: {note}", markup=False, highlight=False)
 
 
 def evaluate_plan_files(
@@ -139,7 +148,6 @@ def evaluate_plan_files(
     opts: LogOptions,
     strip_width: float | None = None,
     strip_angle: float = 20.0,
-    quiet: bool = False,
 ) -> tuple[dict[str, Any], Any, Any]:
     """(result dict, StripPlan, DriveErrors) of a track against a coverage plan."""
     from orchardnav.errors import UserError
@@ -147,7 +155,7 @@ def evaluate_plan_files(
     from orchardnav.io.plan_io import read_plan
 
     plan = read_plan(reference, datum, opts.crs)
-    log = read_track(track, fmt, opts, quiet)
+    log = read_track(track, fmt, opts)
     half = None if strip_width is None else float(strip_width)
     err, settings = strip_errors(
         plan, log, trim, lever_forward, lever_left, half_width=half, max_angle_deg=strip_angle
@@ -223,11 +231,13 @@ def print_strip_evaluation(res: dict[str, Any]) -> None:
     if res.get("datum"):
         d = res["datum"]
         con.print(f"datum: lat {d['lat']:.9f}, lon {d['lon']:.9f}", highlight=False)
+    print_notes(res)
 
 
 __all__ = [
     "LogOptions",
     "evaluate_plan_files",
+    "print_notes",
     "print_strip_evaluation",
     "read_track",
 ]

@@ -376,9 +376,11 @@ def _resolve_columns(
         )
         for f in angles:
             idx.pop(f)
-    used = ", ".join(f"{f}={header[i]}" for f, i in idx.items())
-    unit = heading_unit or ("rad" if angles and "heading" in idx else None)
-    notes.insert(0, f"columns used: {used}" + (f" (headings in {unit})" if unit else ""))
+    if any(header[i] != f for f, i in idx.items()) or heading_unit is not None:
+        # said whenever a column was found under another name (or a unit was given)
+        used = ", ".join(f"{f}={header[i]}" for f, i in idx.items())
+        unit = heading_unit if heading_unit and "heading" in idx else None
+        notes.insert(0, f"columns used: {used}" + (f" (headings in {unit})" if unit else ""))
     return idx, notes
 
 
