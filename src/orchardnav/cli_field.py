@@ -83,8 +83,7 @@ def _print_table(s: dict[str, Any]) -> None:
             f"{enc['samples']} ({enc['left_joint']}, {enc['right_joint']})",
         )
     Console().print(table)
-    for note in s.get("notes", []):
-        typer.echo(f"note: {note}")
+    _lo.print_notes(s)
 
 
 # ------------------------------------------------------------------------------ route

@@ -1,21 +1,27 @@
-"""CSV log reader -> :class:`~orchardnav.io.record.GnssLog` (the format ``GnssLog.to_csv`` writes).
+"""CSV log reader -> :class:`~orchardnav.io.record.GnssLog` (receiver/terminal CSV logs and
+the format ``GnssLog.to_csv`` writes). Full description: docs/field-logs.md, "CSV".
 
-A header row names the columns; by default each field is read from the column of the
-same name (``t, lat, lon, height, fix, h_acc, heading, heading_acc, n_sats, hdop, x, y,
-speed, course``; exact name first, then case-insensitive). ``columns`` maps a field to
-another column name, e.g. ``{"t": "time", "lat": "latitude", "lon": "longitude"}``.
+Columns: ``columns`` maps a field to a column name (``{"t": "time"}``); other fields are
+looked up under :data:`ALIASES` (``time``/``timestamp``/``stamp``/``utc``, ``latitude``,
+``lng``/``longitude``, ``fix_quality``/``quality``/``status``, ``heading_deg``/
+``azimuth``, ...; exact, then case-insensitive; each column used once). Required: ``t``
+and ``lat`` + ``lon`` (degrees) or ``x`` + ``y`` (metres, ENU in the user's frame, or a
+projected CRS with ``crs="EPSG:NNNN"``, converted to lat/lon through pyproj). A mapped
+or required column that is missing is a :class:`UserError` naming the file and column.
+``log.notes`` say which column went where when any was found under another name.
 
-Required: ``t`` and either ``lat`` + ``lon`` (degrees) or ``x`` + ``y`` (metres, ENU in
-the user's frame; then lat/lon are NaN and the log carries ``x``/``y``). A mapped or
-required column that is missing is a :class:`UserError` naming the file and the column.
-
-Values: empty, ``nan`` or ``NA`` cells are unknown (NaN). ``fix`` holds FixType codes
-(0 none .. 4 RTK fixed) or names (``rtk_fixed``, ``rtk_float``, ``dgps``, ``single``,
-``none``), or GGA qualities with ``fix_codes="gga"``. Without a fix column every row
-with a position gets ``default_fix`` (SINGLE unless told: "a position of unknown
-quality"). ``heading``/``course`` are ENU yaw in radians, or azimuth degrees (clockwise
-from north) with ``heading_unit="azimuth_deg"``. ``t`` is used as given
-(``time_base="as_given"``; pass ``time_base="unix"`` when it is UTC Unix time).
+Values: empty, ``nan`` or ``NA`` cells are unknown (NaN). ``t``: numbers as given
+(``time_base``), or ISO 8601 date-times (``T`` or space, with or without an offset --
+none is UTC) -> UTC Unix seconds, ``time_base="unix"``. ``fix``: names
+(:data:`FIX_NAMES`, case/space/underscore-insensitive: ``RTK Fixed``, ``Float``,
+``DGPS``, ``GPS``, ``Invalid``, ``No Fix``, ...) and FixType codes 0-4, GGA qualities
+with ``fix_codes="gga"``, names only with ``fix_codes="names"``; an unknown name is a
+UserError naming the file, line and value. Without a fix column every row with a
+position gets ``default_fix`` (SINGLE unless told). ``heading``/``course``/
+``heading_acc``: in orchardnav's own layout (``t`` and field names only) ENU radians;
+in any other layout only with ``heading_unit`` (``rad``, ``deg`` ENU yaw, or
+``azimuth_deg`` clockwise from north), otherwise ignored with a note -- a heading unit
+is never guessed.
 
 Lines starting with ``#`` are comments. A row with the wrong number of cells or an
 unreadable ``t``/position value is skipped and counted in ``bad_lines``
