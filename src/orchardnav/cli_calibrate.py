@@ -138,7 +138,7 @@ def calibrate_files(
             encoder_model=encoder_model,
             checks=checks,
         )
-    except ValueError as exc:
+    except UserError as exc:  # the data cannot be fitted: name the log (a bug propagates)
         raise UserError(f"{log}: {exc}") from None
 
 
@@ -305,7 +305,7 @@ def register(app: typer.Typer) -> None:
 
         def run() -> None:
             from orchardnav.calibration.route import calibration_route
-            from orchardnav.io.route_io import check_datum
+            from orchardnav.geometry.datum import check_datum
 
             datum = check_datum(origin_lat, origin_lon)
             route = calibration_route(straight=straight, radius=radius, speed=speed)

@@ -129,7 +129,8 @@ def _write_route(
     title: str,
     waypoints: Any = None,
 ) -> None:
-    from orchardnav.io.route_io import plot_route, write_route_csv, write_route_geojson
+    from orchardnav.io.route_io import write_route_csv, write_route_geojson
+    from orchardnav.report.routes import plot_route
 
     if r_min is None or not (r_min > 0):
         raise _user_error(f"--r-min must be a positive radius in metres, got {r_min}")
@@ -243,9 +244,10 @@ def route_generate(
 
     import numpy as np
 
+    from orchardnav.errors import UserError
     from orchardnav.geometry.angles import wrap_angle
+    from orchardnav.geometry.datum import check_datum
     from orchardnav.geometry.frames import azimuth_deg_to_yaw
-    from orchardnav.io.route_io import check_datum
     from orchardnav.paths import Path as RefPath
     from orchardnav.paths import row_route
 
@@ -267,7 +269,7 @@ def route_generate(
             first_turn=first_turn,
             ds=ds,
         )
-    except ValueError as exc:
+    except UserError as exc:  # bad sizes: say which command (a bug propagates)
         raise _user_error(f"route generate: {exc}") from None
     yaw = float(azimuth_deg_to_yaw(azimuth))
     c, s_ = math.cos(yaw), math.sin(yaw)
@@ -314,7 +316,8 @@ def route_fit(
     strict: Annotated[bool, typer.Option("--strict", help=_STRICT_HELP)] = False,
 ) -> None:
     """Fit a cubic B-spline through surveyed waypoints and check the minimum radius."""
-    from orchardnav.io.route_io import check_datum, read_waypoints_enu
+    from orchardnav.geometry.datum import check_datum
+    from orchardnav.io.route_io import read_waypoints_enu
     from orchardnav.paths import Path as RefPath
 
     if not (ds > 0):
@@ -414,8 +417,9 @@ def evaluate_files(
     (:class:`orchardnav.cli_logopts.LogOptions`)."""
     from orchardnav.cli_logopts import LogOptions, evaluate_plan_files, read_track
     from orchardnav.evaluation.drive import drive_errors, summarize_drive
+    from orchardnav.geometry.datum import check_datum
     from orchardnav.io.plan_io import is_plan_file
-    from orchardnav.io.route_io import check_datum, read_route
+    from orchardnav.io.route_io import read_route
 
     opts = opts or LogOptions()
     given = check_datum(datum_lat, datum_lon)
@@ -464,7 +468,7 @@ def _load_encoders(enc: Path | None, log_path: Path) -> tuple[Any, str]:
             if got is None or len(got) == 0:
                 raise UserError(f"{enc}: no JointState wheel speeds in the bag")
             return got, str(enc)
-        from orchardnav.evaluation.replay import read_encoder_csv
+        from orchardnav.io.wheel_csv import read_encoder_csv
 
         return read_encoder_csv(enc), str(enc)
     try:
@@ -502,9 +506,10 @@ def replay_files(
 
         vf = load_vehicle_file(vehicle)
     from orchardnav.evaluation.replay import replay_log
+    from orchardnav.geometry.datum import check_datum
     from orchardnav.io.bagwriter import write_replay_bag
     from orchardnav.io.detect import detect_format
-    from orchardnav.io.route_io import check_datum, read_route
+    from orchardnav.io.route_io import read_route
 
     datum = check_datum(datum_lat, datum_lon)
     if encoders is None and log_path.exists() and detect_format(log_path) == "rosbag":
@@ -756,8 +761,8 @@ def evaluate_cmd(
     )  # fmt: skip
     plan = res["reference_kind"] == "coverage plan"
     if out is not None:
-        from orchardnav.evaluation.drive import plot_drive
-        from orchardnav.evaluation.strips import plot_strips
+        from orchardnav.report.drive import plot_drive
+        from orchardnav.report.strips import plot_strips
 
         if out.exists() and not out.is_dir():
             raise _user_error(f"--out {out}: exists and is not a directory")

@@ -44,9 +44,8 @@ from pathlib import Path
 from orchardnav import limits
 from orchardnav.errors import UserError
 from orchardnav.io.record import ARRAY_FIELDS, TIME_BASES, GnssLog
+from orchardnav.io.text import NAN_TOKENS, data_lines, parse_float, read_text, sniff_delimiter
 from orchardnav.sensors.fix import GGA_QUALITY_TO_FIX, FixType
-
-_NAN_TOKENS = {"", "nan", "na", "n/a", "null", "-"}
 
 #: Column spellings tried, in order, for a field the mapping does not name (after the
 #: field's own name; case-insensitive).
@@ -120,11 +119,6 @@ def _parse_fix(cell: str, codes: str) -> int:
     return v
 
 
-def _num(cell: str) -> float:
-    s = cell.strip()
-    return math.nan if s.lower() in _NAN_TOKENS | {"none"} else float(s)
-
-
 def parse_time(text: str) -> float:
     """Seconds from a number, or Unix seconds from an ISO 8601 time (``T`` or space;
     ``Z``, ``+hh:mm`` or no offset, which is read as UTC). ValueError otherwise."""
@@ -195,30 +189,14 @@ def read_csv(
         default_fix = ft
     default_fix = FixType(int(default_fix))
 
-    if path.is_file():
-        limits.check_file(path, limits.LOG_FILE)
-    try:
-        text = path.read_bytes().decode("utf-8-sig", errors="replace")
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a directory, not a CSV log") from None
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
-
-    numbered = [
-        (k, ln)
-        for k, ln in enumerate(text.splitlines(), start=1)
-        if ln.strip() and not ln.lstrip().startswith("#")
-    ]
+    text = read_text(path, "CSV log", limits.LOG_FILE, strict=False)
+    numbered = list(data_lines(text))
     if not numbered:
         raise UserError(f"{path}: empty CSV (no header row)")
     line_no = [k for k, _ in numbered]
     if delimiter is None:
-        head = numbered[0][1]
-        delimiter = max((",", ";", "\t"), key=head.count)
-        if head.count(delimiter) == 0:
-            delimiter = ","
+        delimiter = sniff_delimiter(numbered[0][1])
+    assert delimiter is not None
     limits.check(numbered[0][1].count(delimiter) + 1, limits.CSV_COLUMNS, "header", str(path))
     rows = list(csv.reader(io.StringIO("\n".join(ln for _, ln in numbered)), delimiter=delimiter))
     header = [h.strip() for h in rows[0]]
@@ -259,8 +237,8 @@ def read_csv(
                 if fld == "t":
                     vals[fld], iso = _parse_t(cell, iso)
                 elif fld != "fix":
-                    vals[fld] = _num(cell)
-                elif cell.strip().lower() in _NAN_TOKENS:
+                    vals[fld] = parse_float(cell)
+                elif cell.strip().lower() in NAN_TOKENS - {"none"}:  # "None": a fix name
                     vals[fld] = math.nan
                 else:
                     vals[fld] = float(_parse_fix(cell, fix_codes))

@@ -37,7 +37,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orchardnav.errors import UserError
-from orchardnav.io.route_io import Datum, _find, _read_text, _Table, parse_json, to_enu
+from orchardnav.geometry.datum import Datum, to_enu
+from orchardnav.io.route_io import _find, _read_text, _table, parse_json
 
 FloatArray = NDArray[np.float64]
 _INCLUDE = ("include", "included", "enabled", "active", "use")
@@ -90,7 +91,7 @@ def is_plan_file(path: str | os.PathLike[str]) -> bool:
         except UserError:
             return False
     try:
-        header = _Table(text, fp, _rows_limit(), "plan lines").header
+        header = _table(text, fp, _rows_limit(), "plan lines").header
     except UserError:
         return False
     return _wide_columns(header) is not None
@@ -185,7 +186,7 @@ def _plan_geojson(text: str, path: FsPath, datum: Datum | None, crs: str | None)
 
 
 def _include_column(text: str, path: FsPath, n_rows: int, ids: list[str]) -> NDArray[np.bool_]:
-    table = _Table(text, path, _rows_limit(), "plan lines")
+    table = _table(text, path, _rows_limit(), "plan lines")
     i = _find(table.header, _INCLUDE)
     if i is None:
         return np.ones(len(ids), dtype=bool)
@@ -207,7 +208,7 @@ def read_plan(
     path: str | os.PathLike[str], datum: Datum | None = None, crs: str | None = None
 ) -> StripPlan:
     """A coverage plan from a strip table or GeoJSON lines (see the module docstring)."""
-    from orchardnav.io.route_io import to_geodetic
+    from orchardnav.geometry.datum import to_geodetic
     from orchardnav.io.rows_io import read_rows
 
     fp = FsPath(path)

@@ -1,4 +1,5 @@
-"""Reference routes on disk: route CSV, surveyed waypoints (CSV, GeoJSON), previews; lever arm.
+"""Reference routes on disk: route CSV, surveyed waypoints (CSV, GeoJSON). Previews are in
+:mod:`orchardnav.report.routes`, datum and lever arm in :mod:`orchardnav.geometry`.
 
 Formats (see ``docs/field-tools.md``):
 
@@ -25,23 +26,24 @@ first point unless one is given; a route CSV's datum is recovered from its own
 from __future__ import annotations
 
 import csv
-import io
 import json
 import math
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from orchardnav import limits
 from orchardnav.errors import UserError
-from orchardnav.paths.path import Path
 
-Datum = tuple[float, float, float]
-"""(lat0 [deg], lon0 [deg], h0 [m]) of the local ENU frame."""
+# Moved to geometry/ (issue 10); re-exported here for code written against route_io.
+from orchardnav.geometry.datum import Datum, check_datum, recover_datum, to_enu, to_geodetic
+from orchardnav.geometry.lever_arm import antenna_to_reference, reference_to_antenna
+from orchardnav.io.text import CsvTable, read_text
+from orchardnav.paths.path import Path
 
 ROUTE_COLUMNS: tuple[str, ...] = (
     "lat",
@@ -60,100 +62,6 @@ _X = ("x", "e", "east", "easting")
 _Y = ("y", "n", "north", "northing")
 #: Consecutive waypoints closer than this [m] are duplicates (an error, see read_waypoints).
 DUPLICATE_TOL = 1e-3
-_DATUM_CONSISTENCY_TOL = 0.01  # [m] route CSV: x/y and lat/lon must agree this well
-
-SEGMENT_COLOURS = {
-    "row": "tab:green",
-    "turn": "tab:blue",
-    "lead": "0.5",
-    "path": "tab:green",
-    "reverse": "tab:purple",
-}
-
-
-# ------------------------------------------------------------------------------ lever arm
-def antenna_to_reference(
-    x: ArrayLike, y: ArrayLike, yaw: ArrayLike, lever_forward: float, lever_left: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Reference point (e.g. the track centre) from the antenna position, ENU [m].
-
-    The antenna sits ``lever_forward`` [m] ahead of and ``lever_left`` [m] to the left of
-    the reference point in the body frame; ``yaw`` [rad] is the vehicle heading. So
-    reference = antenna - R(yaw) [lever_forward, lever_left] (the simulator's GNSS model
-    puts the antenna at reference + R(yaw) [f, l]). Arrays broadcast.
-    """
-    x, y, yaw = (np.asarray(v, dtype=float) for v in (x, y, yaw))
-    c, s = np.cos(yaw), np.sin(yaw)
-    return x - (lever_forward * c - lever_left * s), y - (lever_forward * s + lever_left * c)
-
-
-def reference_to_antenna(
-    x: ArrayLike, y: ArrayLike, yaw: ArrayLike, lever_forward: float, lever_left: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Inverse of :func:`antenna_to_reference`: antenna position from the reference point."""
-    return antenna_to_reference(x, y, yaw, -lever_forward, -lever_left)
-
-
-# ------------------------------------------------------------------------------ datum
-def check_datum(lat0: float | None, lon0: float | None, h0: float = 0.0) -> Datum | None:
-    """Validate a (lat0, lon0) pair given on the command line; both or neither."""
-    if lat0 is None and lon0 is None:
-        return None
-    if lat0 is None or lon0 is None:
-        raise UserError("give both the datum latitude and longitude, or neither")
-    lat0, lon0 = float(lat0), float(lon0)
-    if not (math.isfinite(lat0) and -90.0 <= lat0 <= 90.0):
-        raise UserError(f"datum latitude must be within [-90, 90] degrees, got {lat0}")
-    if not (math.isfinite(lon0) and -180.0 <= lon0 <= 360.0):
-        raise UserError(f"datum longitude must be within [-180, 360] degrees, got {lon0}")
-    return (lat0, lon0, float(h0))
-
-
-def to_enu(lat: ArrayLike, lon: ArrayLike, datum: Datum) -> tuple[NDArray, NDArray]:
-    """Horizontal ENU (x, y) [m] of lat/lon [deg] about ``datum``, at the datum height."""
-    from orchardnav.geometry.frames import geodetic_to_enu
-
-    lat = np.asarray(lat, dtype=float)
-    e, n, _ = geodetic_to_enu(lat, lon, np.full(lat.shape, datum[2]), *datum)
-    return np.asarray(e, dtype=float), np.asarray(n, dtype=float)
-
-
-def to_geodetic(x: ArrayLike, y: ArrayLike, datum: Datum) -> tuple[NDArray, NDArray]:
-    """lat/lon [deg] of ENU (x, y) [m] about ``datum`` (up = 0: the datum height)."""
-    from orchardnav.geometry.frames import enu_to_geodetic
-
-    x = np.asarray(x, dtype=float)
-    lat, lon, _ = enu_to_geodetic(x, y, np.zeros(x.shape), *datum)
-    return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
-
-
-def recover_datum(lat: ArrayLike, lon: ArrayLike, x: ArrayLike, y: ArrayLike) -> Datum:
-    """The datum (h0 = 0) about which the points (lat, lon) have ENU coordinates (x, y).
-
-    Starts at the first point shifted by -(x0, y0) and corrects the datum until the first
-    point maps onto (x0, y0) (a few fixed-point steps; the ENU map is close to a shift).
-    Raises :class:`UserError` when the other points do not agree within 1 cm (the file's
-    x/y and lat/lon columns describe different routes).
-    """
-    lat, lon, x, y = (np.asarray(v, dtype=float) for v in (lat, lon, x, y))
-    datum: Datum = (float(lat[0]), float(lon[0]), 0.0)
-    la, lo = to_geodetic(-x[0], -y[0], datum)
-    datum = (float(la), float(lo), 0.0)
-    for _ in range(6):
-        e, n = to_enu(lat[0], lon[0], datum)
-        rx, ry = float(x[0] - e), float(y[0] - n)
-        if math.hypot(rx, ry) < 1e-7:
-            break
-        la, lo = to_geodetic(-rx, -ry, datum)
-        datum = (float(la), float(lo), 0.0)
-    e, n = to_enu(lat, lon, datum)
-    worst = float(np.max(np.hypot(e - x, n - y)))
-    if worst > _DATUM_CONSISTENCY_TOL:
-        raise UserError(
-            f"the x,y and lat,lon columns disagree by up to {worst:.3f} m; "
-            "remove one pair of columns"
-        )
-    return datum
 
 
 # ------------------------------------------------------------------------------ writers
@@ -227,105 +135,17 @@ def write_route_geojson(
     return out
 
 
-def plot_route(
-    path: Path,
-    out: str | os.PathLike[str],
-    r_min: float | None = None,
-    title: str | None = None,
-    waypoints: NDArray[np.float64] | None = None,
-) -> FsPath:
-    """PNG preview: the route coloured by segment kind (violations of ``r_min`` in red,
-    waypoints as dots) above its curvature over arc length with the +/- 1/r_min bounds."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = FsPath(out)
-    fig, (ax, axk) = plt.subplots(
-        2, 1, figsize=(10, 8), gridspec_kw={"height_ratios": [3, 1]}, layout="constrained"
-    )
-    seen: set[str] = set()
-    # one run of samples per segment id (ids are contiguous along a route): linear in the
-    # samples, not segments x samples
-    seg = np.asarray(path.segment)
-    cut = np.flatnonzero(np.diff(seg)) + 1
-    run_lo = np.r_[0, cut]
-    run_hi = np.r_[cut, seg.size]  # exclusive
-    first: dict[int, int] = {}
-    last: dict[int, int] = {}
-    for a, b in zip(run_lo.tolist(), run_hi.tolist(), strict=True):
-        sid = int(seg[a])
-        first.setdefault(sid, a)
-        last[sid] = b - 1
-    for sid, kind in enumerate(path.segment_kinds):
-        if sid not in first:
-            continue
-        lo, hi = first[sid], min(last[sid] + 2, len(path))  # close the gap to the next segment
-        ax.plot(
-            path.x[lo:hi],
-            path.y[lo:hi],
-            color=SEGMENT_COLOURS.get(kind, "tab:green"),
-            lw=1.6,
-            label=kind if kind not in seen else None,
-        )
-        seen.add(kind)
-    ax.plot(path.x[0], path.y[0], "k^", ms=8, label="start")
-    ax.plot(path.x[-1], path.y[-1], "ks", ms=7, label="end")
-    if waypoints is not None:
-        ax.plot(waypoints[:, 0], waypoints[:, 1], "k.", ms=5, label="waypoints")
-    axk.plot(path.s, path.curvature, color="tab:blue", lw=1.0)
-    if r_min is not None:
-        bad = np.abs(path.curvature) > 1.0 / r_min + 1e-6
-        if bad.any():
-            xb = np.where(bad, path.x, np.nan)
-            yb = np.where(bad, path.y, np.nan)
-            ax.plot(xb, yb, color="tab:red", lw=3.0, label=f"radius < {r_min:g} m")
-            axk.plot(path.s, np.where(bad, path.curvature, np.nan), color="tab:red", lw=2.0)
-        for k in (1.0 / r_min, -1.0 / r_min):
-            axk.axhline(k, color="tab:red", ls="--", lw=0.8)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("east x [m]")
-    ax.set_ylabel("north y [m]")
-    ax.grid(True, lw=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(title or f"route: {path.length:.1f} m")
-    axk.set_xlabel("arc length s [m]")
-    axk.set_ylabel("curvature [1/m]")
-    axk.grid(True, lw=0.3)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
-
-
 # ------------------------------------------------------------------------------ readers
 def _read_text(path: FsPath, what: str) -> str:
-    if path.is_file():
-        limits.check_file(path, limits.ROUTE_FILE)
-    try:
-        data = path.read_bytes()
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a directory, not a {what}") from None
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    if not data.strip():
-        raise UserError(f"{path}: empty file")
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise UserError(f"{path}: not a text file (not UTF-8); expected a {what}") from None
+    """A route/waypoint/rows file's text (size-limited, UTF-8, not empty) or a UserError."""
+    return read_text(path, what, limits.ROUTE_FILE, allow_empty=False)
 
 
-def _num(cell: str, path: FsPath, line: int, col: str) -> float:
-    s = cell.strip()
-    if s.lower() in ("", "nan", "na", "none", "null"):
-        return math.nan
-    try:
-        return float(s)
-    except ValueError:
-        raise UserError(f"{path}: line {line}: column {col!r} is not a number: {s!r}") from None
+def _table(text: str, path: FsPath, max_rows: limits.Limit, what: str) -> CsvTable:
+    """The CSV table of a route/waypoint/rows file (its header must hold a delimiter)."""
+    return CsvTable(
+        text, path, max_rows, what, "not a CSV with a header naming lat,lon or x,y columns"
+    )
 
 
 def _find(header: Sequence[str], names: Sequence[str]) -> int | None:
@@ -359,76 +179,6 @@ class Waypoints:
     def __len__(self) -> int:
         a = self.latlon if self.latlon is not None else self.xy
         return 0 if a is None else int(a.shape[0])
-
-
-def _data_lines(text: str) -> Iterator[tuple[int, str]]:
-    """(line number, line) of the non-blank, non-comment lines, without a list of them."""
-    for i, ln in enumerate(io.StringIO(text, newline=None), start=1):
-        ln = ln.rstrip("\n")
-        if ln.strip() and not ln.lstrip().startswith("#"):
-            yield i, ln
-
-
-class _Table:
-    """A delimited text table read lazily: the header now, the rows on each pass.
-
-    The header's column count is checked against :data:`orchardnav.limits.CSV_COLUMNS`
-    and the number of data rows against ``max_rows`` before any cell is parsed, so a
-    hostile file is refused in one cheap scan; the rows are then parsed in one streaming
-    pass per call of :meth:`rows` (memory: the text plus the columns asked for).
-    """
-
-    def __init__(self, text: str, path: FsPath, max_rows: limits.Limit, what: str) -> None:
-        first = next(_data_lines(text), None)
-        if first is None:
-            raise UserError(f"{path}: empty file (only comments)")
-        head = first[1]
-        delim = max((",", ";", "\t"), key=head.count)
-        if head.count(delim) == 0:
-            raise UserError(
-                f"{path}: not a CSV with a header naming lat,lon or x,y columns "
-                f"(first line: {head[:40]!r})"
-            )
-        limits.check(head.count(delim) + 1, limits.CSV_COLUMNS, "header", str(path))
-        self.text, self.path, self.delim = text, path, delim
-        self.header = [h.strip() for h in next(csv.reader([head], delimiter=delim))]
-        self.n = sum(1 for _ in _data_lines(text)) - 1
-        limits.check(self.n, max_rows, what, str(path))
-
-    def rows(self) -> Iterator[tuple[int, list[str]]]:
-        """(line number, cells) of every data row, parsed as the pass goes."""
-        line = [0]
-
-        def feed() -> Iterator[str]:
-            for i, ln in _data_lines(self.text):
-                line[0] = i
-                yield ln
-
-        reader = csv.reader(feed(), delimiter=self.delim)
-        next(reader, None)  # the header
-        for r in reader:
-            yield line[0], r
-
-    def columns(
-        self, wanted: dict[str, int], strings: dict[str, int] | None = None
-    ) -> tuple[dict[str, NDArray[np.float64]], dict[str, list[str]], NDArray[np.intp]]:
-        """Numeric columns ``wanted`` (name -> index), string columns ``strings`` and the
-        line number of every row, in one pass. One-line UserError for a row whose cell
-        count differs from the header's or a non-numeric cell."""
-        ncol = len(self.header)
-        num = {k: np.empty(self.n) for k in wanted}
-        txt: dict[str, list[str]] = {k: [] for k in (strings or {})}
-        lines = np.empty(self.n, dtype=np.intp)
-        k = 0
-        for k, (ln, r) in enumerate(self.rows()):
-            if len(r) != ncol:
-                raise UserError(f"{self.path}: line {ln}: {len(r)} cells, the header has {ncol}")
-            lines[k] = ln
-            for name, i in wanted.items():
-                num[name][k] = _num(r[i], self.path, ln, name)
-            for name, i in (strings or {}).items():
-                txt[name].append(r[i].strip())
-        return num, txt, lines
 
 
 def _is_route_csv(header: Sequence[str]) -> bool:
@@ -473,7 +223,7 @@ def read_waypoints(path: str | os.PathLike[str]) -> Waypoints:
     text = _read_text(path, "waypoint CSV or GeoJSON file")
     if path.suffix.lower() in (".geojson", ".json") or text.lstrip().startswith("{"):
         return _read_geojson(text, path)
-    table = _Table(text, path, limits.WAYPOINTS, "waypoints")
+    table = _table(text, path, limits.WAYPOINTS, "waypoints")
     header = table.header
     ilat, ilon = _find(header, _LAT), _find(header, _LON)
     ix, iy = _find(header, _X), _find(header, _Y)
@@ -577,7 +327,7 @@ def _read_geojson(text: str, path: FsPath) -> Waypoints:
 def _read_route_csv(
     text: str, path: FsPath, datum: Datum | None, ds: float | None
 ) -> tuple[Path, Datum | None]:
-    table = _Table(text, path, limits.PATH_SAMPLES, "route samples")
+    table = _table(text, path, limits.PATH_SAMPLES, "route samples")
     low = [h.strip().lower() for h in table.header]
     wanted = {
         name: low.index(name)
@@ -682,7 +432,7 @@ def read_route(
     fp = FsPath(path)
     text = _read_text(fp, "route CSV, waypoint CSV or GeoJSON file")
     if fp.suffix.lower() not in (".geojson", ".json") and not text.lstrip().startswith("{"):
-        header = _Table(text, fp, limits.PATH_SAMPLES, "route samples").header
+        header = _table(text, fp, limits.PATH_SAMPLES, "route samples").header
         if _is_route_csv(header):
             return _read_route_csv(text, fp, datum, ds)
     wp = read_waypoints(fp)
@@ -736,7 +486,6 @@ __all__ = [
     "Waypoints",
     "antenna_to_reference",
     "check_datum",
-    "plot_route",
     "read_route",
     "read_waypoints",
     "read_waypoints_enu",
