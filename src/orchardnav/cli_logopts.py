@@ -186,7 +186,8 @@ def print_strip_evaluation(res: dict[str, Any]) -> None:
     """Table 1 per strip: |e_y| [mm] and |e_θ| [mrad], then all strips; fits 80 columns."""
     from rich.console import Console
 
-    from orchardnav.cli_sim import _mm, _table
+    from orchardnav.report.console import compact_table as _table
+    from orchardnav.report.console import mm as _mm
 
     con = Console()
     t = _table(

@@ -53,26 +53,15 @@ class _Progress:
 
 
 def _mm(v: float | None, nd: int = 1) -> str:
-    """Metres [m] as millimetres, ``nd`` decimals ("-" for None/NaN)."""
-    return "-" if v is None or v != v else f"{1000.0 * v:.{nd}f}"
+    from orchardnav.report.console import mm
+
+    return mm(v, nd)
 
 
 def _table(title: str) -> Any:
-    """A compact rich table that fits 80 columns: no vertical rules, one space between
-    columns; cells fold rather than being cut (never an ellipsis in a number)."""
-    from rich import box
-    from rich.markup import escape
-    from rich.table import Table
+    from orchardnav.report.console import compact_table
 
-    return Table(
-        title=escape(title),
-        title_justify="left",
-        box=box.SIMPLE_HEAD,
-        pad_edge=False,
-        padding=(0, 1),
-        collapse_padding=True,
-        header_style="bold",
-    )
+    return compact_table(title)
 
 
 def print_tables(summary: dict[str, Any]) -> None:

@@ -9,18 +9,38 @@ from typing import Any
 from orchardnav.report.markdown import _verdict
 
 
-def _mm(v: Any, nd: int = 1) -> str:
-    return "–" if v is None or v != v else f"{1000.0 * float(v):.{nd}f}"
+def mm(v: Any, nd: int = 1) -> str:
+    """Metres [m] as millimetres with ``nd`` decimals (radians as mrad); "-" for None/NaN."""
+    return "-" if v is None or v != v else f"{1000.0 * float(v):.{nd}f}"
+
+
+_mm = mm
+
+
+def compact_table(title: str) -> Any:
+    """A rich table that fits 80 columns: no vertical rules, one space between columns;
+    cells fold rather than being cut (never an ellipsis in a number)."""
+    from rich import box
+    from rich.markup import escape
+    from rich.table import Table
+
+    return Table(
+        title=escape(title),
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+        padding=(0, 1),
+        collapse_padding=True,
+        header_style="bold",
+    )
 
 
 def _pct(v: Any) -> str:
-    return "–" if v is None or v != v else f"{float(v):.1f}%"
+    return "-" if v is None or v != v else f"{float(v):.1f}%"
 
 
 def _table(title: str, columns: list[str]) -> Any:
-    from orchardnav.cli_sim import _table as table
-
-    t = table(title)
+    t = compact_table(title)
     for i, c in enumerate(columns):
         t.add_column(c, justify="left" if i < 2 else "right", overflow="fold")
     return t
@@ -98,7 +118,7 @@ def _ablation(bench: dict[str, Any]) -> list[Any]:
     )
     for r in bench["table"]:
         if r["method"] == "proposed":
-            t.add_row(r["method"], _mm(r["rmse_mean"]), _mm(r["max_mean"]), *["–"] * 5)
+            t.add_row(r["method"], _mm(r["rmse_mean"]), _mm(r["max_mean"]), *["-"] * 5)
             continue
         ci = r.get("delta_rmse_ci95") or [None, None]
         p_t, p_w = r.get("p_value"), r.get("wilcoxon_p")
@@ -122,4 +142,4 @@ def print_benchmark(bench: dict[str, Any]) -> None:
         con.print(t)
 
 
-__all__ = ["print_benchmark"]
+__all__ = ["compact_table", "mm", "print_benchmark"]
