@@ -1,4 +1,5 @@
-"""The colours of every plot: one per GNSS fix type and one per path segment kind."""
+"""The colours of every plot: one per GNSS fix type, one per path segment kind, a cycle for
+the strips of a coverage plan."""
 
 from __future__ import annotations
 
@@ -25,4 +26,8 @@ SEGMENT_COLOURS = {
     "reverse": "tab:purple",
 }
 
-__all__ = ["FIX_COLOURS", "SEGMENT_COLOURS", "SIM_FIX_COLOURS"]
+#: matplotlib colours the strips of a coverage plan cycle through (report/strips.py).
+STRIP_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
+                 "tab:brown", "tab:pink", "tab:olive", "tab:cyan")  # fmt: skip
+
+__all__ = ["FIX_COLOURS", "SEGMENT_COLOURS", "SIM_FIX_COLOURS", "STRIP_COLOURS"]

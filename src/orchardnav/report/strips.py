@@ -9,9 +9,7 @@ import numpy as np
 
 from orchardnav.evaluation.drive import DriveErrors
 from orchardnav.io.plan_io import StripPlan
-
-STRIP_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
-                 "tab:brown", "tab:pink", "tab:olive", "tab:cyan")  # fmt: skip
+from orchardnav.report.colours import STRIP_COLOURS
 
 
 def plot_strips(plan: StripPlan, err: DriveErrors, out_dir: Any, title: str = "") -> list[Any]:
@@ -69,4 +67,4 @@ def plot_strips(plan: StripPlan, err: DriveErrors, out_dir: Any, title: str = ""
     return files
 
 
-__all__ = ["STRIP_COLOURS", "plot_strips"]
+__all__ = ["plot_strips"]
