@@ -38,6 +38,9 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
     cls=_Group,
+    # plain help texts: rich markup would eat the units ("[m]", "[deg]") and typer's rich
+    # panels show boolean flags as "--json <bool>"
+    rich_markup_mode=None,
 )
 
 
