@@ -1,0 +1,55 @@
+"""Compiled kernels of the navigation step (optional, numba) and their selection.
+
+The numpy code in ``estimation``, ``paths`` and ``control`` is the readable reference;
+the kernels here compute the same quantities with plain loops compiled by numba
+(``cache=True``: compiled once per machine, in ``__pycache__``). They agree with the
+reference to ~1e-15 relative per step (tests/test_kernels.py pins 1e-9); they are not
+bit-identical to it, because numpy's small matrix products go through BLAS (FMA) and its
+exp/log use SIMD implementations that round differently from libm.
+
+Selection: ``ORCHARDNAV_KERNELS=numba`` (the default when numba is installed, the
+``fast`` extra) or ``ORCHARDNAV_KERNELS=numpy`` (the reference; used when numba is
+absent). Nothing here imports numba until a kernel is asked for, so ``orchardnav
+--help`` stays instant.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import os
+
+ENV = "ORCHARDNAV_KERNELS"
+CHOICES = ("numpy", "numba")
+
+
+@functools.cache
+def _numba_available() -> bool:
+    return importlib.util.find_spec("numba") is not None
+
+
+def backend() -> str:
+    """The kernel implementation in use: ``"numba"`` or ``"numpy"`` (read from the
+    environment at each call, so a test can switch it)."""
+    want = os.environ.get(ENV, "").strip().lower()
+    if want == "numpy":
+        return "numpy"
+    if want not in ("", "numba"):
+        from orchardnav.errors import UserError
+
+        raise UserError(f"{ENV}={want!r}: expected one of {', '.join(CHOICES)}")
+    if _numba_available():
+        return "numba"
+    if want == "numba":
+        from orchardnav.errors import UserError
+
+        raise UserError(f"{ENV}=numba but numba is not installed (pip install orchardnav[fast])")
+    return "numpy"
+
+
+def use_numba() -> bool:
+    """True when the compiled kernels are selected."""
+    return backend() == "numba"
+
+
+__all__ = ["CHOICES", "ENV", "backend", "use_numba"]

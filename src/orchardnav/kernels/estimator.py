@@ -1,0 +1,76 @@
+"""The compiled twin of ``estimation.tracked.PoseEstimator``'s predict, update and fused.
+
+``PoseEstimator`` builds one :class:`CompiledEstimator` when the numba kernels are
+selected (``orchardnav.kernels.backend``) and hands its three hot methods to it; the
+numpy methods stay the reference (tests/test_kernels.py compares both to 1e-9).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from orchardnav.kernels import use_numba
+
+if TYPE_CHECKING:
+    from orchardnav.estimation.tracked import EstimatorState, PoseEstimator, UpdateCounts
+    from orchardnav.sensors.measurements import GnssBatch
+
+
+class CompiledEstimator:
+    """The estimator's constants as arrays, and the kernel calls on its states."""
+
+    def __init__(self, est: PoseEstimator) -> None:
+        from orchardnav.kernels import imm_nb
+
+        self._nb = imm_nb
+        bank, cfg = est.bank, est.config
+        self._rates = est.imm.transition
+        self._bank = (
+            bank._slip, bank._skid, bank._turn, bank._turn_a, bank._sigma_u**2, bank._q_add,
+            float(bank.vehicle.sprocket_radius), float(bank.vehicle.track_gauge),
+        )  # fmt: skip
+        self._mu_floor = float(est.imm.mu_floor)
+        nz = cfg.noise
+        gate = est._gate
+        self._upd = (
+            bool(nz.fix_aware), float(nz.sigma_pos), float(nz.sigma_heading),
+            np.asarray(nz.floor_pos, float), np.asarray(nz.inflation, float),
+            np.asarray(nz.floor_heading, float), bool(cfg.inflate_on_fix_upgrade),
+            gate is not None, float(gate[0]) if gate else 0.0, float(gate[1]) if gate else 0.0,
+            -1 if cfg.reacquire_after is None else int(cfg.reacquire_after), self._mu_floor,
+        )  # fmt: skip
+
+    def predict(self, state: EstimatorState, u: np.ndarray, dt: float) -> EstimatorState:
+        imm = state.imm
+        x, P, mu = self._nb.predict(
+            imm.x, imm.P, imm.mu, np.asarray(u, float), float(dt), self._rates(dt),
+            *self._bank, self._mu_floor,
+        )  # fmt: skip
+        return state._replace(imm=imm._replace(x=x, P=P, mu=mu))
+
+    def update(
+        self, state: EstimatorState, batch: GnssBatch
+    ) -> tuple[EstimatorState, UpdateCounts]:
+        from orchardnav.estimation.tracked import EstimatorState, UpdateCounts
+
+        imm = state.imm
+        x, P, mu, run, last, rp, rh, inv, nis, dof = self._nb.update(
+            imm.x, imm.P, imm.mu, np.asarray(state.reject_run, np.int64),
+            np.asarray(state.last_fix, np.int64),
+            np.asarray(batch.z, float), np.asarray(batch.fix, np.int64),
+            np.asarray(batch.h_acc, float), np.asarray(batch.heading_acc, float),
+            np.asarray(batch.arrived, np.bool_), *self._upd,
+        )  # fmt: skip
+        new = EstimatorState(imm._replace(x=x, P=P, mu=mu), run, last)
+        return new, UpdateCounts(rp, rh, inv, nis, dof)
+
+    def fused(self, state: EstimatorState) -> tuple[np.ndarray, np.ndarray]:
+        imm = state.imm
+        return self._nb.combine(imm.x, imm.P, imm.mu)
+
+
+def compiled_estimator(est: PoseEstimator) -> CompiledEstimator | None:
+    """The compiled twin of ``est`` when the numba kernels are selected, else None."""
+    return CompiledEstimator(est) if use_numba() else None

@@ -1,0 +1,443 @@
+"""Compiled IMM-EKF step of the tracked-vehicle pose estimator (numba, ``cache=True``).
+
+Loops over vehicles ``k`` and models ``j`` of the same quantities as the numpy reference
+(``estimation.imm``, ``estimation.kalman``, ``estimation.gating``,
+``estimation.tracked.PoseEstimator``): state ``x`` (N, r, 3) [m, m, rad], covariance
+``P`` (N, r, 3, 3), mode probabilities ``mu`` (N, r). Component 2 (heading) is the only
+angle. Each function allocates its outputs and never modifies its inputs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+LOG_2PI = math.log(2.0 * math.pi)
+
+
+@njit(cache=True, inline="always")
+def wrap(a: float) -> float:
+    """(-pi, pi], as ``geometry.angles.wrap_angle`` (same operations)."""
+    w = a - TWO_PI * math.floor((a + PI) / TWO_PI)
+    if w <= -PI:
+        w += TWO_PI
+    return w
+
+
+@njit(cache=True)
+def _floor_probs(mu: np.ndarray, floor: float) -> None:
+    if floor <= 0.0:
+        return
+    s = 0.0
+    for j in range(mu.size):
+        if mu[j] < floor:
+            mu[j] = floor
+        s += mu[j]
+    for j in range(mu.size):
+        mu[j] /= s
+
+
+@njit(cache=True)
+def eta(u0: float, u1: float, slip, skid, turn, turn_a, rs: float, B: float, out) -> None:
+    """Slip [i_l, i_r, alpha] of every model (r, 3) for sprocket speeds u0, u1 [rad/s]."""
+    wn = rs * (u1 - u0) / B
+    vn = 0.5 * rs * (u0 + u1)
+    half = 0.5 * B * wn / max(abs(vn), 0.1)
+    half = min(max(half, -1.0), 1.0)
+    for j in range(slip.size):
+        diff = skid[j] * half + turn[j] * wn
+        out[j, 0] = slip[j] - diff
+        out[j, 1] = slip[j] + diff
+        out[j, 2] = -turn_a[j] * (vn * wn)
+
+
+@njit(cache=True)
+def predict(x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, mu_floor):
+    """IMM interaction (mixing, about model 0 as chart origin), model-conditioned EKF
+    prediction (kinematics + Jacobians, Q = G diag(sigma_u^2) G^T + diag(q_add) dt),
+    floored predicted mode probabilities. Returns (x, P, mu)."""
+    N, r, _ = x.shape
+    xo = np.empty_like(x)
+    Po = np.empty_like(P)
+    muo = np.empty_like(mu)
+    x0 = np.empty((r, 3))
+    P0 = np.empty((r, 3, 3))
+    w = np.empty((r, r))
+    c = np.empty(r)
+    d = np.empty((r, 3))
+    e = np.empty((r, 3))
+    A = np.zeros((3, 3))
+    G = np.empty((3, 2))
+    FP = np.empty((3, 3))
+    Q = np.empty((3, 3))
+    M = np.empty((3, 3))
+    for k in range(N):
+        u0 = u[k, 0] if math.isfinite(u[k, 0]) else 0.0
+        u1 = u[k, 1] if math.isfinite(u[k, 1]) else 0.0
+        if r == 1:
+            for a in range(3):
+                x0[0, a] = x[k, 0, a]
+                for b in range(3):
+                    P0[0, a, b] = P[k, 0, a, b]
+            c[0] = mu[k, 0]
+        else:
+            for j in range(r):
+                s = 0.0
+                for i in range(r):
+                    s += mu[k, i] * Pi[i, j]
+                c[j] = s
+            for i in range(r):
+                for j in range(r):
+                    w[i, j] = mu[k, i] * Pi[i, j] / c[j]
+            for i in range(r):
+                d[i, 0] = x[k, i, 0] - x[k, 0, 0]
+                d[i, 1] = x[k, i, 1] - x[k, 0, 1]
+                d[i, 2] = wrap(x[k, i, 2] - x[k, 0, 2])
+            for j in range(r):
+                for a in range(3):
+                    s = 0.0
+                    for i in range(r):
+                        s += w[i, j] * d[i, a]
+                    x0[j, a] = x[k, 0, a] + s
+                x0[j, 2] = wrap(x0[j, 2])
+            for j in range(r):
+                for i in range(r):
+                    e[i, 0] = x[k, i, 0] - x0[j, 0]
+                    e[i, 1] = x[k, i, 1] - x0[j, 1]
+                    e[i, 2] = wrap(x[k, i, 2] - x0[j, 2])
+                for a in range(3):
+                    for b in range(3):
+                        s1 = 0.0
+                        s2 = 0.0
+                        for i in range(r):
+                            s1 += w[i, j] * P[k, i, a, b]
+                            s2 += w[i, j] * e[i, a] * e[i, b]
+                        M[a, b] = s1 + s2
+                for a in range(3):
+                    for b in range(3):
+                        P0[j, a, b] = 0.5 * (M[a, b] + M[b, a])
+        # model-conditioned prediction
+        wn = rs * (u1 - u0) / B
+        vn = 0.5 * rs * (u0 + u1)
+        half = 0.5 * B * wn / max(abs(vn), 0.1)
+        half = min(max(half, -1.0), 1.0)
+        for j in range(r):
+            diff = skid[j] * half + turn[j] * wn
+            kl = rs * (1.0 - (slip[j] - diff))
+            kr = rs * (1.0 - (slip[j] + diff))
+            alpha = -turn_a[j] * (vn * wn)
+            vl = kl * u0
+            vr = kr * u1
+            v = 0.5 * (vl + vr)
+            om = (vr - vl) / B
+            th = x0[j, 2]
+            ta = math.tan(alpha)
+            ct, st = math.cos(th), math.sin(th)
+            cx = ct - st * ta
+            cy = st + ct * ta
+            xo[k, j, 0] = x0[j, 0] + dt * v * cx
+            xo[k, j, 1] = x0[j, 1] + dt * v * cy
+            xo[k, j, 2] = wrap(wrap(th + dt * om))
+            A[0, 0] = A[1, 1] = A[2, 2] = 1.0
+            A[0, 2] = -dt * v * cy
+            A[1, 2] = dt * v * cx
+            G[0, 0] = 0.5 * dt * kl * cx
+            G[0, 1] = 0.5 * dt * kr * cx
+            G[1, 0] = 0.5 * dt * kl * cy
+            G[1, 1] = 0.5 * dt * kr * cy
+            G[2, 0] = -dt * kl / B
+            G[2, 1] = dt * kr / B
+            for a in range(3):
+                for b in range(3):
+                    Q[a, b] = G[a, 0] * sigu2[j, 0] * G[b, 0] + G[a, 1] * sigu2[j, 1] * G[b, 1]
+                Q[a, a] += q_add[j, a] * dt
+            for a in range(3):
+                for b in range(3):
+                    FP[a, b] = A[a, 0] * P0[j, 0, b] + A[a, 1] * P0[j, 1, b] + A[a, 2] * P0[j, 2, b]
+            for a in range(3):
+                for b in range(3):
+                    M[a, b] = FP[a, 0] * A[b, 0] + FP[a, 1] * A[b, 1] + FP[a, 2] * A[b, 2] + Q[a, b]
+            for a in range(3):
+                for b in range(3):
+                    Po[k, j, a, b] = 0.5 * (M[a, b] + M[b, a])
+            muo[k, j] = c[j]
+        _floor_probs(muo[k], mu_floor)
+    return xo, Po, muo
+
+
+@njit(cache=True)
+def _inv3(S, Si) -> float:
+    """Inverse of the 3x3 S into Si; returns det(S)."""
+    c00 = S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1]
+    c01 = S[1, 2] * S[2, 0] - S[1, 0] * S[2, 2]
+    c02 = S[1, 0] * S[2, 1] - S[1, 1] * S[2, 0]
+    det = S[0, 0] * c00 + S[0, 1] * c01 + S[0, 2] * c02
+    inv = 1.0 / det
+    Si[0, 0] = c00 * inv
+    Si[1, 0] = c01 * inv
+    Si[2, 0] = c02 * inv
+    Si[0, 1] = (S[0, 2] * S[2, 1] - S[0, 1] * S[2, 2]) * inv
+    Si[1, 1] = (S[0, 0] * S[2, 2] - S[0, 2] * S[2, 0]) * inv
+    Si[2, 1] = (S[0, 1] * S[2, 0] - S[0, 0] * S[2, 1]) * inv
+    Si[0, 2] = (S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]) * inv
+    Si[1, 2] = (S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]) * inv
+    Si[2, 2] = (S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]) * inv
+    return det
+
+
+@njit(cache=True)
+def update(
+    x, P, mu, run, last_fix, z, fix, h_acc, heading_acc, arrived,
+    fix_aware, sigma_pos, sigma_heading, floor_pos, inflation, floor_heading,
+    inflate_upgrade, gate_on, thr_pos, thr_head, reacquire_after, mu_floor,
+):  # fmt: skip
+    """GNSS update of ``PoseEstimator.update``: partial (position / heading present),
+    fix-aware noise, variance inflation on a fix upgrade, two-block chi-square gate with
+    re-acquisition after ``reacquire_after`` rejected epochs (< 0: never), masked Joseph
+    EKF update of every model, log-space mode probabilities. Returns
+    (x, P, mu, run, last_fix, rej_pos, rej_head, invalid, nis, dof)."""
+    N, r, _ = x.shape
+    xo = x.copy()
+    Po = P.copy()
+    muo = mu.copy()
+    runo = run.copy()
+    lfo = last_fix.copy()
+    rej_p = np.zeros(N, dtype=np.bool_)
+    rej_h = np.zeros(N, dtype=np.bool_)
+    invalid = np.zeros(N, dtype=np.bool_)
+    nis_out = np.full(N, np.nan)
+    dof_out = np.zeros(N)
+    nu = np.empty((r, 3))
+    zc = np.empty(3)
+    m = np.empty(3)
+    Rm = np.empty((3, 3))
+    S = np.empty((3, 3))
+    Si = np.empty((3, 3))
+    K = np.empty((3, 3))
+    IKH = np.empty((3, 3))
+    T1 = np.empty((3, 3))
+    Pn = np.empty((3, 3))
+    xn = np.empty((r, 3))
+    PN = np.empty((r, 3, 3))
+    ll = np.empty(r)
+    nis_j = np.empty(r)
+    for k in range(N):
+        f0 = math.isfinite(z[k, 0])
+        f1 = math.isfinite(z[k, 1])
+        f2 = math.isfinite(z[k, 2])
+        fx = fix[k]
+        pos = arrived[k] and fx > 0 and f0 and f1
+        head = arrived[k] and f2
+        invalid[k] = arrived[k] and fx > 0 and not (f0 and f1)
+        mp, mh = pos, head
+        zc[0] = z[k, 0] if f0 else 0.0
+        zc[1] = z[k, 1] if f1 else 0.0
+        zc[2] = z[k, 2] if f2 else 0.0
+        if fix_aware:
+            fi = min(max(fx, 0), 4)
+            rep = h_acc[k] if math.isfinite(h_acc[k]) else 0.0
+            sp = max(rep * inflation[fi], floor_pos[fi])
+            hrep = heading_acc[k] if math.isfinite(heading_acc[k]) else 0.0
+            sh = max(hrep, floor_heading[fi])
+        else:
+            sp, sh = sigma_pos, sigma_heading
+        if not math.isfinite(sp):
+            sp = 1.0
+        if not math.isfinite(sh):
+            sh = 1.0
+        rp, rh = sp * sp, sh * sh
+        lf = last_fix[k]
+        if inflate_upgrade and fix_aware and pos and fx > lf and lf < 4:
+            old = floor_pos[min(max(lf, 1), 4)]
+            add = old * old
+            for j in range(r):
+                Po[k, j, 0, 0] += add
+                Po[k, j, 1, 1] += add
+        for j in range(r):
+            nu[j, 0] = zc[0] - x[k, j, 0]
+            nu[j, 1] = zc[1] - x[k, j, 1]
+            nu[j, 2] = wrap(zc[2] - x[k, j, 2])
+        if gate_on:
+            bad_p = pos
+            bad_h = head
+            for j in range(r):
+                s00 = Po[k, j, 0, 0] + rp
+                s01 = Po[k, j, 0, 1]
+                s10 = Po[k, j, 1, 0]
+                s11 = Po[k, j, 1, 1] + rp
+                det2 = s00 * s11 - s01 * s10
+                w0 = (s11 * nu[j, 0] - s01 * nu[j, 1]) / det2
+                w1 = (s00 * nu[j, 1] - s10 * nu[j, 0]) / det2
+                if not (nu[j, 0] * w0 + nu[j, 1] * w1 > thr_pos):
+                    bad_p = False
+                s22 = Po[k, j, 2, 2] + rh
+                if not (nu[j, 2] * (nu[j, 2] / s22) > thr_head):
+                    bad_h = False
+            mp = pos and not bad_p
+            mh = head and not bad_h
+            rp_run = runo[k, 0] + 1 if bad_p else (0 if pos else runo[k, 0])
+            rh_run = runo[k, 1] + 1 if bad_h else (0 if head else runo[k, 1])
+            runo[k, 0] = rp_run
+            runo[k, 1] = rh_run
+            if reacquire_after >= 0:
+                re_p = bad_p and rp_run > reacquire_after
+                re_h = bad_h and rh_run > reacquire_after
+                if re_p or re_h:
+                    d0 = 0.0
+                    d1 = 0.0
+                    d2 = 0.0
+                    for j in range(r):
+                        d0 += mu[k, j] * nu[j, 0]
+                        d1 += mu[k, j] * nu[j, 1]
+                        d2 += mu[k, j] * nu[j, 2]
+                    for j in range(r):
+                        if re_p:
+                            Po[k, j, 0, 0] += d0 * d0
+                            Po[k, j, 0, 1] += d0 * d1
+                            Po[k, j, 1, 0] += d1 * d0
+                            Po[k, j, 1, 1] += d1 * d1
+                        if re_h:
+                            Po[k, j, 2, 2] += d2 * d2
+                    if re_p:
+                        bad_p = False
+                        runo[k, 0] = 0
+                        mp = mp or pos
+                    if re_h:
+                        bad_h = False
+                        runo[k, 1] = 0
+                        mh = mh or head
+            rej_p[k] = bad_p
+            rej_h[k] = bad_h
+        if not (mp or mh):
+            continue
+        m[0] = 1.0 if mp else 0.0
+        m[1] = m[0]
+        m[2] = 1.0 if mh else 0.0
+        Rm[:, :] = 0.0
+        Rm[0, 0] = rp * m[0] * m[0]
+        Rm[1, 1] = rp * m[1] * m[1]
+        Rm[2, 2] = rh * m[2] * m[2]
+        for a in range(3):
+            Rm[a, a] += 1.0 - m[a]
+        for j in range(r):
+            Pj = Po[k, j]
+            # H = diag(m): S = m_a P_ab m_b + R
+            for a in range(3):
+                for b in range(3):
+                    S[a, b] = m[a] * Pj[a, b] * m[b] + Rm[a, b]
+            for a in range(3):
+                for b in range(a + 1, 3):
+                    s = 0.5 * (S[a, b] + S[b, a])
+                    S[a, b] = s
+                    S[b, a] = s
+            det = _inv3(S, Si)
+            # K = P H^T S^-1 = (P_ab m_b) S^-1
+            for a in range(3):
+                for b in range(3):
+                    K[a, b] = (
+                        Pj[a, 0] * m[0] * Si[0, b]
+                        + Pj[a, 1] * m[1] * Si[1, b]
+                        + Pj[a, 2] * m[2] * Si[2, b]
+                    )
+            nv0, nv1, nv2 = nu[j, 0] * m[0], nu[j, 1] * m[1], nu[j, 2] * m[2]
+            for a in range(3):
+                xn[j, a] = x[k, j, a] + (K[a, 0] * nv0 + K[a, 1] * nv1 + K[a, 2] * nv2)
+            xn[j, 2] = wrap(xn[j, 2])
+            for a in range(3):
+                for b in range(3):
+                    IKH[a, b] = (1.0 if a == b else 0.0) - K[a, b] * m[b]
+            for a in range(3):
+                for b in range(3):
+                    T1[a, b] = IKH[a, 0] * Pj[0, b] + IKH[a, 1] * Pj[1, b] + IKH[a, 2] * Pj[2, b]
+            for a in range(3):
+                for b in range(3):
+                    Pn[a, b] = (
+                        T1[a, 0] * IKH[b, 0] + T1[a, 1] * IKH[b, 1] + T1[a, 2] * IKH[b, 2]
+                        + K[a, 0] * Rm[0, 0] * K[b, 0]
+                        + K[a, 1] * Rm[1, 1] * K[b, 1]
+                        + K[a, 2] * Rm[2, 2] * K[b, 2]
+                    )  # fmt: skip
+            for a in range(3):
+                for b in range(3):
+                    PN[j, a, b] = 0.5 * (Pn[a, b] + Pn[b, a])
+            q = 0.0
+            for a in range(3):
+                va = 0.0
+                for b in range(3):
+                    va += Si[a, b] * (nv0 if b == 0 else (nv1 if b == 1 else nv2))
+                q += (nv0 if a == 0 else (nv1 if a == 1 else nv2)) * va
+            nis_j[j] = q
+            ll[j] = -0.5 * (q + math.log(det) + 3.0 * LOG_2PI)
+        fused = 0.0
+        for j in range(r):
+            fused += mu[k, j] * nis_j[j]
+        nis_out[k] = fused
+        dof_out[k] = m[0] + m[1] + m[2]
+        if r > 1:
+            amax = -np.inf
+            for j in range(r):
+                lm = math.log(mu[k, j]) if mu[k, j] > 0.0 else -np.inf
+                ll[j] = lm + ll[j]
+                amax = max(amax, ll[j])
+            s = 0.0
+            for j in range(r):
+                ll[j] = math.exp(ll[j] - amax)
+                s += ll[j]
+            for j in range(r):
+                muo[k, j] = ll[j] / s
+            _floor_probs(muo[k], mu_floor)
+        for j in range(r):
+            for a in range(3):
+                xo[k, j, a] = xn[j, a]
+                for b in range(3):
+                    Po[k, j, a, b] = PN[j, a, b]
+        if mp:
+            lfo[k] = fx
+    return xo, Po, muo, runo, lfo, rej_p, rej_h, invalid, nis_out, dof_out
+
+
+@njit(cache=True)
+def combine(x, P, mu):
+    """Moment-matched fused pose (N, 3) and covariance (N, 3, 3) about model 0."""
+    N, r, _ = x.shape
+    xc = np.empty((N, 3))
+    Pc = np.empty((N, 3, 3))
+    d = np.empty((r, 3))
+    M = np.empty((3, 3))
+    for k in range(N):
+        if r == 1:
+            for a in range(3):
+                xc[k, a] = x[k, 0, a]
+                for b in range(3):
+                    Pc[k, a, b] = P[k, 0, a, b]
+            continue
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for j in range(r):
+            s0 += mu[k, j] * (x[k, j, 0] - x[k, 0, 0])
+            s1 += mu[k, j] * (x[k, j, 1] - x[k, 0, 1])
+            s2 += mu[k, j] * wrap(x[k, j, 2] - x[k, 0, 2])
+        xc[k, 0] = x[k, 0, 0] + s0
+        xc[k, 1] = x[k, 0, 1] + s1
+        xc[k, 2] = wrap(x[k, 0, 2] + s2)
+        for j in range(r):
+            d[j, 0] = x[k, j, 0] - xc[k, 0]
+            d[j, 1] = x[k, j, 1] - xc[k, 1]
+            d[j, 2] = wrap(x[k, j, 2] - xc[k, 2])
+        for a in range(3):
+            for b in range(3):
+                s1 = 0.0
+                s2 = 0.0
+                for j in range(r):
+                    s1 += mu[k, j] * P[k, j, a, b]
+                    s2 += mu[k, j] * d[j, a] * d[j, b]
+                M[a, b] = s1 + s2
+        for a in range(3):
+            for b in range(3):
+                Pc[k, a, b] = 0.5 * (M[a, b] + M[b, a])
+    return xc, Pc
