@@ -1,0 +1,151 @@
+"""The compiled kernels (numba) equal the numpy reference on the same inputs.
+
+Inputs include headings near +/- pi, encoder dropouts (NaN), GNSS outages (no epoch, no
+fix), missing headings, outliers that the chi-square gate rejects (and re-acquires after
+``reacquire_after`` epochs) and fix-type upgrades. States agree to 1e-9; every discrete
+outcome (gate decisions, counters, run lengths, fix bookkeeping) is equal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from orchardnav.errors import UserError
+from orchardnav.estimation.tracked import PoseEstimator
+from orchardnav.kernels import ENV, backend
+from orchardnav.navigation.methods import BASELINE_EKF, PROPOSED_IMM, get_methods
+from orchardnav.paths.routes import row_route
+from orchardnav.runtime import Navigator
+from orchardnav.sensors.measurements import GnssBatch
+from orchardnav.sim.loop import run_closed_loop
+from orchardnav.sim.scenario import load_scenario
+from orchardnav.vehicle.params import TrackedVehicleParams
+
+pytest.importorskip("numba")
+
+
+def _pair(monkeypatch, config):
+    """The same estimator built with the numpy reference and with the compiled kernels."""
+    monkeypatch.setenv(ENV, "numpy")
+    ref = PoseEstimator(config, TrackedVehicleParams())
+    monkeypatch.setenv(ENV, "numba")
+    fast = PoseEstimator(config, TrackedVehicleParams())
+    assert ref._compiled is None and fast._compiled is not None
+    return ref, fast
+
+
+def _assert_states(a, b):
+    for u, v in zip(a.imm, b.imm, strict=True):
+        np.testing.assert_allclose(u, v, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(a.reject_run, b.reject_run)
+    np.testing.assert_array_equal(a.last_fix, b.last_fix)
+
+
+@pytest.mark.parametrize("config", [PROPOSED_IMM, BASELINE_EKF], ids=["imm", "ekf"])
+@pytest.mark.parametrize("n", [1, 64])
+def test_estimator_kernels_equal_the_numpy_reference(monkeypatch, config, n):
+    ref, fast = _pair(monkeypatch, config)
+    rng = np.random.default_rng(n)
+    truth = np.column_stack(
+        [rng.normal(0, 5, n), rng.normal(0, 5, n), np.pi - rng.uniform(0, 0.02, n)]
+    )
+    truth[::2, 2] = -truth[::2, 2]  # half of them just above -pi
+    sr, sf = ref.init(truth), fast.init(truth)
+    rejected = upgraded = 0
+    for k in range(300):
+        u = rng.normal(6.7, 1.0, (n, 2))
+        u[rng.random(n) < 0.05, 0] = np.nan  # encoder dropout
+        sr, sf = ref.predict(sr, u, 0.05), fast.predict(sf, u, 0.05)
+        _assert_states(sr, sf)
+        truth[:, 2] += rng.normal(0, 0.02, n)  # keeps crossing +/- pi
+        if k % 2:
+            continue
+        xr, _ = ref.fused(sr)
+        z = xr + rng.normal(0, [0.02, 0.02, 0.005], (n, 3))
+        z[:, 2] = np.arctan2(np.sin(z[:, 2]), np.cos(z[:, 2]))
+        jump = rng.random(n) < 0.15  # outliers: gated, then re-acquired when persistent
+        z[jump, :2] += 3.0
+        z[rng.random(n) < 0.1, 2] += 1.0
+        z[rng.random(n) < 0.15, 2] = np.nan  # no heading
+        z[rng.random(n) < 0.05, 0] = np.nan  # invalid position
+        fix = rng.choice([0, 1, 2, 3, 4, 4, 4], n)
+        fix[(k // 20) % 2 == 0] = fix.max()
+        h_acc = np.where(rng.random(n) < 0.1, np.nan, 0.01 * fix + 0.005)
+        arrived = rng.random(n) < (0.0 if 100 <= k < 140 else 0.85)  # an outage
+        b = GnssBatch(z, fix, h_acc, np.full(n, 0.004), arrived)
+        upgraded += int(np.sum(arrived & (fix > sr.last_fix) & (sr.last_fix < 4)))
+        sr, cr = ref.update(sr, b)
+        sf, cf = fast.update(sf, b)
+        _assert_states(sr, sf)
+        for u_, v_ in zip(cr[:3], cf[:3], strict=True):
+            np.testing.assert_array_equal(u_, v_)
+        np.testing.assert_allclose(cr.nis, cf.nis, rtol=1e-9, atol=1e-9)  # NaN where unused
+        np.testing.assert_array_equal(cr.dof, cf.dof)
+        rejected += int(np.sum(cr.rejected_position) + np.sum(cr.rejected_heading))
+        for u_, v_ in zip(ref.fused(sr), fast.fused(sf), strict=True):
+            np.testing.assert_allclose(u_, v_, rtol=0, atol=1e-9)
+    assert np.all(np.isfinite(sf.imm.P))
+    if config.gate_prob is not None:
+        assert rejected > 0 and upgraded > 0  # the gate and the inflation were exercised
+
+
+def test_kernel_selection_by_environment(monkeypatch):
+    monkeypatch.setenv(ENV, "numpy")
+    assert backend() == "numpy"
+    monkeypatch.setenv(ENV, "numba")
+    assert backend() == "numba"
+    monkeypatch.setenv(ENV, "fortran")
+    with pytest.raises(UserError, match=ENV):
+        backend()
+
+
+def _navigator_run(monkeypatch, kind: str):
+    monkeypatch.setenv(ENV, kind)
+    nav = Navigator(row_route())
+    rng = np.random.default_rng(5)
+    out = []
+    for k in range(400):
+        t = 0.05 * k
+        nav.add_encoders(t, 6.6 + rng.normal(0, 0.05), 6.7 + rng.normal(0, 0.05))
+        if k % 2 == 0 and not 200 <= k < 240:  # a 2 s outage
+            nav.add_gnss(t, 0.05 * k, 0.1 + rng.normal(0, 0.01), heading=0.0, h_acc=0.01)
+        c = nav.command(t)
+        est = nav.estimate()
+        out.append((c.omega_left, c.omega_right, *est.pose, *est.mode_probabilities))
+    return np.array(out)
+
+
+def test_navigator_cycle_is_the_same_with_both_kernels(monkeypatch):
+    a = _navigator_run(monkeypatch, "numpy")
+    b = _navigator_run(monkeypatch, "numba")
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+
+
+def _same(a, b, where=""):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for k in a:
+            _same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), where
+        for i, (u, v) in enumerate(zip(a, b, strict=True)):
+            _same(u, v, f"{where}[{i}]")
+    elif isinstance(a, float) and not isinstance(a, bool):
+        assert math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12) or (a != a and b != b), where
+    else:
+        assert a == b, where
+
+
+def test_closed_loop_summaries_are_the_same_with_both_kernels(monkeypatch):
+    sc = load_scenario("vineyard")
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=30.0))
+    res = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        r = run_closed_loop(sc, get_methods(["proposed", "baseline"]), [0, 1, 2])
+        res[kind] = {m: run.trials for m, run in r.runs.items()}
+    _same(res["numpy"], res["numba"])
