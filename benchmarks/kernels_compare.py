@@ -66,7 +66,8 @@ def soa_predict(x, P, mu, u, dt, Pi, bank, mu_floor):
     g = [[0.5 * dt * kl * cx, 0.5 * dt * kr * cx], [0.5 * dt * kl * cy, 0.5 * dt * kr * cy]]
     g.append([-dt * kl / B, dt * kr / B])
     # F P F^T with F = I + a02 e0 e2^T + a12 e1 e2^T
-    FP = [[P0[0][b] + a02 * P0[2][b] for b in range(3)], [P0[1][b] + a12 * P0[2][b] for b in range(3)]]
+    FP = [[P0[0][b] + a02 * P0[2][b] for b in range(3)]]
+    FP.append([P0[1][b] + a12 * P0[2][b] for b in range(3)])
     FP.append(list(P0[2]))
     Po = [[None] * 3 for _ in range(3)]
     for a in range(3):

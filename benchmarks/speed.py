@@ -9,7 +9,13 @@
 - closed-loop Monte Carlo throughput in simulated vehicle-seconds per wall second
   (IMM-EKF, improved Stanley, world at 100 Hz);
 - the single-vehicle runtime cycle (encoders, GNSS, command): median and p99 latency;
-- `orchardnav --help` wall time.
+- `orchardnav --help` wall time;
+- the full-route Monte Carlo through the CLI with two worker processes
+  (`orchardnav run vineyard --trials 1000 --methods proposed --series 0 --no-plots --jobs 2`),
+  simulated vehicle-seconds (the trials' `time_s`) per wall second;
+- `orchardnav run` with defaults: the first run in a fresh numba cache (compile included,
+  `first_run_wall_s`) and the second one (`default_run_wall_s`).
+The kernels in use (`ORCHARDNAV_KERNELS`, numba when installed) are reported as `kernels`.
 Absolute times depend on the machine and its load; the ratios are what to compare.
 """
 
@@ -17,8 +23,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -187,18 +195,51 @@ def bench_help() -> dict:
     return {"help_wall_s": min(ts)}
 
 
+def _cli(args: list[str], cwd: str, env: dict[str, str]) -> tuple[float, str]:
+    """Wall time [s] and stdout of one ``orchardnav`` command."""
+    t0 = time.perf_counter()
+    r = subprocess.run(
+        [sys.executable, "-m", "orchardnav", *args],
+        cwd=cwd, env=env, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    return time.perf_counter() - t0, r.stdout
+
+
+def bench_cli(trials: int) -> dict:
+    """Full-route Monte Carlo with --jobs 2, and the default run (first and second)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba-cache"))
+        first, _ = _cli(["run"], tmp, env)  # empty compile cache: compile included
+        second, _ = _cli(["run"], tmp, env)
+        args = ["run", "vineyard", "--trials", str(trials), "--methods", "proposed"]
+        args += ["--series", "0", "--no-plots", "--jobs", "2", "--json", "--out", "mc"]
+        wall, out = _cli(args, tmp, env)
+    summary = json.loads(out)
+    sim_s = sum(t["time_s"] for t in summary["methods"]["proposed"]["trials"])
+    return {
+        "first_run_wall_s": first,
+        "default_run_wall_s": second,
+        "mc_jobs2_trials": trials,
+        "mc_jobs2_wall_s": wall,
+        "mc_jobs2_vehicle_seconds_per_second": sim_s / wall,
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="orchardnav speed benchmarks")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
     a = ap.parse_args()
     q = a.quick
-    res: dict = {}
+    from orchardnav.kernels import backend
+
+    res: dict = {"kernels": backend()}
     res.update(bench_imm(200 if q else 1000))
     res.update(bench_projection(20 if q else 100))
     res.update(bench_cycle(400 if q else 2000))
     res.update(bench_help())
     res.update(bench_mc(100 if q else 500, 30.0 if q else 60.0))
+    res.update(bench_cli(100 if q else 1000))
     if a.json:
         print(json.dumps(res, indent=2))
     else:
