@@ -21,6 +21,7 @@ from scipy.spatial import cKDTree
 from orchardnav import limits
 from orchardnav.errors import UserError
 from orchardnav.geometry.angles import wrap_angle
+from orchardnav.kernels import use_numba
 
 FloatArray = NDArray[np.float64]
 
@@ -466,6 +467,10 @@ class Path:
 
     def curvature_ahead(self, s: ArrayLike, distance: ArrayLike) -> FloatArray:
         """Curvature [1/m] at arc length ``s + distance`` [m] (clipped to the path), any shape."""
+        if use_numba():
+            from orchardnav.kernels import paths as kp
+
+            return kp.curvature_ahead(self, s, distance)
         i, u = self._locate(np.asarray(s, dtype=float) + np.asarray(distance, dtype=float))
         return self.curvature[i] + u * (self.curvature[i + 1] - self.curvature[i])
 
@@ -631,6 +636,14 @@ class Path:
             k_lo = k_lo.astype(np.intp)
             k_hi = np.maximum(k_hi.astype(np.intp), k_lo + 1)
             bounds = (k_lo, k_hi)
+        if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
+            from orchardnav.kernels import paths as kp
+
+            sg_flat = None if s_guess is None else sg_b.ravel()
+            return kp.project(
+                self, qx, qy, qth, sg_flat, window_back, window_ahead, fallback_distance,
+                bounds, shape,
+            )  # fmt: skip
 
         if s_guess is None:
             _, idx = self._tree.query(np.column_stack([qx, qy]))

@@ -1,0 +1,103 @@
+"""The compiled twin of ``Path.project`` (after its argument checks), ``Path.curvature_ahead``
+and ``control.tracks.curvature_speed_limit``; the numpy methods stay the reference
+(tests/test_kernels.py compares both)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from orchardnav.paths.path import Path, Projection
+
+_EMPTY = np.zeros(1, dtype=np.intp)
+
+
+def project(
+    path: Path,
+    qx: np.ndarray,
+    qy: np.ndarray,
+    qth: np.ndarray,
+    sg: np.ndarray | None,
+    window_back: float,
+    window_ahead: float,
+    fallback_distance: float,
+    bounds: tuple[np.ndarray, np.ndarray] | None,
+    shape: tuple[int, ...],
+) -> Projection:
+    """``Path.project`` on flattened queries (``sg`` None: global search), reshaped."""
+    from orchardnav.kernels import path_nb
+    from orchardnav.paths.path import Projection
+
+    m = len(path)
+    bounded = bounds is not None
+    klo, khi = (bounds[0], bounds[1]) if bounded else (_EMPTY, _EMPTY)
+    if sg is None:
+        _, idx = path._tree.query(np.column_stack([qx, qy]))
+        idx = np.asarray(idx, dtype=np.intp)
+    else:
+        finite = np.isfinite(sg)
+        ds = path.ds
+        w = int(np.ceil((window_back + window_ahead) / ds)) + 2
+        xs32, ys32, x0, y0 = _padded(path, w)
+        idx = path_nb.window_nearest(
+            xs32, ys32, x0, y0, qx, qy, sg, float(window_back), ds, w, m, klo, khi, bounded
+        )
+        wd = np.hypot(path.x[idx] - qx, path.y[idx] - qy)
+        check = ~finite | (wd > fallback_distance)
+        if check.any():
+            gd, gi = path._tree.query(np.column_stack([qx[check], qy[check]]))
+            use = ~finite[check] | (gd < 0.5 * wd[check])
+            if bounded:
+                gi_a = np.asarray(gi, dtype=np.intp)
+                use &= (gi_a >= klo[check]) & (gi_a <= khi[check])
+            sel = np.flatnonzero(check)[use]
+            idx[sel] = np.asarray(gi, dtype=np.intp)[use]
+    cx, cy = path._tangent
+    out, index = path_nb.refine(
+        path.x, path.y, path.heading, path.curvature, path.s, path.direction, cx, cy,
+        idx, qx, qy, qth, klo, khi, bounded,
+    )  # fmt: skip
+    r = [v.reshape(shape) for v in out]
+    return Projection(
+        s=r[0], e_y=r[1], e_theta=r[2], curvature=r[3], x_p=r[4], y_p=r[5], heading_p=r[6],
+        index=index.reshape(shape), distance=r[7],
+    )  # fmt: skip
+
+
+def _padded(path: Path, w: int) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The end-padded, centred float32 samples of ``Path._windows`` as flat arrays
+    (cached on the path per ``w``)."""
+    cache: dict[int, tuple] = path.__dict__.setdefault("_kernel_pad_cache", {})
+    if w not in cache:
+        x0, y0 = float(np.mean(path.x)), float(np.mean(path.y))
+        xs = np.concatenate([np.full(w, path.x[0]), path.x, np.full(w, path.x[-1])]) - x0
+        ys = np.concatenate([np.full(w, path.y[0]), path.y, np.full(w, path.y[-1])]) - y0
+        if len(cache) >= 8:
+            cache.clear()
+        cache[w] = (xs.astype(np.float32), ys.astype(np.float32), x0, y0)
+    return cache[w]
+
+
+def curvature_ahead(path: Path, s: np.ndarray, distance: np.ndarray) -> np.ndarray:
+    """``Path.curvature_ahead`` for any broadcastable shapes."""
+    from orchardnav.kernels import path_nb
+
+    s_b, d_b = np.broadcast_arrays(np.asarray(s, float), np.asarray(distance, float))
+    out = path_nb.curvature_ahead(path.curvature, path.ds, path.length, s_b.ravel(), d_b.ravel())
+    return out.reshape(s_b.shape)
+
+
+def curvature_speed_limit(
+    v: np.ndarray, path: Path, s: np.ndarray, max_yaw_rate: float, margin: float, horizon: float
+) -> np.ndarray:
+    """``control.tracks.curvature_speed_limit`` for any broadcastable shapes."""
+    from orchardnav.kernels import path_nb
+
+    v_b, s_b = np.broadcast_arrays(np.asarray(v, float), np.asarray(s, float))
+    out = path_nb.curvature_speed_limit(
+        path.curvature, path.ds, path.length, v_b.ravel(), s_b.ravel(), float(max_yaw_rate),
+        float(margin), float(horizon),
+    )  # fmt: skip
+    return out.reshape(v_b.shape)
