@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from orchardnav.control.tracks import curvature_speed_limit
 from orchardnav.errors import UserError
 from orchardnav.estimation.tracked import PoseEstimator
 from orchardnav.kernels import ENV, backend
@@ -149,3 +150,55 @@ def test_closed_loop_summaries_are_the_same_with_both_kernels(monkeypatch):
         r = run_closed_loop(sc, get_methods(["proposed", "baseline"]), [0, 1, 2])
         res[kind] = {m: run.trials for m, run in r.runs.items()}
     _same(res["numpy"], res["numba"])
+
+
+def _projections(path, rng):
+    n = 2000
+    s = rng.uniform(-5.0, path.length + 5.0, n)  # beyond both ends too
+    x, y, h, _ = path.sample(s)
+    x = x + rng.normal(0, 0.5, n)
+    y = y + rng.normal(0, 0.5, n)
+    x[:50] += rng.normal(0, 20, 50)  # far from the window: the global fallback
+    th = h + rng.normal(0, 0.3, n)
+    th[:20] = np.pi  # e_theta near +/- pi
+    sg = s + rng.normal(0, 0.5, n)
+    sg[::17] = np.nan  # no hint: global search
+    lo, hi = np.full(n, 100.0), np.full(n, 200.0)
+    return [
+        path.project(x, y, th, s_guess=sg, window_back=1.0, window_ahead=2.0),
+        path.project(x, y, th),
+        path.project(x, y, th, s_guess=sg, s_lo=lo, s_hi=hi),
+        path.project(x[0], y[0], th[0], s_guess=sg[0]),
+        path.project(x.reshape(40, 50), y.reshape(40, 50), th.reshape(40, 50), s_guess=0.0),
+        path.curvature_ahead(s, np.abs(x) % 3.0),
+        curvature_speed_limit(np.abs(y) % 2.0, path, s, 0.6),
+    ]
+
+
+@pytest.mark.parametrize("route", ["row", "reverse"])
+def test_path_kernels_equal_the_numpy_reference(monkeypatch, route):
+    path = row_route() if route == "row" else _reverse_route()
+    out = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        out[kind] = _projections(path, np.random.default_rng(7))
+    for a, b in zip(out["numpy"], out["numba"], strict=True):
+        if isinstance(a, tuple):
+            for f in a._fields:
+                u, v = getattr(a, f), getattr(b, f)
+                assert np.shape(u) == np.shape(v) and np.asarray(u).dtype == np.asarray(v).dtype
+                np.testing.assert_allclose(u, v, rtol=0, atol=1e-9, err_msg=f)
+        else:
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def _reverse_route():
+    """A row driven forwards, then back in reverse (a path with a cusp)."""
+    from orchardnav.paths.path import Path
+
+    s = np.arange(0.0, 40.0 + 1e-9, 0.05)
+    fwd = s <= 20.0
+    x = np.where(fwd, s, 40.0 - s)
+    h = np.where(fwd, 0.0, np.pi)
+    seg = np.where(fwd, 0, 1)
+    return Path.from_samples(x, np.zeros_like(s), h, np.zeros_like(s), seg, ("row", "reverse"))
