@@ -19,7 +19,7 @@ TWO_PI = 2.0 * math.pi
 LOG_2PI = math.log(2.0 * math.pi)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy")
 def wrap(a: float) -> float:
     """(-pi, pi], as ``geometry.angles.wrap_angle`` (same operations)."""
     w = a - TWO_PI * math.floor((a + PI) / TWO_PI)
@@ -28,7 +28,7 @@ def wrap(a: float) -> float:
     return w
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _floor_probs(mu: np.ndarray, floor: float) -> None:
     if floor <= 0.0:
         return
@@ -41,7 +41,7 @@ def _floor_probs(mu: np.ndarray, floor: float) -> None:
         mu[j] /= s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def eta(u0: float, u1: float, slip, skid, turn, turn_a, rs: float, B: float, out) -> None:
     """Slip [i_l, i_r, alpha] of every model (r, 3) for sprocket speeds u0, u1 [rad/s]."""
     wn = rs * (u1 - u0) / B
@@ -55,7 +55,7 @@ def eta(u0: float, u1: float, slip, skid, turn, turn_a, rs: float, B: float, out
         out[j, 2] = -turn_a[j] * (vn * wn)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def predict(x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, mu_floor):
     """IMM interaction (mixing, about model 0 as chart origin), model-conditioned EKF
     prediction (kinematics + Jacobians, Q = G diag(sigma_u^2) G^T + diag(q_add) dt),
@@ -169,7 +169,7 @@ def predict(x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, 
     return xo, Po, muo
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _inv3(S, Si) -> float:
     """Inverse of the 3x3 S into Si; returns det(S)."""
     c00 = S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1]
@@ -189,7 +189,7 @@ def _inv3(S, Si) -> float:
     return det
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def update(
     x, P, mu, run, last_fix, z, fix, h_acc, heading_acc, arrived,
     fix_aware, sigma_pos, sigma_heading, floor_pos, inflation, floor_heading,
@@ -400,7 +400,7 @@ def update(
     return xo, Po, muo, runo, lfo, rej_p, rej_h, invalid, nis_out, dof_out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def combine(x, P, mu):
     """Moment-matched fused pose (N, 3) and covariance (N, 3, 3) about model 0."""
     N, r, _ = x.shape

@@ -17,7 +17,7 @@ from numba import njit
 from orchardnav.kernels.imm_nb import wrap
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def window_nearest(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, khi, bounded):
     """Nearest sample (float32 distances) in the window of ``w`` samples starting
     ``window_back`` [m] before ``sg`` (0 where ``sg`` is not finite) in the end-padded
@@ -51,7 +51,7 @@ def window_nearest(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, k
     return idx
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def refine(X, Y, H, C, S, direction, cx, cy, idx, qx, qy, qth, klo, khi, bounded):
     """Foot point on one of the two segments next to sample ``idx`` (``Path._refine``),
     interpolated; returns s, e_y, e_theta, curvature, x_p, y_p, heading_p, index,
@@ -107,7 +107,7 @@ def refine(X, Y, H, C, S, direction, cx, cy, idx, qx, qy, qth, klo, khi, bounded
     return out, index
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy")
 def _curv_at(C, ds, length, s):
     sc = min(max(s, 0.0), length) if not math.isnan(s) else s
     q = sc / ds
@@ -119,7 +119,7 @@ def _curv_at(C, ds, length, s):
     return C[i] + u * (C[i + 1] - C[i])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def curvature_ahead(C, ds, length, s, dist):
     """Curvature [1/m] at s + dist [m] (clipped to the path), 1-D arrays of one length."""
     out = np.empty(s.size)
@@ -128,7 +128,7 @@ def curvature_ahead(C, ds, length, s, dist):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def curvature_speed_limit(C, ds, length, v, s, max_yaw_rate, margin, horizon):
     """min(v, margin w_max / max |kappa| over 0, 1/4, ..., 1 of horizon x v ahead)."""
     out = np.empty(v.size)
