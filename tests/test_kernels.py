@@ -202,3 +202,26 @@ def _reverse_route():
     h = np.where(fwd, 0.0, np.pi)
     seg = np.where(fwd, 0, 1)
     return Path.from_samples(x, np.zeros_like(s), h, np.zeros_like(s), seg, ("row", "reverse"))
+
+
+def test_world_slip_kernel_equals_the_numpy_reference(monkeypatch):
+    from orchardnav.world.terramechanics import slip_from_physics
+
+    rng = np.random.default_rng(0)
+    b, k = 300, 5
+    v, w = rng.normal(1, 0.5, (b, k)), rng.normal(0, 0.5, (b, k))
+    v[0, 0], w[0] = 0.0, 0.0  # standing, straight
+    v[1], w[2] = 50.0, 5.0  # the tracks spin, a pivot
+    soil = np.abs(rng.normal([5, 30, 0.02, 0.05, 0.6], [3, 5, 0.01, 0.02, 0.1], (b, 1, 5)))
+    args = (
+        v, w, rng.normal(0, 2, (b, k)), rng.normal(0, 0.1, (b, 1)), rng.normal(0, 0.1, (b, 1)),
+        soil, np.exp(rng.normal(0, 0.3, (b, 1, 2))),
+    )  # fmt: skip
+    kw = dict(mass=1500.0, gauge=0.9, contact_length=1.2, track_width=0.25, cg_height=0.6)
+    out = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        out[kind] = slip_from_physics(*args, **kw, cos_slope=0.99)
+    assert out["numba"].shape == (b, k, 3)
+    np.testing.assert_allclose(out["numpy"], out["numba"], rtol=0, atol=1e-12)
+    assert np.any(np.abs(out["numpy"][..., :2]) == 0.95)  # the spin branch was taken
