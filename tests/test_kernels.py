@@ -225,3 +225,26 @@ def test_world_slip_kernel_equals_the_numpy_reference(monkeypatch):
     assert out["numba"].shape == (b, k, 3)
     np.testing.assert_allclose(out["numpy"], out["numba"], rtol=0, atol=1e-12)
     assert np.any(np.abs(out["numpy"][..., :2]) == 0.95)  # the spin branch was taken
+
+
+@pytest.mark.parametrize("dynamic", [True, False])
+def test_stanley_kernel_equals_the_numpy_reference(monkeypatch, dynamic):
+    from orchardnav.control.stanley import ImprovedStanleyGains, improved_stanley
+
+    rng = np.random.default_rng(4)
+    n = 500
+    e_y, e_th = rng.normal(0, 0.5, n), rng.uniform(-np.pi, np.pi, n)
+    v, ka, sig = rng.normal(1, 0.8, n), rng.normal(0, 0.3, n), np.abs(rng.normal(0, 0.1, n))
+    e_y[:5], e_th[5:10], v[10:15], sig[15:20] = np.nan, np.inf, 0.0, np.nan  # non-finite
+    g = ImprovedStanleyGains(k_e=5.0, k_theta=2.5, dynamic=dynamic)
+    out = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        out[kind] = (
+            improved_stanley(e_y, e_th, v, ka, g, 1.2, sig),
+            improved_stanley(e_y, e_th, v, ka, g, 1.2),
+            improved_stanley(0.1, 0.0, 1.0, 0.0, g, 1.2, 0.02),
+        )
+    for a, b in zip(out["numpy"], out["numba"], strict=True):
+        assert np.shape(a) == np.shape(b)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from orchardnav.kernels import use_numba
+
 Array = NDArray[np.float64]
 
 
@@ -119,6 +121,10 @@ def improved_stanley(
     sigma_lat: Array | None = None,
 ) -> Array:
     """Improved Stanley steering angle [rad] (see the module docstring)."""
+    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
+        from orchardnav.kernels import control as kc
+
+        return kc.improved_stanley(e_y, e_theta, v, kappa_ahead, gains, wheelbase_eq, sigma_lat)
     e_y, e_theta, v = _finite(e_y), _finite(e_theta), np.abs(_finite(v))
     kappa = _finite(kappa_ahead)
     k_e = np.full(np.shape(e_y), gains.k_e)
