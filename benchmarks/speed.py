@@ -231,9 +231,13 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
     a = ap.parse_args()
     q = a.quick
-    from orchardnav.kernels import backend
+    try:
+        from orchardnav.kernels import backend
 
-    res: dict = {"kernels": backend()}
+        kernels = backend()
+    except ImportError:  # a checkout before the compiled kernels
+        kernels = "numpy (no kernels package)"
+    res: dict = {"kernels": kernels}
     res.update(bench_imm(200 if q else 1000))
     res.update(bench_projection(20 if q else 100))
     res.update(bench_cycle(400 if q else 2000))
