@@ -206,22 +206,33 @@ def _cli(args: list[str], cwd: str, env: dict[str, str]) -> tuple[float, str]:
 
 
 def bench_cli(trials: int) -> dict:
-    """Full-route Monte Carlo with --jobs 2, and the default run (first and second)."""
+    """Full-route Monte Carlo with --jobs 2 (kernels compiled already), then the default
+    run twice in a fresh numba cache (the first one compiles)."""
+    import resource
+
     with tempfile.TemporaryDirectory() as tmp:
+        args = ["run", "vineyard", "--trials", str(trials), "--methods", "proposed"]
+        args += ["--series", "0", "--no-plots", "--jobs", "2", "--json", "--out", "mc"]
+        _cli(
+            ["run", "straight", "--trials", "1", "--no-plots", "--out", "warm"],
+            tmp,
+            dict(os.environ),
+        )
+        wall, out = _cli(args, tmp, dict(os.environ))
+        peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
         env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba-cache"))
         first, _ = _cli(["run"], tmp, env)  # empty compile cache: compile included
         second, _ = _cli(["run"], tmp, env)
-        args = ["run", "vineyard", "--trials", str(trials), "--methods", "proposed"]
-        args += ["--series", "0", "--no-plots", "--jobs", "2", "--json", "--out", "mc"]
-        wall, out = _cli(args, tmp, env)
     summary = json.loads(out)
     sim_s = sum(t["time_s"] for t in summary["methods"]["proposed"]["trials"])
     return {
-        "first_run_wall_s": first,
-        "default_run_wall_s": second,
         "mc_jobs2_trials": trials,
         "mc_jobs2_wall_s": wall,
+        "mc_jobs2_vehicle_seconds": sim_s,
         "mc_jobs2_vehicle_seconds_per_second": sim_s / wall,
+        "mc_jobs2_peak_rss_mb": peak_mb,
+        "first_run_wall_s": first,
+        "default_run_wall_s": second,
     }
 
 
