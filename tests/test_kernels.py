@@ -127,6 +127,9 @@ def test_navigator_cycle_is_the_same_with_both_kernels(monkeypatch):
 
 
 def _same(a, b, where=""):
+    """Equal structure and discrete values, floats to rel 1e-9 (dicts, sequences, dataclasses)."""
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        a, b = dataclasses.asdict(a), dataclasses.asdict(b)
     if isinstance(a, dict):
         assert a.keys() == b.keys(), where
         for k in a:
