@@ -1,0 +1,253 @@
+"""The compiled kernels (numba) equal the numpy reference on the same inputs.
+
+Inputs include headings near +/- pi, encoder dropouts (NaN), GNSS outages (no epoch, no
+fix), missing headings, outliers that the chi-square gate rejects (and re-acquires after
+``reacquire_after`` epochs) and fix-type upgrades. States agree to 1e-9; every discrete
+outcome (gate decisions, counters, run lengths, fix bookkeeping) is equal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from orchardnav.control.tracks import curvature_speed_limit
+from orchardnav.errors import UserError
+from orchardnav.estimation.tracked import PoseEstimator
+from orchardnav.kernels import ENV, backend
+from orchardnav.navigation.methods import BASELINE_EKF, PROPOSED_IMM, get_methods
+from orchardnav.paths.routes import row_route
+from orchardnav.runtime import Navigator
+from orchardnav.sensors.measurements import GnssBatch
+from orchardnav.sim.loop import run_closed_loop
+from orchardnav.sim.scenario import load_scenario
+from orchardnav.vehicle.params import TrackedVehicleParams
+
+pytest.importorskip("numba")
+
+
+def _pair(monkeypatch, config):
+    """The same estimator built with the numpy reference and with the compiled kernels."""
+    monkeypatch.setenv(ENV, "numpy")
+    ref = PoseEstimator(config, TrackedVehicleParams())
+    monkeypatch.setenv(ENV, "numba")
+    fast = PoseEstimator(config, TrackedVehicleParams())
+    assert ref._compiled is None and fast._compiled is not None
+    return ref, fast
+
+
+def _assert_states(a, b):
+    for u, v in zip(a.imm, b.imm, strict=True):
+        np.testing.assert_allclose(u, v, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(a.reject_run, b.reject_run)
+    np.testing.assert_array_equal(a.last_fix, b.last_fix)
+
+
+@pytest.mark.parametrize("config", [PROPOSED_IMM, BASELINE_EKF], ids=["imm", "ekf"])
+@pytest.mark.parametrize("n", [1, 64])
+def test_estimator_kernels_equal_the_numpy_reference(monkeypatch, config, n):
+    ref, fast = _pair(monkeypatch, config)
+    rng = np.random.default_rng(n)
+    truth = np.column_stack(
+        [rng.normal(0, 5, n), rng.normal(0, 5, n), np.pi - rng.uniform(0, 0.02, n)]
+    )
+    truth[::2, 2] = -truth[::2, 2]  # half of them just above -pi
+    sr, sf = ref.init(truth), fast.init(truth)
+    rejected = upgraded = 0
+    for k in range(300):
+        u = rng.normal(6.7, 1.0, (n, 2))
+        u[rng.random(n) < 0.05, 0] = np.nan  # encoder dropout
+        sr, sf = ref.predict(sr, u, 0.05), fast.predict(sf, u, 0.05)
+        _assert_states(sr, sf)
+        truth[:, 2] += rng.normal(0, 0.02, n)  # keeps crossing +/- pi
+        if k % 2:
+            continue
+        xr, _ = ref.fused(sr)
+        z = xr + rng.normal(0, [0.02, 0.02, 0.005], (n, 3))
+        z[:, 2] = np.arctan2(np.sin(z[:, 2]), np.cos(z[:, 2]))
+        jump = rng.random(n) < 0.15  # outliers: gated, then re-acquired when persistent
+        z[jump, :2] += 3.0
+        z[rng.random(n) < 0.1, 2] += 1.0
+        z[rng.random(n) < 0.15, 2] = np.nan  # no heading
+        z[rng.random(n) < 0.05, 0] = np.nan  # invalid position
+        fix = rng.choice([0, 1, 2, 3, 4, 4, 4], n)
+        fix[(k // 20) % 2 == 0] = fix.max()
+        h_acc = np.where(rng.random(n) < 0.1, np.nan, 0.01 * fix + 0.005)
+        arrived = rng.random(n) < (0.0 if 100 <= k < 140 else 0.85)  # an outage
+        b = GnssBatch(z, fix, h_acc, np.full(n, 0.004), arrived)
+        upgraded += int(np.sum(arrived & (fix > sr.last_fix) & (sr.last_fix < 4)))
+        sr, cr = ref.update(sr, b)
+        sf, cf = fast.update(sf, b)
+        _assert_states(sr, sf)
+        for u_, v_ in zip(cr[:3], cf[:3], strict=True):
+            np.testing.assert_array_equal(u_, v_)
+        np.testing.assert_allclose(cr.nis, cf.nis, rtol=1e-9, atol=1e-9)  # NaN where unused
+        np.testing.assert_array_equal(cr.dof, cf.dof)
+        rejected += int(np.sum(cr.rejected_position) + np.sum(cr.rejected_heading))
+        for u_, v_ in zip(ref.fused(sr), fast.fused(sf), strict=True):
+            np.testing.assert_allclose(u_, v_, rtol=0, atol=1e-9)
+    assert np.all(np.isfinite(sf.imm.P))
+    if config.gate_prob is not None:
+        assert rejected > 0 and upgraded > 0  # the gate and the inflation were exercised
+
+
+def test_kernel_selection_by_environment(monkeypatch):
+    monkeypatch.setenv(ENV, "numpy")
+    assert backend() == "numpy"
+    monkeypatch.setenv(ENV, "numba")
+    assert backend() == "numba"
+    monkeypatch.setenv(ENV, "fortran")
+    with pytest.raises(UserError, match=ENV):
+        backend()
+
+
+def _navigator_run(monkeypatch, kind: str):
+    monkeypatch.setenv(ENV, kind)
+    nav = Navigator(row_route())
+    rng = np.random.default_rng(5)
+    out = []
+    for k in range(400):
+        t = 0.05 * k
+        nav.add_encoders(t, 6.6 + rng.normal(0, 0.05), 6.7 + rng.normal(0, 0.05))
+        if k % 2 == 0 and not 200 <= k < 240:  # a 2 s outage
+            nav.add_gnss(t, 0.05 * k, 0.1 + rng.normal(0, 0.01), heading=0.0, h_acc=0.01)
+        c = nav.command(t)
+        est = nav.estimate()
+        out.append((c.omega_left, c.omega_right, *est.pose, *est.mode_probabilities))
+    return np.array(out)
+
+
+def test_navigator_cycle_is_the_same_with_both_kernels(monkeypatch):
+    a = _navigator_run(monkeypatch, "numpy")
+    b = _navigator_run(monkeypatch, "numba")
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+
+
+def _same(a, b, where=""):
+    """Equal structure and discrete values, floats to rel 1e-9 (dicts, sequences, dataclasses)."""
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        a, b = dataclasses.asdict(a), dataclasses.asdict(b)
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for k in a:
+            _same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), where
+        for i, (u, v) in enumerate(zip(a, b, strict=True)):
+            _same(u, v, f"{where}[{i}]")
+    elif isinstance(a, float) and not isinstance(a, bool):
+        assert math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12) or (a != a and b != b), where
+    else:
+        assert a == b, where
+
+
+def test_closed_loop_summaries_are_the_same_with_both_kernels(monkeypatch):
+    sc = load_scenario("vineyard")
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=30.0))
+    res = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        r = run_closed_loop(sc, get_methods(["proposed", "baseline"]), [0, 1, 2])
+        res[kind] = {m: run.trials for m, run in r.runs.items()}
+    _same(res["numpy"], res["numba"])
+
+
+def _projections(path, rng):
+    n = 2000
+    s = rng.uniform(-5.0, path.length + 5.0, n)  # beyond both ends too
+    x, y, h, _ = path.sample(s)
+    x = x + rng.normal(0, 0.5, n)
+    y = y + rng.normal(0, 0.5, n)
+    x[:50] += rng.normal(0, 20, 50)  # far from the window: the global fallback
+    th = h + rng.normal(0, 0.3, n)
+    th[:20] = np.pi  # e_theta near +/- pi
+    sg = s + rng.normal(0, 0.5, n)
+    sg[::17] = np.nan  # no hint: global search
+    lo, hi = np.full(n, 100.0), np.full(n, 200.0)
+    return [
+        path.project(x, y, th, s_guess=sg, window_back=1.0, window_ahead=2.0),
+        path.project(x, y, th),
+        path.project(x, y, th, s_guess=sg, s_lo=lo, s_hi=hi),
+        path.project(x[0], y[0], th[0], s_guess=sg[0]),
+        path.project(x.reshape(40, 50), y.reshape(40, 50), th.reshape(40, 50), s_guess=0.0),
+        path.curvature_ahead(s, np.abs(x) % 3.0),
+        curvature_speed_limit(np.abs(y) % 2.0, path, s, 0.6),
+    ]
+
+
+@pytest.mark.parametrize("route", ["row", "reverse"])
+def test_path_kernels_equal_the_numpy_reference(monkeypatch, route):
+    path = row_route() if route == "row" else _reverse_route()
+    out = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        out[kind] = _projections(path, np.random.default_rng(7))
+    for a, b in zip(out["numpy"], out["numba"], strict=True):
+        if isinstance(a, tuple):
+            for f in a._fields:
+                u, v = getattr(a, f), getattr(b, f)
+                assert np.shape(u) == np.shape(v) and np.asarray(u).dtype == np.asarray(v).dtype
+                np.testing.assert_allclose(u, v, rtol=0, atol=1e-9, err_msg=f)
+        else:
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def _reverse_route():
+    """A row driven forwards, then back in reverse (a path with a cusp)."""
+    from orchardnav.paths.path import Path
+
+    s = np.arange(0.0, 40.0 + 1e-9, 0.05)
+    fwd = s <= 20.0
+    x = np.where(fwd, s, 40.0 - s)
+    h = np.where(fwd, 0.0, np.pi)
+    seg = np.where(fwd, 0, 1)
+    return Path.from_samples(x, np.zeros_like(s), h, np.zeros_like(s), seg, ("row", "reverse"))
+
+
+def test_world_slip_kernel_equals_the_numpy_reference(monkeypatch):
+    from orchardnav.world.terramechanics import slip_from_physics
+
+    rng = np.random.default_rng(0)
+    b, k = 300, 5
+    v, w = rng.normal(1, 0.5, (b, k)), rng.normal(0, 0.5, (b, k))
+    v[0, 0], w[0] = 0.0, 0.0  # standing, straight
+    v[1], w[2] = 50.0, 5.0  # the tracks spin, a pivot
+    soil = np.abs(rng.normal([5, 30, 0.02, 0.05, 0.6], [3, 5, 0.01, 0.02, 0.1], (b, 1, 5)))
+    args = (
+        v, w, rng.normal(0, 2, (b, k)), rng.normal(0, 0.1, (b, 1)), rng.normal(0, 0.1, (b, 1)),
+        soil, np.exp(rng.normal(0, 0.3, (b, 1, 2))),
+    )  # fmt: skip
+    kw = dict(mass=1500.0, gauge=0.9, contact_length=1.2, track_width=0.25, cg_height=0.6)
+    out = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        out[kind] = slip_from_physics(*args, **kw, cos_slope=0.99)
+    assert out["numba"].shape == (b, k, 3)
+    np.testing.assert_allclose(out["numpy"], out["numba"], rtol=0, atol=1e-12)
+    assert np.any(np.abs(out["numpy"][..., :2]) == 0.95)  # the spin branch was taken
+
+
+@pytest.mark.parametrize("dynamic", [True, False])
+def test_stanley_kernel_equals_the_numpy_reference(monkeypatch, dynamic):
+    from orchardnav.control.stanley import ImprovedStanleyGains, improved_stanley
+
+    rng = np.random.default_rng(4)
+    n = 500
+    e_y, e_th = rng.normal(0, 0.5, n), rng.uniform(-np.pi, np.pi, n)
+    v, ka, sig = rng.normal(1, 0.8, n), rng.normal(0, 0.3, n), np.abs(rng.normal(0, 0.1, n))
+    e_y[:5], e_th[5:10], v[10:15], sig[15:20] = np.nan, np.inf, 0.0, np.nan  # non-finite
+    g = ImprovedStanleyGains(k_e=5.0, k_theta=2.5, dynamic=dynamic)
+    out = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        out[kind] = (
+            improved_stanley(e_y, e_th, v, ka, g, 1.2, sig),
+            improved_stanley(e_y, e_th, v, ka, g, 1.2),
+            improved_stanley(0.1, 0.0, 1.0, 0.0, g, 1.2, 0.02),
+        )
+    for a, b in zip(out["numpy"], out["numba"], strict=True):
+        assert np.shape(a) == np.shape(b)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
