@@ -16,7 +16,7 @@ absent). Nothing here imports numba until a kernel is asked for, so ``orchardnav
 from __future__ import annotations
 
 import functools
-import importlib.util
+import importlib
 import os
 
 ENV = "ORCHARDNAV_KERNELS"
@@ -25,7 +25,12 @@ CHOICES = ("numpy", "numba")
 
 @functools.cache
 def _numba_available() -> bool:
-    return importlib.util.find_spec("numba") is not None
+    """True when numba imports (an absent or broken install selects the numpy path)."""
+    try:
+        importlib.import_module("numba")
+    except ImportError:
+        return False
+    return True
 
 
 def backend() -> str:
