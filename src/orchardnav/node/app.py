@@ -133,7 +133,7 @@ class Node:
             return
         path = None
         if c.path:
-            path, rdatum = read_route(c.path, datum=self.datum)
+            path, rdatum = read_route(c.path, datum=self.datum, crs=c.crs or None)
             if self.datum is None and rdatum is not None:
                 self.datum = tuple(float(v) for v in rdatum)  # type: ignore[assignment]
         self.path = path
@@ -147,7 +147,7 @@ class Node:
         if c.boundary:
             from orchardnav.io.rows_io import read_boundary
 
-            boundary = read_boundary(c.boundary, self.datum)
+            boundary = read_boundary(c.boundary, self.datum, crs=c.crs or None)
         self.nav = Navigator(
             path, method=method, vehicle=vehicle, speed=c.speed, resume=c.resume,
             boundary=boundary,

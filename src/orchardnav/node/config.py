@@ -44,6 +44,11 @@ class NodeSection(_M):
     boundary: str = Field(
         "", description="headland boundary GeoJSON polygon: leaving it is a stop ('' : none)"
     )
+    crs: str = Field(
+        "",
+        description="projected CRS of x/y in the path and boundary files, e.g. 'EPSG:32632'"
+        " (needs the crs extra; '' : local ENU or geodetic)",
+    )
     stamps: Literal["receive", "header"] = Field(
         "receive", description="input time: node clock at arrival, or the message header stamp"
     )
