@@ -8,7 +8,7 @@ def test_cli_import_loads_no_heavy_dependency():
     code = (
         "import sys, orchardnav.cli\n"
         "heavy = ('numpy', 'scipy', 'matplotlib', 'pymap3d', 'pynmea2', 'pyubx2', 'rosbags',"
-        " 'pydantic', 'joblib', 'dask', 'osqp')\n"
+        " 'pydantic', 'joblib', 'dask', 'osqp', 'optuna')\n"
         "print(','.join(m for m in heavy if m in sys.modules))\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -35,6 +35,7 @@ def _register() -> None:
     __import__("orchardnav.cli_calibrate", fromlist=["register"]).register(app)
     __import__("orchardnav.cli_routes", fromlist=["register"]).register(app)
     __import__("orchardnav.cli_node", fromlist=["register"]).register(app)
+    __import__("orchardnav.cli_tune", fromlist=["register"]).register(app)
     try:
         from orchardnav import cli_field
     except ImportError:  # field tools not built yet

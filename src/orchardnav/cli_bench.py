@@ -29,6 +29,23 @@ Json = Annotated[
     bool, typer.Option("--json", help="print the benchmark JSON to stdout instead of tables")
 ]
 Jobs = Annotated[int, typer.Option("--jobs", "-j", help="local worker processes (-1: all cores)")]
+MethodsFile = Annotated[
+    FsPath | None,
+    typer.Option(
+        "--methods-file",
+        help="[methods.NAME] tables (orchardnav tune's best.toml) over the defaults",
+        show_default=False,
+    ),
+]
+
+
+def _use_methods_file(path: FsPath | None) -> None:
+    if path is not None:
+        from orchardnav.navigation.methods import use_methods_file
+
+        use_methods_file(str(path))
+
+
 Seed = Annotated[int, typer.Option("--seed", "-s", min=0, help="first seed of every experiment")]
 Report = Annotated[
     bool, typer.Option("--report/--no-report", help="write benchmark.html and benchmark.md")
@@ -112,9 +129,12 @@ def paper(
     seed: Seed = 0,
     jobs: Jobs = -1,
     report: Report = True,
+    methods_file: MethodsFile = None,
 ) -> None:
     """straight (20 trials), circle (20), vineyard (6): the paper's table beside orchardnav's."""
     from orchardnav.evaluation.benchmark import PAPER_METHODS, paper_benchmark
+
+    _use_methods_file(methods_file)
 
     names = _methods(methods) or list(PAPER_METHODS)
     make, close = _progress_factory("paper")
@@ -145,9 +165,12 @@ def stress(
     seed: Seed = 0,
     jobs: Jobs = -1,
     report: Report = True,
+    methods_file: MethodsFile = None,
 ) -> None:
     """Every method on the five stress scenarios (10 trials each): RMSE, maxima, clearance."""
     from orchardnav.evaluation.benchmark import STRESS_METHODS, STRESS_SCENARIOS, stress_benchmark
+
+    _use_methods_file(methods_file)
     from orchardnav.sim.scenario import load_scenario
 
     names = _methods(methods) or list(STRESS_METHODS)
@@ -177,9 +200,12 @@ def ablation(
     seed: Seed = 0,
     jobs: Jobs = -1,
     report: Report = True,
+    methods_file: MethodsFile = None,
 ) -> None:
     """The proposed method with each part switched off alone (10 trials), paired differences."""
     from orchardnav.evaluation.benchmark import ablation_benchmark
+
+    _use_methods_file(methods_file)
     from orchardnav.sim.scenario import load_scenario
 
     load_scenario(scenario)

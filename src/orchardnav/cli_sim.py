@@ -217,6 +217,14 @@ def run(
         str | None,
         typer.Option("--scheduler", help="address of a Dask scheduler to run the trials on"),
     ] = None,
+    methods_file: Annotated[
+        FsPath | None,
+        typer.Option(
+            "--methods-file",
+            help="[methods.NAME] tables (orchardnav tune's best.toml) over the defaults",
+            show_default=False,
+        ),
+    ] = None,
     vehicle: Annotated[
         FsPath | None,
         typer.Option(
@@ -241,7 +249,11 @@ def run(
     names = [m.strip() for m in methods.split(",") if m.strip()]
     if not names:
         raise UserError("--methods: give at least one method")
-    meths = get_methods(names)
+    if methods_file is not None:
+        from orchardnav.navigation.methods import use_methods_file
+
+        use_methods_file(str(methods_file))
+    meths = get_methods(names, sc.methods)
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
     seeds = list(range(seed, seed + trials))

@@ -35,20 +35,22 @@ from __future__ import annotations
 
 import time
 from collections import OrderedDict
-from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
+from pydantic.dataclasses import dataclass as pdataclass
 
 from orchardnav.control.registry import ControlInput, register
+from orchardnav.control.stanley import GAINS_CONFIG, NonNeg, Pos
 
 Array = NDArray[np.float64]
 
 _V_MIN = 0.05  # [m/s] below this the vehicle is stopped: command 0, no solve
 
 
-@dataclass(frozen=True)
+@pdataclass(frozen=True, config=GAINS_CONFIG)
 class MpcGains:
     """MPC weights and horizon.
 
@@ -60,14 +62,14 @@ class MpcGains:
         eps: OSQP absolute and relative tolerance. max_iter: OSQP iteration cap.
     """
 
-    q_y: float = 30.0
-    q_theta: float = 3.0
-    r: float = 1.0
-    r_rate: float = 0.02
-    horizon: int = 20
-    stage_dt: float = 0.1
-    eps: float = 1e-5
-    max_iter: int = 4000
+    q_y: Pos = 30.0
+    q_theta: NonNeg = 3.0
+    r: Pos = 1.0
+    r_rate: NonNeg = 0.02
+    horizon: Annotated[int, Field(ge=1, le=200)] = 20
+    stage_dt: Pos = 0.1
+    eps: Pos = 1e-5
+    max_iter: Annotated[int, Field(ge=1)] = 4000
 
 
 #: speeds whose cost matrix a memory keeps (least recently used ones are dropped)

@@ -23,12 +23,12 @@ AgOpenGPS users run, which is why it is a peer here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
+from pydantic.dataclasses import dataclass as pdataclass
 
 from orchardnav.control.registry import ControlInput, register
+from orchardnav.control.stanley import GAINS_CONFIG, NonNeg, Pos
 from orchardnav.geometry.angles import wrap_angle
 
 Array = NDArray[np.float64]
@@ -36,7 +36,7 @@ Array = NDArray[np.float64]
 _N_SEARCH = 48  # goal-point search samples along the path
 
 
-@dataclass(frozen=True)
+@pdataclass(frozen=True, config=GAINS_CONFIG)
 class PurePursuitGains:
     """Regulated pure pursuit parameters.
 
@@ -47,10 +47,10 @@ class PurePursuitGains:
             (0 disables the regulation).
     """
 
-    k_la: float = 1.0
-    l_min: float = 0.5
-    l_max: float = 5.0
-    r_reg: float = 4.0
+    k_la: Pos = 1.0
+    l_min: Pos = 0.5
+    l_max: Pos = 5.0
+    r_reg: NonNeg = 4.0
 
 
 def lookahead_distance(gains: PurePursuitGains, v: Array, kappa_max: Array | None = None) -> Array:

@@ -17,23 +17,30 @@ the gain schedule of docs/control.md:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import ConfigDict, Field
+from pydantic.dataclasses import dataclass as pdataclass
 
 Array = NDArray[np.float64]
 
+#: gains are validated on construction (pydantic): a one-field error, no silent nonsense
+GAINS_CONFIG = ConfigDict(extra="forbid")
+Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
-@dataclass(frozen=True)
+
+@pdataclass(frozen=True, config=GAINS_CONFIG)
 class StanleyGains:
     """Original Stanley: lateral gain k [1/s] and soft speed k_soft [m/s]."""
 
-    k: float = 1.0
-    k_soft: float = 0.5
+    k: Pos = 1.0
+    k_soft: NonNeg = 0.5
 
 
-@dataclass(frozen=True)
+@pdataclass(frozen=True, config=GAINS_CONFIG)
 class ImprovedStanleyGains:
     """Improved Stanley gains.
 
@@ -47,20 +54,20 @@ class ImprovedStanleyGains:
         feedforward: include the curvature feed-forward term.
     """
 
-    k_e: float = 1.5
-    k_theta: float = 1.0
-    k_soft: float = 0.5
-    k_psi: float | None = None
-    preview_time: float = 0.4
+    k_e: Pos = 1.5
+    k_theta: NonNeg = 1.0
+    k_soft: NonNeg = 0.5
+    k_psi: NonNeg | None = None
+    preview_time: NonNeg = 0.4
     dynamic: bool = True
-    v_ref: float = 1.0
-    sigma_ref: float = 0.05
-    gain_min: float = 0.3
-    c_kappa: float = 1.0
+    v_ref: Pos = 1.0
+    sigma_ref: Pos = 0.05
+    gain_min: Annotated[float, Field(ge=0, le=1)] = 0.3
+    c_kappa: NonNeg = 1.0
     feedforward: bool = True
 
 
-@dataclass(frozen=True)
+@pdataclass(frozen=True, config=GAINS_CONFIG)
 class FrontAxleStanleyGains:
     """Hoffmann et al. (2007) Stanley on a front-axle-equivalent point (the baseline).
 
@@ -71,13 +78,13 @@ class FrontAxleStanleyGains:
         k_yaw_damping: gain of Hoffmann's yaw-rate damping term [s] (0: off).
     """
 
-    k: float = 3.0
-    k_soft: float = 0.3
-    front_distance: float | None = None
-    k_yaw_damping: float = 0.0
+    k: Pos = 3.0
+    k_soft: NonNeg = 0.3
+    front_distance: NonNeg | None = None
+    k_yaw_damping: NonNeg = 0.0
 
 
-@dataclass(frozen=True)
+@pdataclass(frozen=True, config=GAINS_CONFIG)
 class PaperGains:
     """The paper's improved Stanley, eq. (20)-(21), as printed (method ``paper``).
 
@@ -91,11 +98,11 @@ class PaperGains:
             not added a second time (docs/paper.md).
     """
 
-    k_e: float = 5.0 / 1.5
-    k_theta: float = 2.5
-    k_psi: float | None = None
-    k1: float = 0.0
-    k2: float = 0.0
+    k_e: Pos = 5.0 / 1.5
+    k_theta: NonNeg = 2.5
+    k_psi: NonNeg | None = None
+    k1: NonNeg = 0.0
+    k2: NonNeg = 0.0
 
 
 def _finite(a: Array) -> Array:

@@ -252,8 +252,9 @@ def _toml_table(d: dict[str, Any], prefix: str, lines: list[str]) -> None:
     for k, v in d.items():
         if isinstance(v, dict):
             lines.append("")
-            lines.append(f"[{prefix}{k}]")
-            _toml_table(v, f"{prefix}{k}.", lines)
+            key = k if k.replace("-", "").replace("_", "").isalnum() else f'"{k}"'
+            lines.append(f"[{prefix}{key}]")
+            _toml_table(v, f"{prefix}{key}.", lines)
     for k, v in d.items():
         if isinstance(v, list | tuple) and v and isinstance(v[0], dict):
             for item in v:
@@ -300,7 +301,7 @@ def run_experiment(
     t0 = time.perf_counter()
     res = run_trials(
         sc,
-        get_methods(list(methods)),
+        get_methods(list(methods), sc.methods),
         seeds,
         record=set(range(k)),
         n_jobs=n_jobs,

@@ -21,13 +21,18 @@
               rejection and fix-type-aware noise, what a robot_localization user gets,
               + improved Stanley (docs/peers.md).
 
-Gains were tuned on seeds disjoint from the evaluation seeds with the same grid effort
-for both families: see docs/tuning.md and benchmarks/tune_gains.py.
+Each method declares its tunable parameters and their ranges (``tunable=``, next to its
+definition below). The definitions here are the *reference*; the defaults in ``METHODS``
+are the reference with the packaged tuned values applied (``navigation/tuned.toml``,
+written by the equal-budget campaign of ``orchardnav tune``: docs/tuning.md). Scenario
+``[methods.NAME]`` tables and ``--methods-file`` apply on top (navigation/config.py).
 """
 
 from __future__ import annotations
 
+import tomllib
 from dataclasses import dataclass, replace
+from importlib import resources
 from typing import Any
 
 from orchardnav.control.mpc import MpcGains
@@ -45,6 +50,57 @@ from orchardnav.estimation.tracked import (
     GnssNoise,
     SlipHypothesis,
 )
+from orchardnav.navigation.config import apply_config, merge, parse_methods_table
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """One tunable parameter of a method: ``path`` is ``gains.FIELD`` or
+    ``estimator.FIELD`` (a key of a ``[methods.NAME]`` table, navigation/config.py),
+    searched in [low, high], on a log scale when ``log``."""
+
+    path: str
+    low: float
+    high: float
+    log: bool = False
+
+    @property
+    def section(self) -> str:
+        return self.path.split(".", 1)[0]
+
+    @property
+    def key(self) -> str:
+        return self.path.split(".", 1)[1]
+
+
+def params_to_config(params: dict[str, float]) -> dict:
+    """Tunable values {path: value} as one method table {"gains": {...}, ...}."""
+    cfg: dict[str, dict] = {}
+    for path, v in params.items():
+        sec, key = path.split(".", 1)
+        cfg.setdefault(sec, {})[key] = float(v)
+    return cfg
+
+
+#: ranges shared by several methods (log-scale: gains and noises span decades)
+IMM_NOISE = (
+    Tunable("estimator.inflation", 1.0, 30.0, log=True),  # float/DGPS/single accuracy x
+    Tunable("estimator.process_noise", 0.03, 30.0, log=True),  # x the reference noise
+)
+FIXED_NOISE = (
+    Tunable("estimator.sigma_pos", 0.01, 1.0, log=True),  # [m]
+    Tunable("estimator.process_noise", 0.01, 100.0, log=True),
+)
+IMPROVED_GAINS = (
+    Tunable("gains.k_e", 0.5, 50.0, log=True),  # [1/s]
+    Tunable("gains.k_theta", 0.3, 10.0, log=True),
+    Tunable("gains.preview_time", 0.0, 1.5),  # [s]
+    Tunable("gains.sigma_ref", 0.01, 0.5, log=True),  # [m]
+)
+STANLEY_GAINS = (
+    Tunable("gains.k", 0.3, 30.0, log=True),  # [1/s]
+    Tunable("gains.k_soft", 0.05, 3.0, log=True),  # [m/s]
+)
 
 
 @dataclass(frozen=True)
@@ -59,6 +115,7 @@ class Method:
     description: str = ""
     curvature_speed: bool = False  # slow down where the path needs > 70 % of the yaw-rate limit
     integrity_speed: bool = True  # the integrity monitor may slow down (it always may stop)
+    tunable: tuple[Tunable, ...] = ()  # what `orchardnav tune` searches, with ranges
 
 
 # Tuned with benchmarks/tune_gains.py (seeds 100000-100003, vineyard; docs/tuning.md):
@@ -138,6 +195,9 @@ def _ablations(proposed: Method) -> dict[str, Method]:
     est, g = proposed.estimator, proposed.gains
     firm = (est.hypotheses[0],)
     one = replace(est, hypotheses=firm, sojourn_s=(est.sojourn_s[0],))
+    tun = proposed.tunable
+    no_preview = tuple(t for t in tun if t.key != "preview_time")
+    no_dynamic = tuple(t for t in tun if t.key != "sigma_ref")  # sigma_ref: the schedule's
     variants = {
         "proposed-no-imm": (
             dict(estimator=one),
@@ -147,8 +207,14 @@ def _ablations(proposed: Method) -> dict[str, Method]:
             dict(gains=replace(g, feedforward=False)),
             "no curvature feed-forward",
         ),
-        "proposed-no-preview": (dict(gains=replace(g, preview_time=0.0)), "no preview"),
-        "proposed-no-dynamic": (dict(gains=replace(g, dynamic=False)), "no dynamic gains"),
+        "proposed-no-preview": (
+            dict(gains=replace(g, preview_time=0.0), tunable=no_preview),
+            "no preview",
+        ),
+        "proposed-no-dynamic": (
+            dict(gains=replace(g, dynamic=False), tunable=no_dynamic),
+            "no dynamic gains",
+        ),
         "proposed-no-slipcomp": (dict(slip_compensation=False), "no slip compensation"),
     }
     return {
@@ -166,6 +232,12 @@ def _peers() -> dict[str, Method]:
             PEER_PURE_PURSUIT,
             slip_compensation=True,
             description="peer: IMM-EKF + regulated pure pursuit + slip compensation",
+            tunable=(
+                Tunable("gains.k_la", 0.2, 3.0, log=True),  # [s]
+                Tunable("gains.l_min", 0.2, 2.0, log=True),  # [m]
+                Tunable("gains.r_reg", 0.0, 10.0),  # [m], 0: off
+                *IMM_NOISE,
+            ),
         ),
         "mpc": Method(
             "mpc",
@@ -174,6 +246,12 @@ def _peers() -> dict[str, Method]:
             PEER_MPC,
             slip_compensation=True,
             description="peer: IMM-EKF + LTV MPC (OSQP) + slip compensation",
+            tunable=(
+                Tunable("gains.q_y", 1.0, 3000.0, log=True),
+                Tunable("gains.q_theta", 0.1, 300.0, log=True),
+                Tunable("gains.r_rate", 1e-3, 1.0, log=True),
+                *IMM_NOISE,
+            ),
         ),
         "ekf-robust": Method(
             "ekf-robust",
@@ -183,6 +261,11 @@ def _peers() -> dict[str, Method]:
             slip_compensation=False,
             description="peer: single EKF with chi-square rejection and fix-aware noise"
             " + improved Stanley",
+            tunable=(
+                *IMPROVED_GAINS,
+                Tunable("estimator.inflation", 1.0, 50.0, log=True),
+                Tunable("estimator.process_noise", 0.01, 30.0, log=True),
+            ),
         ),
     }
 
@@ -209,6 +292,7 @@ def _registry() -> dict[str, Method]:
             curvature_speed=True,
             description="IMM-EKF + improved Stanley (feed-forward, dynamic gains)"
             " + slip compensation",
+            tunable=(*IMPROVED_GAINS, *IMM_NOISE),
         ),
         "paper": Method(
             "paper",
@@ -219,6 +303,14 @@ def _registry() -> dict[str, Method]:
             curvature_speed=False,
             integrity_speed=False,
             description="the paper's method: IMM-EKF + eq. (20)-(21) as printed, constant speed",
+            # only what the paper leaves open: k_e, k_theta (not printed) and R, Q (not
+            # given); the structure (no softening, no preview, fixed R, no gating, k_psi =
+            # L_eq) stays as printed (docs/paper.md, docs/tuning.md)
+            tunable=(
+                Tunable("gains.k_e", 0.3, 30.0, log=True),
+                Tunable("gains.k_theta", 0.1, 10.0, log=True),
+                *FIXED_NOISE,
+            ),
         ),
         "baseline": Method(
             "baseline",
@@ -228,6 +320,7 @@ def _registry() -> dict[str, Method]:
             integrity_speed=False,
             description="single-model EKF + Hoffmann et al.'s Stanley on the front-axle point"
             " (the paper's baseline), constant speed",
+            tunable=(*STANLEY_GAINS, *FIXED_NOISE),
         ),
         "baseline-centre": Method(
             "baseline-centre",
@@ -236,6 +329,7 @@ def _registry() -> dict[str, Method]:
             BASELINE_STANLEY,
             description="the former 'baseline': single-model EKF + Stanley on the centre's"
             " cross-track error",
+            tunable=(*STANLEY_GAINS, *FIXED_NOISE),
         ),
         "imm+stanley": Method(
             "imm+stanley",
@@ -243,6 +337,7 @@ def _registry() -> dict[str, Method]:
             "stanley-front",
             BASELINE_FRONT_STANLEY,
             description="ablation: IMM-EKF + original (front-axle) Stanley",
+            tunable=(*STANLEY_GAINS, *IMM_NOISE),
         ),
         "ekf+improved": Method(
             "ekf+improved",
@@ -251,22 +346,89 @@ def _registry() -> dict[str, Method]:
             PROPOSED_STANLEY,
             slip_compensation=False,
             description="ablation: single EKF + improved Stanley",
+            tunable=(*IMPROVED_GAINS, *FIXED_NOISE),
         ),
     }
 
 
-METHODS: dict[str, Method] = _registry()
-METHODS.update(_ablations(METHODS["proposed"]))
-METHODS.update(_peers())
+#: the reference definitions (the values written above, before any tuning)
+REFERENCE: dict[str, Method] = _registry()
+REFERENCE.update(_ablations(REFERENCE["proposed"]))
+REFERENCE.update(_peers())
+
+#: what each ablation variant switches off: never inherited from proposed's tuned values
+_ABLATION_FIXED = {
+    "proposed-no-preview": ("preview_time",),
+    "proposed-no-dynamic": ("dynamic",),
+    "proposed-no-ff": ("feedforward",),
+}
+TUNED_FILE = "tuned.toml"
 
 
-def get_methods(names: list[str]) -> list[Method]:
-    """Methods by name; an unknown name is a one-line UserError listing the known ones."""
+def _load_tuned() -> dict[str, dict]:
+    """The packaged tuned values (navigation/tuned.toml), validated like any methods file."""
+    res = resources.files("orchardnav.navigation").joinpath(TUNED_FILE)
+    if not res.is_file():
+        return {}
+    data = tomllib.loads(res.read_text(encoding="utf-8"))
+    return parse_methods_table(data.get("methods", {}), f"<package {TUNED_FILE}>", REFERENCE)
+
+
+def _defaults(tuned: dict[str, dict]) -> dict[str, dict]:
+    """Per method, the tuned table in effect: an ablation variant without its own tuned
+    values takes proposed's (except the part it switches off)."""
+    out = dict(tuned)
+    for name in ABLATION_NAMES:
+        if name in out or "proposed" not in tuned:
+            continue
+        base = {k: dict(v) if isinstance(v, dict) else v for k, v in tuned["proposed"].items()}
+        for key in _ABLATION_FIXED.get(name, ()):
+            base.get("gains", {}).pop(key, None)
+        if name == "proposed-no-slipcomp":
+            base.pop("slip_compensation", None)
+        out[name] = base
+    return out
+
+
+TUNED: dict[str, dict] = _defaults(_load_tuned())
+METHODS: dict[str, Method] = {n: apply_config(m, TUNED.get(n, {})) for n, m in REFERENCE.items()}
+
+
+#: ``--methods-file`` tables of this process (set by the CLI): applied after a scenario's
+_SESSION: dict[str, dict] = {}
+
+
+def use_methods_file(path: str | None) -> dict[str, dict]:
+    """Read and validate a methods file (``--methods-file``) and apply it to every
+    :func:`get_methods` call of this process, after any scenario ``[methods.NAME]``
+    tables; ``None`` clears it."""
+    from orchardnav.navigation.config import load_methods_file
+
+    _SESSION.clear()
+    if path is not None:
+        _SESSION.update(load_methods_file(path, REFERENCE))
+    return dict(_SESSION)
+
+
+def configured(overrides: dict[str, dict] | None = None) -> dict[str, Method]:
+    """Every method with ``overrides`` (validated ``[methods.NAME]`` tables, later ones
+    win per key) and then the ``--methods-file`` tables merged over the tuned defaults
+    and applied to the reference."""
+    if not overrides and not _SESSION:
+        return METHODS
+    cfg = merge(TUNED, overrides or {}, _SESSION)
+    return {n: apply_config(m, cfg.get(n, {})) for n, m in REFERENCE.items()}
+
+
+def get_methods(names: list[str], overrides: dict[str, dict] | None = None) -> list[Method]:
+    """Methods by name; an unknown name is a one-line UserError listing the known ones.
+    ``overrides``: method tables from a scenario or ``--methods-file`` (:func:`configured`)."""
+    known = configured(overrides)
     out = []
     for n in names:
-        if n not in METHODS:
-            raise UserError(f"--methods: unknown method '{n}' (known: {', '.join(METHODS)})")
-        out.append(METHODS[n])
+        if n not in known:
+            raise UserError(f"--methods: unknown method '{n}' (known: {', '.join(known)})")
+        out.append(known[n])
     if len({m.name for m in out}) != len(out):
         raise UserError("--methods: a method is listed twice")
     return out
@@ -285,9 +447,15 @@ __all__ = [
     "PEER_PURE_PURSUIT",
     "PROPOSED_IMM",
     "PROPOSED_STANLEY",
+    "REFERENCE",
     "ROBUST_EKF",
     "ROBUST_STANLEY",
+    "TUNED",
     "Method",
+    "Tunable",
+    "configured",
     "get_methods",
+    "params_to_config",
     "replace",
+    "use_methods_file",
 ]

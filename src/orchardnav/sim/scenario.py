@@ -129,6 +129,8 @@ class Scenario:
     encoders: EncoderParams = EncoderParams()
     sim: SimSpec = SimSpec()
     integrity: IntegrityParams = IntegrityParams()
+    #: [methods.NAME] tables (navigation/config.py): gains, estimator noise, options
+    methods: dict[str, dict[str, Any]] = Field(default_factory=dict)
     source_dir: str = "."
 
     @model_validator(mode="after")
@@ -197,6 +199,13 @@ def parse_scenario(data: dict[str, Any], source: str, source_dir: str = ".") -> 
     except ValidationError as err:
         raise UserError(_format_error(source, err)) from None
     check_scenario_limits(sc, source)
+    if sc.methods:
+        import dataclasses
+
+        from orchardnav.navigation.config import parse_methods_table
+        from orchardnav.navigation.methods import REFERENCE
+
+        sc = dataclasses.replace(sc, methods=parse_methods_table(sc.methods, source, REFERENCE))
     return sc
 
 
