@@ -20,5 +20,5 @@ def test_help_lists_every_command():
         [sys.executable, "-m", "orchardnav", "--help"], capture_output=True, text=True
     )
     assert r.returncode == 0
-    for cmd in ("run", "scenarios", "scenario", "inspect", "route", "evaluate", "replay"):
+    for cmd in ("run", "scenarios", "scenario", "inspect", "route", "evaluate", "replay", "tune"):
         assert cmd in r.stdout
