@@ -111,6 +111,15 @@ CASES: list[tuple[str, list[str]]] = [
     ("run-unknown-method", ["run", "straight", "--methods", "nope"]),
     ("run-zero-trials", ["run", "straight", "--trials", "0"]),
     ("run-out-is-a-file", ["run", "vineyard", "--trials", "1", "--out", "{line.csv}"]),
+    ("run-methods-file-missing", ["run", "straight", "--methods-file", "{missing.toml}"]),
+    ("run-methods-file-scenario", ["run", "straight", "--methods-file", "{negative.toml}"]),
+    # ---- tune
+    ("tune-evaluation-seeds", ["tune", "--method", "baseline", "--seeds", "0-3"]),
+    ("tune-bad-seeds", ["tune", "--seeds", "abc"]),
+    ("tune-unknown-method", ["tune", "--method", "nope"]),
+    ("tune-workers-no-storage", ["tune", "--workers", "2", "--seeds", "100000-100000"]),
+    ("tune-bad-storage", ["tune", "--storage", "nosuch://x", "--seeds", "100000-100000"]),
+    ("tune-missing-scenario", ["tune", "{missing.toml}", "--method", "baseline"]),
     # ---- scenarios / scenario show
     ("scenario-show-unknown", ["scenario", "show", "nope"]),
     ("scenario-show-path", ["scenario", "show", "{negative.toml}"]),

@@ -410,7 +410,10 @@ def _kalman(x, P, z, H, R):
 def test_heading_only_and_position_only_epochs_are_partial_updates():
     """Against a hand-written Kalman update of only the present components (single EKF)."""
     nav = Navigator(straight_route(100.0), method="baseline")
-    sp, sh = BASELINE_EKF.noise.sigma_pos, BASELINE_EKF.noise.sigma_heading
+    from orchardnav.sim.methods import METHODS
+
+    noise = METHODS["baseline"].estimator.noise  # what the Navigator runs (tuned defaults)
+    sp, sh = noise.sigma_pos, noise.sigma_heading
     assert nav.add_gnss(0.0, 0.0, 0.0, 0.0, FixType.RTK_FIXED, 0.01, 0.0035)
     nav.add_encoders(0.05, 6.0, 7.0)
     nav.add_encoders(1.0, 6.0, 7.0)

@@ -117,7 +117,10 @@ def test_methods_paper_baseline_and_the_renamed_centre_variant():
     assert b.controller == "stanley-front" and len(b.estimator.hypotheses) == 1
     assert not b.curvature_speed and not b.integrity_speed
     c = METHODS["baseline-centre"]
-    assert c.controller == "stanley" and c.estimator == b.estimator
+    from orchardnav.navigation.methods import REFERENCE  # each tuned alone (tuned.toml)
+
+    assert c.controller == "stanley"
+    assert REFERENCE["baseline-centre"].estimator == REFERENCE["baseline"].estimator
 
 
 def test_no_integrity_slow_down_for_paper_but_the_stop_stays():

@@ -37,8 +37,14 @@ def test_peer_controllers_are_registered_and_methods_exist():
     assert {"pure-pursuit", "mpc"} <= set(CONTROLLERS)
     for name in (*PEER_NAMES, *ABLATION_NAMES):
         assert METHODS[name].name == name
-    assert METHODS["pure-pursuit"].estimator == METHODS["proposed"].estimator
-    assert METHODS["mpc"].estimator == METHODS["proposed"].estimator
+    # the peers start from the proposed estimator (each is then tuned on its own: tuned.toml)
+    from orchardnav.navigation.methods import REFERENCE
+
+    assert REFERENCE["pure-pursuit"].estimator == REFERENCE["proposed"].estimator
+    assert REFERENCE["mpc"].estimator == REFERENCE["proposed"].estimator
+    for name in ("pure-pursuit", "mpc"):
+        hyp = [h.name for h in METHODS[name].estimator.hypotheses]
+        assert hyp == [h.name for h in METHODS["proposed"].estimator.hypotheses]
     robust = METHODS["ekf-robust"].estimator
     assert len(robust.hypotheses) == 1 and robust.gate_prob is not None
     assert robust.noise.fix_aware and robust.reacquire_after is None

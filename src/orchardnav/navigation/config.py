@@ -117,6 +117,8 @@ def parse_methods_table(data: Any, source: str, known: dict[str, Method]) -> dic
 def load_methods_file(path: str | FsPath, known: dict[str, Method]) -> dict[str, dict]:
     """A TOML file of ``[methods.NAME]`` tables (``orchardnav tune`` writes one)."""
     p = FsPath(path)
+    if not p.is_file():
+        raise UserError(f"{p}: no such methods file" + (" (a directory)" if p.is_dir() else ""))
     try:
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

@@ -164,6 +164,12 @@ def run_study(
     ]
     for p in procs:
         p.start()
+    import signal
+
+    def _stop(signum: int, frame: Any) -> None:  # SIGTERM: stop the workers too
+        raise SystemExit(128 + signum)
+
+    old = signal.signal(signal.SIGTERM, _stop)
     try:
         while any(p.is_alive() for p in procs):
             time.sleep(1.0)
@@ -175,6 +181,7 @@ def run_study(
             if p.is_alive():
                 p.terminate()
             p.join()
+        signal.signal(signal.SIGTERM, old)
     bad = [p.exitcode for p in procs if p.exitcode != 0]
     if bad:
         raise UserError(f"tune: a worker exited with code {bad[0]}")
