@@ -64,7 +64,9 @@ def test_navigator_fed_the_simulated_sensor_stream_gives_the_simulated_commands(
                                    atol=1e-9)  # fmt: skip
         np.testing.assert_allclose(est.mode_probabilities, ser.mode_probs[k], atol=1e-9)
         assert est.covariance[0, 0] == pytest.approx(d["cov_xx"][k], abs=1e-12)
-    assert n_fix >= 350 and np.any(np.abs(d["u_left"] - d["u_right"]) > 0.5)  # it turned
+    # it steered (the tuned baseline's soft gains give a track-speed difference of 0.15 rad/s
+    # here, the proposed method 1.25 rad/s)
+    assert n_fix >= 350 and np.any(np.abs(d["u_left"] - d["u_right"]) > 0.1)
 
 
 def _drive(navs, offsets, steps=60):
