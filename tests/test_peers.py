@@ -51,6 +51,17 @@ def test_peer_controllers_are_registered_and_methods_exist():
 
 
 def test_ablations_switch_off_exactly_one_part():
+    from orchardnav.navigation.methods import METHODS as TUNED_METHODS
+    from orchardnav.navigation.methods import REFERENCE
+
+    # each variant is then tuned on its own (tuned.toml); the part stays off
+    tm = TUNED_METHODS
+    assert len(tm["proposed-no-imm"].estimator.hypotheses) == 1
+    assert not tm["proposed-no-ff"].gains.feedforward
+    assert tm["proposed-no-preview"].gains.preview_time == 0.0
+    assert not tm["proposed-no-dynamic"].gains.dynamic
+    assert not tm["proposed-no-slipcomp"].slip_compensation
+    METHODS = REFERENCE  # the reference definitions differ from proposed in one part only
     p = METHODS["proposed"]
     assert len(METHODS["proposed-no-imm"].estimator.hypotheses) == 1
     assert METHODS["proposed-no-imm"].estimator.noise == p.estimator.noise
