@@ -12,7 +12,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 CAMP = ROOT / "campaign"
-TUNED = ROOT / "campaign/tuned-1.toml"  # adopted as defaults only by copying it to src/orchardnav/navigation/tuned.toml
+# adopted as the defaults only by copying it to src/orchardnav/navigation/tuned.toml
+TUNED = ROOT / "campaign/tuned-1.toml"
 IMG = ROOT / "docs/img"
 
 
