@@ -106,6 +106,8 @@ def test_extras_are_named_in_one_line(work):
     can = ["--can", "socketcan:can0", "--dbc", "x.dbc"]
     _needs(_cli("node", "--transport", "none", "--gnss", "tcp://127.0.0.1:9", *can,
                 "--duration", "1", cwd=work), "can")  # fmt: skip
+    _needs(_cli("tune", "short.toml", "--method", "baseline", "--seeds", "100000-100000",
+                "--budget", "1", "--out", "t1", cwd=work), "tune")  # fmt: skip
 
 
 def test_osqp_is_core_and_a_broken_install_is_one_line(work):
