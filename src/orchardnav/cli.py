@@ -106,25 +106,38 @@ def _register() -> None:
 _register()
 
 
+def _click_modules() -> list[object]:
+    """The click the parser uses: typer's vendored copy (``typer._click``, typer >= 0.20)
+    and/or a standalone ``click`` (older typer). Neither is required to be importable."""
+    import importlib
+
+    mods = []
+    for name in ("typer._click", "click"):
+        try:
+            mods.append(importlib.import_module(name))
+        except ImportError:
+            pass
+    return mods
+
+
 def _usage_error_types() -> tuple[type[BaseException], ...]:
-    """Exception base classes of the CLI parser (typer vendors click in newer releases)."""
+    """Exception base classes of the CLI parser's usage errors."""
     types: list[type[BaseException]] = (
         [typer.TyperException] if hasattr(typer, "TyperException") else []
     )
-    try:
-        import click
-
-        types.append(click.ClickException)
-    except ImportError:
-        pass
+    types += [m.ClickException for m in _click_modules() if hasattr(m, "ClickException")]
     return tuple(types)
 
 
 def _control_flow_types() -> tuple[type[BaseException], ...]:
     """Parser exceptions that end a command on purpose (``typer.Exit``, ``Abort``)."""
-    import click
-
-    return (typer.Exit, click.exceptions.Exit, click.exceptions.Abort)
+    types: list[type[BaseException]] = [typer.Exit]
+    if hasattr(typer, "Abort"):
+        types.append(typer.Abort)
+    for m in _click_modules():
+        exc = getattr(m, "exceptions", None)
+        types += [getattr(exc, n) for n in ("Exit", "Abort") if hasattr(exc, n)]
+    return tuple(types)
 
 
 def main() -> None:
