@@ -29,15 +29,14 @@ import math
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array, IndexArray
 from orchardnav.errors import UserError
 from orchardnav.evaluation.drive import DriveErrors, _finite, _fix_counts, _share, _stats
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.io.plan_io import StripPlan, plan_spacing
 from orchardnav.io.record import GnssLog
 
-Array = NDArray[np.float64]
 STRIP_REASONS = ("no_fix", "headland", "excluded_strip", "trimmed")
 DEFAULT_MAX_ANGLE_DEG = 20.0
 DEFAULT_TRACK_METRES = 2.0
@@ -67,7 +66,7 @@ def assign_strips(
     direction: Array,
     half_width: float,
     max_angle: float,
-) -> NDArray[np.intp]:
+) -> IndexArray:
     """Strip index of every epoch (-1: none), see the module docstring; ``max_angle`` [rad]."""
     n = x.size
     best = np.full(n, -1, dtype=np.intp)

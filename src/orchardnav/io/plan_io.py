@@ -34,13 +34,12 @@ from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from orchardnav._types import Array, BoolArray
 from orchardnav.errors import UserError
 from orchardnav.geometry.datum import Datum, to_enu
 from orchardnav.io.route_io import _find, _read_text, _table, parse_json
 
-FloatArray = NDArray[np.float64]
 _INCLUDE = ("include", "included", "enabled", "active", "use")
 _YES = {"1", "true", "yes", "y", "x", "t"}
 _NO = {"0", "false", "no", "n", "f", ""}
@@ -52,11 +51,11 @@ class StripPlan:
     """Straight strips: ``a`` and ``b`` (K, 2) start and end [m, ENU about ``datum``]."""
 
     ids: tuple[str, ...]
-    a: FloatArray
-    b: FloatArray
+    a: Array
+    b: Array
     datum: Datum | None
     source: str = ""
-    include: NDArray[np.bool_] = field(default_factory=lambda: np.ones(0, dtype=bool))
+    include: BoolArray = field(default_factory=lambda: np.ones(0, dtype=bool))
 
     def __post_init__(self) -> None:
         if self.include.size == 0:
@@ -66,12 +65,12 @@ class StripPlan:
         return len(self.ids)
 
     @property
-    def length(self) -> FloatArray:
+    def length(self) -> Array:
         """Strip lengths [m]."""
         return np.hypot(*(self.b - self.a).T)
 
     @property
-    def yaw(self) -> FloatArray:
+    def yaw(self) -> Array:
         """ENU yaw [rad] of each strip, start -> end."""
         d = self.b - self.a
         return np.arctan2(d[:, 1], d[:, 0])
@@ -185,7 +184,7 @@ def _plan_geojson(text: str, path: FsPath, datum: Datum | None, crs: str | None)
     return StripPlan(tuple(s for s, _, _ in lines), a, b, datum, str(path), inc)
 
 
-def _include_column(text: str, path: FsPath, n_rows: int, ids: list[str]) -> NDArray[np.bool_]:
+def _include_column(text: str, path: FsPath, n_rows: int, ids: list[str]) -> BoolArray:
     table = _table(text, path, _rows_limit(), "plan lines")
     i = _find(table.header, _INCLUDE)
     if i is None:
