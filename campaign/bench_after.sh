@@ -1,8 +1,9 @@
 #!/bin/bash
-# After paper's and imm+stanley's tunes: collect tuned.toml, then benchmark paper with it.
+# `benchmark paper` with campaign 1's values (docs/benchmark.md, docs/tuning.md); the run in
+# campaign/bench-paper/ had them as packaged defaults, which is the same.
+#   bash campaign/bench_after.sh          (PY=... to choose the interpreter)
+set -eu
 cd "$(dirname "$0")/.."
-while kill -0 29233 2>/dev/null || kill -0 30528 2>/dev/null; do sleep 10; done
-/work/main/.venv/bin/python campaign/collect.py > campaign/table.md
-echo "== benchmark paper $(date -u +%FT%TZ)"
-PYTHONPATH=$PWD/src /usr/bin/time -f "benchmark paper wall %e s, user %U s" /work/main/.venv/bin/python -m orchardnav benchmark paper --jobs 2 --out campaign/bench-paper --json > campaign/bench-paper.json
-echo "== done $(date -u +%FT%TZ)"
+PY=${PY:-python}
+$PY -m orchardnav benchmark paper --jobs 2 --methods-file campaign/tuned-1.toml \
+    --out campaign/bench-paper --json > campaign/bench-paper.json

@@ -4,7 +4,7 @@
 #   PYTHONPATH=<src> bash campaign/run_campaign.sh [METHOD ...]
 set -u
 cd "$(dirname "$0")"
-PY=${PY:-/work/main/.venv/bin/python}
+PY=${PY:-python}
 BUDGET=${BUDGET:-60}
 METHODS=${*:-baseline proposed paper ekf-robust imm+stanley ekf+improved mpc pure-pursuit baseline-centre proposed-no-imm proposed-no-ff proposed-no-preview proposed-no-dynamic proposed-no-slipcomp}
 for m in $METHODS; do
