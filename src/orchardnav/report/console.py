@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from orchardnav.report.markdown import _verdict
+from orchardnav.report.markdown import paper_comparison
 
 
 def mm(v: Any, nd: int = 1) -> str:
@@ -68,29 +68,11 @@ def _paper(bench: dict[str, Any]) -> list[Any]:
         "Proposed method against the paper (|e_y| [mm], |e_θ| [mrad])",
         ["exp.", "quantity", "paper", "orchardnav", "verdict"],
     )
-    for name, s in bench["experiments"].items():
-        p = s.get("paper", {})
-        if "proposed" not in s["methods"]:
-            continue
-        la = s["methods"]["proposed"]["aggregate"]["lateral"]
-        he = s["methods"]["proposed"]["aggregate"]["heading"]
-        for key, ours, theirs in (
-            ("mean |e_y|", la["mean"], p.get("lateral", {}).get("mean")),
-            ("RMSE", la["rmse"], p.get("lateral", {}).get("rmse")),
-            ("mean max |e_y|", la["max_mean"], p.get("lateral", {}).get("max_mean")),
-            ("mean |e_θ|", he["mean"], p.get("heading", {}).get("mean")),
-        ):
-            if theirs is not None:
-                v.add_row(name, key, _mm(theirs), _mm(ours), _verdict(ours, theirs))
-        if "bound" in p.get("heading", {}):
-            b = p["heading"]["bound"]
-            v.add_row(name, "max |e_θ| (trial mean)", f"≤ {_mm(b)}", _mm(he["max_mean"]),
-                      "meets" if he["max_mean"] <= b else "misses")  # fmt: skip
-        red = s.get("comparison", {}).get("lateral_rmse_reduction_pct")
-        if p.get("lateral_rmse_reduction_pct") is not None and red is not None:
-            theirs = p["lateral_rmse_reduction_pct"]
-            v.add_row(name, "RMSE reduction", _pct(theirs), _pct(red),
-                      _verdict(red, theirs, higher_better=True))  # fmt: skip
+    labels = {"max |e_θ|": "max |e_θ| (trial mean)"}
+    fmt = {"error": _mm, "bound": lambda b: f"≤ {_mm(b)}", "pct": _pct}
+    for name, key, kind, theirs, ours, verdict in paper_comparison(bench):
+        ours_s = _pct(ours) if kind == "pct" else _mm(ours)
+        v.add_row(name, labels.get(key, key), fmt[kind](theirs), ours_s, verdict)
     return [t, v]
 
 

@@ -194,6 +194,39 @@ def _verdict(ours: float | None, paper: float | None, higher_better: bool = Fals
     return "misses"
 
 
+def paper_comparison(bench: dict[str, Any]) -> list[tuple[str, str, str, float, float, str]]:
+    """The proposed method against the paper's numbers, per experiment of a ``benchmark
+    paper`` document: rows (experiment, quantity, kind, paper, ours, verdict). ``kind`` is
+    "error" (both in SI units), "bound" (the paper gives an upper bound) or "pct" (an RMSE
+    reduction in %). The Markdown report and the terminal table both print these rows."""
+    rows: list[tuple[str, str, str, float, float, str]] = []
+    for name, s in bench["experiments"].items():
+        p = s.get("paper", {})
+        if "proposed" not in s["methods"]:
+            continue
+        la = s["methods"]["proposed"]["aggregate"]["lateral"]
+        he = s["methods"]["proposed"]["aggregate"]["heading"]
+        for key, ours, theirs in (
+            ("mean |e_y|", la["mean"], p.get("lateral", {}).get("mean")),
+            ("RMSE", la["rmse"], p.get("lateral", {}).get("rmse")),
+            ("mean max |e_y|", la["max_mean"], p.get("lateral", {}).get("max_mean")),
+            ("mean |e_θ|", he["mean"], p.get("heading", {}).get("mean")),
+        ):
+            if theirs is not None:
+                rows.append((name, key, "error", theirs, ours, _verdict(ours, theirs)))
+        if "bound" in p.get("heading", {}):
+            b, ours = p["heading"]["bound"], he["max_mean"]
+            rows.append((name, "max |e_θ|", "bound", b, ours, "meets" if ours <= b else "misses"))
+        red = s.get("comparison", {}).get("lateral_rmse_reduction_pct")
+        theirs = p.get("lateral_rmse_reduction_pct")
+        if theirs is not None and red is not None:
+            rows.append(
+                (name, "RMSE reduction", "pct", theirs, red,
+                 _verdict(red, theirs, higher_better=True))
+            )  # fmt: skip
+    return rows
+
+
 def paper_markdown(bench: dict[str, Any]) -> list[str]:
     lines = [
         "## The paper's experiments: published numbers beside orchardnav's",
@@ -250,43 +283,15 @@ def paper_markdown(bench: dict[str, Any]) -> list[str]:
         rows,
     )
     lines += ["", "### Proposed method against the paper", ""]
-    vrows = []
-    for name, s in bench["experiments"].items():
-        p = s.get("paper", {})
-        if "proposed" not in s["methods"]:
-            continue
-        la = s["methods"]["proposed"]["aggregate"]["lateral"]
-        he = s["methods"]["proposed"]["aggregate"]["heading"]
-        for key, ours, theirs in (
-            ("mean |e_y|", la["mean"], p.get("lateral", {}).get("mean")),
-            ("RMSE", la["rmse"], p.get("lateral", {}).get("rmse")),
-            ("mean max |e_y|", la["max_mean"], p.get("lateral", {}).get("max_mean")),
-            ("mean |e_θ|", he["mean"], p.get("heading", {}).get("mean")),
-        ):
-            if theirs is not None:
-                vrows.append([name, key, _f(theirs), _f(ours), _verdict(ours, theirs)])
-        if "bound" in p.get("heading", {}):
-            b = p["heading"]["bound"]
-            vrows.append(
-                [
-                    name,
-                    "max |e_θ| (mean over trials)",
-                    f"≤ {b}",
-                    _f(he["max_mean"]),
-                    "meets" if he["max_mean"] <= b else "misses",
-                ]
-            )
-        red = s.get("comparison", {}).get("lateral_rmse_reduction_pct")
-        if p.get("lateral_rmse_reduction_pct") is not None and red is not None:
-            vrows.append(
-                [
-                    name,
-                    "RMSE reduction vs baseline",
-                    _pct(p["lateral_rmse_reduction_pct"]),
-                    _pct(red),
-                    _verdict(red, p["lateral_rmse_reduction_pct"], higher_better=True),
-                ]
-            )
+    labels = {
+        "max |e_θ|": "max |e_θ| (mean over trials)",
+        "RMSE reduction": "RMSE reduction vs baseline",
+    }
+    fmt = {"error": _f, "bound": lambda b: f"≤ {b}", "pct": _pct}
+    vrows = [
+        [name, labels.get(key, key), fmt[kind](theirs), (_pct if kind == "pct" else _f)(ours), v]
+        for name, key, kind, theirs, ours, v in paper_comparison(bench)
+    ]
     lines += _table(["experiment", "quantity", "paper", "orchardnav", "verdict"], vrows)
     lines += [
         "",
