@@ -312,21 +312,30 @@ def _stats(err: DriveErrors, mask: NDArray[np.bool_]) -> dict[str, Any]:
     }
 
 
-def summarize_drive(path: Path, err: DriveErrors) -> dict[str, Any]:
-    """The statistics dict of :func:`evaluate_drive` from per-epoch errors (JSON-safe)."""
+def overall_epochs(err: DriveErrors, reasons: tuple[str, ...]) -> dict[str, Any]:
+    """The overall part of a drive's statistics: |e_y| and |e_θ| over the used epochs, the
+    epoch counts, the excluded epochs per reason (``reasons``) and the fix shares."""
     used = err.used
     counts = _fix_counts(err.fix)
     overall = _stats(err, used)
-    out: dict[str, Any] = {
+    return {
         "lateral": overall["lateral"],
         "heading": overall["heading"],
         "epochs_total": int(err.t.size),
         "epochs_used": int(used.sum()),
         "epochs_excluded": int((~used).sum()),
-        "excluded": {r: int(np.sum(err.reason == r)) for r in EXCLUSION_REASONS},
+        "excluded": {r: int(np.sum(err.reason == r)) for r in reasons},
         "fix_counts": counts,
         "fix_share": _share(counts),
         "fix_share_used": overall["fix_share"],
+    }
+
+
+def summarize_drive(path: Path, err: DriveErrors) -> dict[str, Any]:
+    """The statistics dict of :func:`evaluate_drive` from per-epoch errors (JSON-safe)."""
+    used = err.used
+    out: dict[str, Any] = {
+        **overall_epochs(err, EXCLUSION_REASONS),
         "reference": {
             "length_m": path.length,
             "ds_m": path.ds,

@@ -32,7 +32,7 @@ import numpy as np
 
 from orchardnav._types import Array, IndexArray
 from orchardnav.errors import UserError
-from orchardnav.evaluation.drive import DriveErrors, _finite, _fix_counts, _share, _stats
+from orchardnav.evaluation.drive import DriveErrors, _finite, _stats, overall_epochs
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.io.plan_io import StripPlan, plan_spacing
 from orchardnav.io.record import GnssLog
@@ -192,8 +192,6 @@ def _passes(err: DriveErrors, k: int) -> int:
 def summarize_strips(plan: StripPlan, err: DriveErrors, settings: dict[str, Any]) -> dict[str, Any]:
     """JSON-safe statistics: overall (included strips) and per strip, in SI units."""
     used = err.used
-    counts = _fix_counts(err.fix)
-    overall = _stats(err, used)
     strips = []
     for k, sid in enumerate(plan.ids):
         st = _stats(err, used & (err.segment == k))
@@ -207,15 +205,7 @@ def summarize_strips(plan: StripPlan, err: DriveErrors, settings: dict[str, Any]
             }
         )
     out = {
-        "lateral": overall["lateral"],
-        "heading": overall["heading"],
-        "epochs_total": int(err.t.size),
-        "epochs_used": int(used.sum()),
-        "epochs_excluded": int((~used).sum()),
-        "excluded": {r: int(np.sum(err.reason == r)) for r in STRIP_REASONS},
-        "fix_counts": counts,
-        "fix_share": _share(counts),
-        "fix_share_used": overall["fix_share"],
+        **overall_epochs(err, STRIP_REASONS),
         "plan": {**settings, "source": plan.source},
         "strips": strips,
     }
