@@ -1,18 +1,23 @@
 #!/bin/bash
 # The equal-budget campaign (docs/tuning.md): every method, the same Optuna budget, the
-# tuning family (2 members) x tuning seeds 100000-100003, 2 workers on a sqlite study.
+# tuning family (FAMILY members) x tuning seeds 100000-100003, 2 workers on a sqlite study.
 #   PYTHONPATH=<src> bash campaign/run_campaign.sh [METHOD ...]
+# Campaign 1: FAMILY=2 OUT=. (outputs in campaign/METHOD); campaign 2 (the default): FAMILY=3,
+# outputs in campaign/c2/METHOD, objective with the SLOW/STOP share penalty.
 set -u
 cd "$(dirname "$0")"
 PY=${PY:-python}
 BUDGET=${BUDGET:-60}
-METHODS=${*:-baseline proposed paper ekf-robust imm+stanley ekf+improved mpc pure-pursuit baseline-centre proposed-no-imm proposed-no-ff proposed-no-preview proposed-no-dynamic proposed-no-slipcomp}
+FAMILY=${FAMILY:-3}
+OUT=${OUT:-c2}
+mkdir -p "$OUT"
+METHODS=${*:-baseline proposed paper ekf-robust mpc pure-pursuit imm+stanley ekf+improved baseline-centre proposed-no-imm proposed-no-ff proposed-no-preview proposed-no-dynamic proposed-no-slipcomp}
 for m in $METHODS; do
   tag=${STUDY_TAG:-}
   echo "== $m $(date -u +%FT%TZ)"
   /usr/bin/time -f "$m wall %e s, user %U s, sys %S s (parent only)" \
     $PY -m orchardnav tune --method "$m" --budget "$BUDGET" --seeds 100000-100003 \
-      --family 2 --workers 2 --storage "sqlite:///$PWD/studies.db" --study "tune-$m$tag" \
-      --out "$PWD/$m$tag" 2>&1
+      --family "$FAMILY" --workers 2 --storage "sqlite:///$PWD/$OUT/studies.db" \
+      --study "tune-$m$tag" --out "$PWD/$OUT/$m$tag" 2>&1
   echo "== $m done $(date -u +%FT%TZ)"
 done

@@ -185,7 +185,12 @@ def test_penalty_makes_a_method_that_stops_early_lose():
     from orchardnav.tuning.objective import PENALTY_M, score_trials
 
     def t(rmse, mx, fin):  # the fields of a TrialResult the objective reads
-        return NS(lateral=NS(rmse=rmse, max=mx), finished=fin)
+        return NS(
+            lateral=NS(rmse=rmse, max=mx),
+            finished=fin,
+            time_s=60.0,
+            safety=NS(slow_s=0.0, stop_s=0.0),
+        )
 
     drives = [t(0.04, 0.12, True)] * 4
     stops = [t(0.005, 0.02, False)] + [t(0.005, 0.02, True)] * 3  # better RMSE, one stop
@@ -196,6 +201,40 @@ def test_penalty_makes_a_method_that_stops_early_lose():
     assert (f_d, f_s, f_l) == (0, 1, 1)
     assert r_s < 0.04 and v_s > v_d and v_l > v_d
     assert v_s == pytest.approx(0.005 + PENALTY_M / 4)
+
+
+def test_crawling_in_slow_is_penalised_beyond_the_allowance():
+    """Campaign 1's loophole: a configuration held in SLOW for the whole route wins by
+    driving slowly. Up to 10 % SLOW/STOP is free, then the cost ramps to the penalty."""
+    from types import SimpleNamespace as NS
+
+    from orchardnav.tuning.objective import (
+        DEGRADED_FREE,
+        PENALTY_M,
+        degraded_penalty,
+        degraded_share,
+        score_trials,
+    )
+
+    def t(rmse, slow, stop, time_s=100.0):
+        return NS(
+            lateral=NS(rmse=rmse, max=0.1),
+            finished=True,
+            time_s=time_s,
+            safety=NS(slow_s=slow, stop_s=stop),
+        )
+
+    assert degraded_share(t(0.01, 30.0, 20.0)) == pytest.approx(0.5)
+    assert degraded_share(t(0.01, 5.0, 0.0, time_s=0.0)) == 0.0
+    assert degraded_penalty(DEGRADED_FREE) == 0.0
+    assert degraded_penalty(1.5 * DEGRADED_FREE) == pytest.approx(PENALTY_M / 2)
+    assert degraded_penalty(1.0) == PENALTY_M
+    fast = [t(0.05, 5.0, 0.0)] * 4  # 5 % SLOW: free
+    crawl = [t(0.02, 100.0, 0.0)] * 4  # SLOW all the way: better RMSE, loses
+    v_f, _, _ = score_trials(fast)
+    v_c, r_c, f_c = score_trials(crawl)
+    assert v_f == pytest.approx(0.05)
+    assert f_c == 0 and r_c < 0.05 and v_c == pytest.approx(0.02 + PENALTY_M)
 
 
 def test_a_real_stop_is_penalised(tiny):

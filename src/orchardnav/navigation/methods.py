@@ -233,7 +233,7 @@ def _peers() -> dict[str, Method]:
             slip_compensation=True,
             description="peer: IMM-EKF + regulated pure pursuit + slip compensation",
             tunable=(
-                Tunable("gains.k_la", 0.2, 3.0, log=True),  # [s]
+                Tunable("gains.k_la", 0.05, 3.0, log=True),  # [s]
                 Tunable("gains.l_min", 0.2, 2.0, log=True),  # [m]
                 Tunable("gains.r_reg", 0.0, 10.0),  # [m], 0: off
                 *IMM_NOISE,
@@ -247,7 +247,7 @@ def _peers() -> dict[str, Method]:
             slip_compensation=True,
             description="peer: IMM-EKF + LTV MPC (OSQP) + slip compensation",
             tunable=(
-                Tunable("gains.q_y", 1.0, 3000.0, log=True),
+                Tunable("gains.q_y", 1.0, 1.0e4, log=True),
                 Tunable("gains.q_theta", 0.1, 300.0, log=True),
                 Tunable("gains.r_rate", 1e-3, 1.0, log=True),
                 *IMM_NOISE,

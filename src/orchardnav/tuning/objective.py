@@ -1,11 +1,21 @@
-"""The tuning objective: mean lateral RMSE plus a penalty for every failed trial.
+"""The tuning objective: mean lateral RMSE plus penalties for failing and for crawling.
 
 For every scenario and tuning seed one closed-loop trial; a trial *fails* when it does not
 reach the end of the route or its largest |e_y| exceeds ``CLEARANCE_M`` (0.5 m, a row's
-clearance). objective = mean over trials of (lateral RMSE [m] + ``PENALTY_M`` if failed).
-The RMSE is the trial's own, over the route it drove; the penalty (larger than any RMSE
-inside the clearance) makes sure that a method which stops early or leaves the row never
-wins by the accuracy of the part it did drive.
+clearance). Per trial
+
+    cost = RMSE + PENALTY_M * [failed] + PENALTY_M * clip((d - DEGRADED_FREE) / DEGRADED_FREE, 0, 1)
+
+with d the share of the trial's time the integrity monitor held it in SLOW or STOP; the
+objective is the mean cost over the trials. The RMSE is the trial's own, over the route it
+drove; the failure penalty (larger than any RMSE inside the clearance) makes sure that a
+method which stops early or leaves the row never wins by the accuracy of the part it did
+drive. The degraded-time penalty (campaign 2, docs/tuning.md) does the same for a method
+that finishes but crawls: campaign 1's baseline chose a GNSS sigma so large that its
+monitor held it in SLOW for the whole of every tuning route (slower is more accurate), and
+the same values stopped it on the 480 m vineyard. Up to ``DEGRADED_FREE`` (10 %, the
+allowance of issue 13's long-run goal) SLOW/STOP costs nothing; the penalty then ramps
+linearly to ``PENALTY_M`` at twice that share, so the search sees a slope, not a cliff.
 """
 
 from __future__ import annotations
@@ -21,6 +31,7 @@ if TYPE_CHECKING:
 
 CLEARANCE_M = 0.5
 PENALTY_M = 0.5
+DEGRADED_FREE = 0.10  # share of a trial's time in SLOW/STOP that costs nothing
 
 
 @dataclass(frozen=True)
@@ -39,6 +50,19 @@ def trial_failed(t: TrialResult, clearance: float = CLEARANCE_M) -> bool:
     return (not t.finished) or not (float(t.lateral.max) <= clearance)
 
 
+def degraded_share(t: TrialResult) -> float:
+    """Share of the trial's time [0, 1] the integrity monitor held it in SLOW or STOP."""
+    duration = float(t.time_s)
+    if not duration > 0.0:
+        return 0.0
+    return min(1.0, (float(t.safety.slow_s) + float(t.safety.stop_s)) / duration)
+
+
+def degraded_penalty(share: float, penalty: float = PENALTY_M) -> float:
+    """0 up to ``DEGRADED_FREE``, then linear to ``penalty`` [m] at twice that share."""
+    return penalty * min(1.0, max(0.0, (share - DEGRADED_FREE) / DEGRADED_FREE))
+
+
 def score_trials(
     trials: list[TrialResult], penalty: float = PENALTY_M
 ) -> tuple[float, float, int]:
@@ -46,7 +70,9 @@ def score_trials(
     rmse = np.array([float(t.lateral.rmse) for t in trials])
     rmse = np.where(np.isfinite(rmse), rmse, CLEARANCE_M)
     fail = np.array([trial_failed(t) for t in trials])
-    return float(np.mean(rmse + penalty * fail)), float(np.mean(rmse)), int(fail.sum())
+    slow = np.array([degraded_penalty(degraded_share(t), penalty) for t in trials])
+    value = float(np.mean(rmse + penalty * fail + slow))
+    return value, float(np.mean(rmse)), int(fail.sum())
 
 
 def evaluate(method: Any, scenarios: list[Any], seeds: list[int]) -> Score:
@@ -62,4 +88,14 @@ def evaluate(method: Any, scenarios: list[Any], seeds: list[int]) -> Score:
     return Score(value, rmse, failed, len(trials), time.process_time() - c0)
 
 
-__all__ = ["CLEARANCE_M", "PENALTY_M", "Score", "evaluate", "score_trials", "trial_failed"]
+__all__ = [
+    "CLEARANCE_M",
+    "DEGRADED_FREE",
+    "PENALTY_M",
+    "Score",
+    "degraded_penalty",
+    "degraded_share",
+    "evaluate",
+    "score_trials",
+    "trial_failed",
+]
