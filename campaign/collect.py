@@ -1,23 +1,28 @@
-"""Collect the campaign: tuned.toml (the packaged defaults), the markdown table, the plots.
+"""Collect a campaign: its tuned TOML, the markdown table, the convergence plots.
 
-python campaign/collect.py        (from the worktree root)
+python campaign/collect.py            campaign 2 (campaign/c2 -> campaign/tuned-2.toml)
+python campaign/collect.py 1          campaign 1 (campaign/METHOD -> campaign/tuned-1.toml)
+
+Campaign 2's TOML is the packaged defaults (copied to src/orchardnav/navigation/tuned.toml).
 """
 
 from __future__ import annotations
 
 import json
 import shutil
+import sys
 import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-CAMP = ROOT / "campaign"
-# adopted as the defaults only by copying it to src/orchardnav/navigation/tuned.toml
-TUNED = ROOT / "campaign/tuned-1.toml"
 IMG = ROOT / "docs/img"
+FAMILY = {"1": 2, "2": 3}  # members of the tuning family per campaign
 
 
-def main() -> None:
+def main(campaign: str = "2") -> None:
+    CAMP = ROOT / "campaign" / ("c2" if campaign == "2" else "")
+    TUNED = ROOT / f"campaign/tuned-{campaign}.toml"
+    prefix = "tune-" if campaign == "1" else f"tune{campaign}-"
     summaries = []
     for d in sorted(CAMP.iterdir()):
         f = d / "summary.json"
@@ -31,9 +36,11 @@ def main() -> None:
     summaries.sort(key=lambda x: order.index(x[1]["method"]) if x[1]["method"] in order else 99)
     lines = [
         "# Tuned defaults of the methods (orchardnav tune; docs/tuning.md).",
-        "# Written by campaign/collect.py from campaign/*/best.toml: the equal-budget campaign",
-        "# (60 Optuna TPE trials per method, the tuning family x 2 members, tuning seeds",
-        "# 100000-100003). navigation/methods.py applies these to its reference definitions.",
+        f"# Written by campaign/collect.py from campaign {campaign}'s best.toml files: the",
+        f"# equal-budget campaign (60 Optuna TPE trials per method, the tuning family x"
+        f" {FAMILY[campaign]} members,",
+        "# tuning seeds 100000-100003). navigation/methods.py applies these to its reference",
+        "# definitions.",
     ]
     rows = []
     IMG.mkdir(parents=True, exist_ok=True)
@@ -47,21 +54,23 @@ def main() -> None:
         vals = ", ".join(f"{k.split('.', 1)[1]} {v:.3g}" for k, v in s["best_params"].items())
         rows.append(
             f"| {s['method']} | {s['trials']} | {s['cpu_s']:.0f} | {s['best_value']:.4f} | "
-            f"{s['best_rmse_mean']:.4f} | {s['best_failed']} | {edges} | {vals} |"
+            f"{s['best_rmse_mean']:.4f} | {s['best_failed']} | {edges} | {vals} | "
+            f"{s.get('wall_s', float('nan')):.0f} | {s['best_trial']} |"
         )
         png = d / "convergence.png"
         if png.is_file():
-            shutil.copy(png, IMG / f"tune-{s['method'].replace('+', '-')}.png")
+            shutil.copy(png, IMG / f"{prefix}{s['method'].replace('+', '-')}.png")
     text = "\n".join(lines) + "\n"
     tomllib.loads(text)
     TUNED.write_text(text)
+    n = 4 * FAMILY[campaign]
     print(
         "| method | trials | CPU [s] | best objective [m] | mean RMSE [m] | failed trials"
-        " (of 8) | edge hits | chosen values |"
+        f" (of {n}) | edge hits | chosen values | wall [s] | best at trial |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
 
 
 if __name__ == "__main__":
-    main()
+    main(*sys.argv[1:2])

@@ -207,3 +207,39 @@ def test_cli_benchmark_bad_input_is_one_line_exit_2(args):
     r = _cli(*args)
     assert r.returncode == 2
     assert r.stderr.startswith("error:") and r.stderr.count("\n") == 1
+
+
+def test_success_is_the_first_column_of_every_comparison():
+    """Issue 12: success (finished and within +-0.5 m) leads every benchmark table; in a
+    timed experiment (no route end) it is the clearance alone, marked '*'."""
+    from orchardnav.evaluation.benchmark import success_fields, timed_experiment
+    from orchardnav.report.markdown import success_cell
+
+    routed = dict(
+        clearance=dict(
+            a=dict(within=6, success=4, trials=6, finished=4),
+            b=dict(within=5, success=5, trials=6, finished=6),
+        )
+    )
+    timed = dict(clearance=dict(a=dict(within=19, success=0, trials=20, finished=0)))
+    assert not timed_experiment(routed) and timed_experiment(timed)
+    assert success_cell(success_fields(routed, "a")) == "4/6"
+    assert success_cell(success_fields(routed, "b")) == "5/6"
+    assert success_cell(success_fields(timed, "a")) == "19/20*"
+    assert success_cell({}) == "–"
+    from orchardnav.report.markdown import ablation_markdown, stress_markdown
+
+    row = dict(method="proposed", trials=6, rmse_mean=0.01, max_mean=0.05)
+    row.update(success_fields(routed, "a"))
+    lines = ablation_markdown({"table": [row]})
+    header = next(ln for ln in lines if ln.startswith("| variant"))
+    assert header.split("|")[2].strip() == "success"
+    assert "| proposed | 4/6 |" in "\n".join(lines)
+    srow = dict(
+        scenario="s", method="m", rmse_mean=0.01, rmse_ci95=[0.0, 0.02], max_mean=0.1,
+        max_max=0.2, clearance_share=1.0, route_share=1.0, rmse_moving=0.01, time_s_mean=10.0,
+        slow_stop_s_mean=0.0, stops=0, reduction_vs_baseline_pct=None, diff_vs_proposed=None,
+    )  # fmt: skip
+    srow.update(success_fields(routed, "b"))
+    header = next(ln for ln in stress_markdown({"table": [srow]}) if ln.startswith("| scen"))
+    assert header.split("|")[3].strip() == "success"

@@ -157,6 +157,24 @@ def clearance(trials: Sequence[TrialResult], limit: float = CLEARANCE_M) -> dict
     )
 
 
+def timed_experiment(summary: dict[str, Any]) -> bool:
+    """An experiment without a route end (the straight line and the circle run a fixed
+    time): no trial of any method reaches one, so success is judged by the clearance."""
+    return not any(c["finished"] for c in summary["clearance"].values())
+
+
+def success_fields(summary: dict[str, Any], method: str) -> dict[str, Any]:
+    """The success columns of a comparison row: trials finished and within +-0.5 m
+    (within +-0.5 m alone in a timed experiment, flagged ``success_timed``)."""
+    c = summary["clearance"][method]
+    timed = timed_experiment(summary)
+    return dict(
+        success=c["within"] if timed else c["success"],
+        success_of=c["trials"],
+        success_timed=timed,
+    )
+
+
 def motion(series: Sequence[Any], path_length: float) -> dict[str, float]:
     """From recorded series: the share of the route covered (final s / path length) and
     the lateral RMSE and maximum over the samples where the vehicle was not stopped by the
@@ -451,6 +469,7 @@ def paper_table(bench: dict[str, Any]) -> list[dict[str, Any]]:
                     mean_measured=lm.get("mean"),
                     reduction_pct=None if c is None else c["reduction_pct"],
                     reduction_pct_ci95=None if c is None else c["reduction_pct_ci95"],
+                    **success_fields(s, m),
                 )
             )
     return rows
@@ -489,6 +508,7 @@ def stress_table(bench: dict[str, Any]) -> list[dict[str, Any]]:
                     diff_vs_proposed_ci95=None
                     if vp is None
                     else [-vp["diff_ci95"][1], -vp["diff_ci95"][0]],
+                    **success_fields(s, m),
                 )
             )
     return rows
@@ -502,7 +522,13 @@ def ablation_table(bench: dict[str, Any]) -> list[dict[str, Any]]:
         prop = s["methods"]["proposed"]["aggregate"]["lateral"]
         for m, ms in s["methods"].items():
             la = ms["aggregate"]["lateral"]
-            row = dict(method=m, trials=s["trials"], rmse_mean=la["rmse"], max_mean=la["max_mean"])
+            row = dict(
+                method=m,
+                trials=s["trials"],
+                rmse_mean=la["rmse"],
+                max_mean=la["max_mean"],
+                **success_fields(s, m),
+            )
             if m != "proposed":
                 c = s["paired"]["vs_proposed"][m]
                 row.update(

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from orchardnav.report.markdown import paper_comparison
+from orchardnav.report.markdown import paper_comparison, success_cell
 
 
 def mm(v: Any, nd: int = 1) -> str:
@@ -50,7 +50,7 @@ def _paper(bench: dict[str, Any]) -> list[Any]:
     t = _table(
         "The paper's experiments: |e_y| [mm] against the true pose, |e_θ| [mrad]; GNSS: "
         "RMSE against the GNSS-measured pose; red.: RMSE reduction vs the baseline",
-        ["exp.", "method", "n", "mean", "sd", "RMSE", "max", "θ mean", "GNSS", "red."],
+        ["exp.", "method", "ok", "n", "mean", "sd", "RMSE", "max", "θ mean", "GNSS", "red."],
     )
     last = None
     for r in bench["table"]:
@@ -59,7 +59,8 @@ def _paper(bench: dict[str, Any]) -> list[Any]:
         last = r["experiment"]
         paper = r["source"] == "paper"
         t.add_row(
-            r["experiment"], "PAPER" if paper else r["method"], str(r["trials"]),
+            r["experiment"], "PAPER" if paper else r["method"], success_cell(r),
+            str(r["trials"]),
             _mm(r["lateral_mean"]), _mm(r["lateral_std"]), _mm(r["rmse_mean"]),
             _mm(r["max_mean"]), _mm(r["heading_mean"]), _mm(r.get("rmse_measured_mean")),
             _pct(r["reduction_pct"]), style="bold" if paper else None,
@@ -80,32 +81,35 @@ def _stress(bench: dict[str, Any]) -> list[Any]:
     t = _table(
         "Stress scenarios: lateral RMSE and max [mm]; within: max |e_y| ≤ 0.5 m; success: "
         "within and at the route's end; red.: RMSE reduction vs the baseline",
-        ["scenario", "method", "RMSE", "moving", "max", "worst", "within", "success", "red."],
+        ["scenario", "method", "success", "RMSE", "moving", "max", "worst", "within", "red."],
     )
     for r in bench["table"]:
         t.add_row(
-            r["scenario"], r["method"], _mm(r["rmse_mean"]), _mm(r.get("rmse_moving")),
-            _mm(r["max_mean"]), _mm(r["max_max"]), f"{100 * r['clearance_share']:.0f}%",
-            f"{100 * r.get('success_share', float('nan')):.0f}%",
-            _pct(r["reduction_vs_baseline_pct"]),
+            r["scenario"], r["method"], success_cell(r), _mm(r["rmse_mean"]),
+            _mm(r.get("rmse_moving")), _mm(r["max_mean"]), _mm(r["max_max"]),
+            f"{100 * r['clearance_share']:.0f}%", _pct(r["reduction_vs_baseline_pct"]),
         )  # fmt: skip
     return [t]
 
 
 def _ablation(bench: dict[str, Any]) -> list[Any]:
     t = _table(
-        "Ablation: lateral RMSE, mean max and Δ RMSE = variant − proposed [mm] (paired, "
-        "95 % CI); p: paired t / Wilcoxon",
-        ["variant", "RMSE", "max", "Δ RMSE", "95 % CI", "Δ", "p (t/W)", "worse"],
+        "Ablation (no-X: proposed without X): lateral RMSE, mean max and Δ RMSE = variant − "
+        "proposed [mm] (paired, 95 % CI); p: paired t / Wilcoxon; ok: success",
+        ["variant", "ok", "RMSE", "max", "Δ RMSE", "95 % CI", "Δ", "p (t/W)", "worse"],
     )
     for r in bench["table"]:
         if r["method"] == "proposed":
-            t.add_row(r["method"], _mm(r["rmse_mean"]), _mm(r["max_mean"]), *["-"] * 5)
+            t.add_row(
+                r["method"], success_cell(r), _mm(r["rmse_mean"]), _mm(r["max_mean"]),
+                *["-"] * 5,
+            )  # fmt: skip
             continue
         ci = r.get("delta_rmse_ci95") or [None, None]
         p_t, p_w = r.get("p_value"), r.get("wilcoxon_p")
         t.add_row(
-            r["method"], _mm(r["rmse_mean"]), _mm(r["max_mean"]), _mm(r["delta_rmse"], 2),
+            r["method"].removeprefix("proposed-"), success_cell(r), _mm(r["rmse_mean"]),
+            _mm(r["max_mean"]), _mm(r["delta_rmse"], 2),
             f"{_mm(ci[0], 2)}..{_mm(ci[1], 2)}", _pct(r["delta_pct"]),
             f"{'–' if p_t is None else f'{p_t:.3f}'}/{'–' if p_w is None else f'{p_w:.3f}'}",
             f"{r['worse_in']}/{r['trials']}",

@@ -41,6 +41,20 @@ def _table(headers: list[str], rows: list[list[Any]]) -> list[str]:
     return out
 
 
+def success_cell(row: dict[str, Any]) -> str:
+    """'k/n' trials that succeeded; 'k/n*' in a timed experiment (within +-0.5 m only)."""
+    if row.get("success") is None:
+        return "–"
+    return f"{row['success']}/{row['success_of']}" + ("*" if row.get("success_timed") else "")
+
+
+SUCCESS_NOTE = (
+    "Success (first column): the trial finished the route and its |e_y| stayed within "
+    "±0.5 m; * marks an experiment without a route end (a fixed run time), judged by the "
+    "±0.5 m alone."
+)
+
+
 def reproduce_command(summary: dict[str, Any]) -> str:
     """The command that reruns a summary's experiment (scenario.toml = its TOML)."""
     seeds = summary["seeds"]
@@ -234,7 +248,7 @@ def paper_markdown(bench: dict[str, Any]) -> list[str]:
         "|e_y| [m] against the true pose (RMSE vs GNSS: against the GNSS-measured pose at "
         "10 Hz, what a field test measures); sd and CI across trials (Student t, 95 %); "
         "reduction = lower mean lateral RMSE than the baseline, CI from the paired t-test "
-        "on the per-trial RMSE differences.",
+        "on the per-trial RMSE differences. " + SUCCESS_NOTE,
         "",
     ]
     rows = []
@@ -247,6 +261,7 @@ def paper_markdown(bench: dict[str, Any]) -> list[str]:
             [
                 r["experiment"],
                 src,
+                success_cell(r),
                 r["trials"],
                 _f(r["lateral_mean"]),
                 sd,
@@ -268,6 +283,7 @@ def paper_markdown(bench: dict[str, Any]) -> list[str]:
         [
             "experiment",
             "source / method",
+            "success",
             "trials",
             "mean |e_y|",
             "sd",
@@ -310,7 +326,7 @@ def stress_markdown(bench: dict[str, Any]) -> list[str]:
         "vehicle whose estimate is too uncertain or more than 1 m off the path; a stopped "
         "vehicle keeps adding its standing error to the trial statistics, so read the RMSE "
         "with the route share and the RMSE while moving). Δ vs proposed: RMSE(method) − "
-        "RMSE(proposed), paired t 95 % CI.",
+        "RMSE(proposed), paired t 95 % CI. " + SUCCESS_NOTE,
         "",
     ]
     rows = []
@@ -319,12 +335,12 @@ def stress_markdown(bench: dict[str, Any]) -> list[str]:
             [
                 r["scenario"],
                 r["method"],
+                success_cell(r),
                 f"{_f(r['rmse_mean'])} ({_ci(r['rmse_ci95'])})",
                 _f(r.get("rmse_moving")),
                 _f(r["max_mean"], 3),
                 _f(r["max_max"], 3),
                 f"{100 * r['clearance_share']:.0f} %",
-                f"{100 * r.get('success_share', float('nan')):.0f} %",
                 "–" if r.get("route_share") is None else f"{100 * r['route_share']:.0f} %",
                 f"{r['time_s_mean']:.0f} ({r['slow_stop_s_mean']:.0f}); {r['stops']}",
                 _pct(r["reduction_vs_baseline_pct"]),
@@ -337,12 +353,12 @@ def stress_markdown(bench: dict[str, Any]) -> list[str]:
         [
             "scenario",
             "method",
+            "success",
             "RMSE mean (95 % CI) [m]",
             "RMSE moving [m]",
             "mean max [m]",
             "worst max [m]",
             "within ±0.5 m",
-            "success",
             "route covered",
             "time [s] (slow+stop); stops",
             "reduction vs baseline",
@@ -358,17 +374,21 @@ def ablation_markdown(bench: dict[str, Any]) -> list[str]:
         "## Ablation: each part of the proposed method switched off alone",
         "",
         "Δ = RMSE(variant) − RMSE(proposed) per trial (paired, common random numbers), mean "
-        "and Student-t 95 % CI; positive Δ means the part that was switched off helps.",
+        "and Student-t 95 % CI; positive Δ means the part that was switched off helps. "
+        + SUCCESS_NOTE,
         "",
     ]
     rows = []
     for r in bench["table"]:
         if r["method"] == "proposed":
-            rows.append([r["method"], _f(r["rmse_mean"]), _f(r["max_mean"], 3)] + ["–"] * 4)
+            rows.append(
+                [r["method"], success_cell(r), _f(r["rmse_mean"]), _f(r["max_mean"], 3)] + ["–"] * 4
+            )
             continue
         rows.append(
             [
                 r["method"],
+                success_cell(r),
                 _f(r["rmse_mean"]),
                 _f(r["max_mean"], 3),
                 f"{_f(r['delta_rmse'])} ({_ci(r['delta_rmse_ci95'])})",
@@ -380,6 +400,7 @@ def ablation_markdown(bench: dict[str, Any]) -> list[str]:
     lines += _table(
         [
             "variant",
+            "success",
             "RMSE mean [m]",
             "mean max [m]",
             "Δ RMSE [m] (95 % CI)",

@@ -63,9 +63,7 @@ def degraded_penalty(share: float, penalty: float = PENALTY_M) -> float:
     return penalty * min(1.0, max(0.0, (share - DEGRADED_FREE) / DEGRADED_FREE))
 
 
-def score_trials(
-    trials: list[TrialResult], penalty: float = PENALTY_M
-) -> tuple[float, float, int]:
+def score_trials(trials: list[TrialResult], penalty: float = PENALTY_M) -> tuple[float, float, int]:
     """(objective, mean RMSE, failed count) of the loop's per-trial results."""
     rmse = np.array([float(t.lateral.rmse) for t in trials])
     rmse = np.where(np.isfinite(rmse), rmse, CLEARANCE_M)
