@@ -182,7 +182,7 @@ def test_edge_hits_are_reported():
 def test_penalty_makes_a_method_that_stops_early_lose():
     from types import SimpleNamespace as NS
 
-    from orchardnav.tuning.objective import PENALTY_M, score_trials
+    from orchardnav.tuning.objective import FAILED_COST, PENALTY_M, score_trials
 
     def t(rmse, mx, fin):  # the fields of a TrialResult the objective reads
         return NS(
@@ -200,7 +200,12 @@ def test_penalty_makes_a_method_that_stops_early_lose():
     v_l, _, f_l = score_trials(leaves)
     assert (f_d, f_s, f_l) == (0, 1, 1)
     assert r_s < 0.04 and v_s > v_d and v_l > v_d
-    assert v_s == pytest.approx(0.005 + PENALTY_M / 4)
+    assert v_s == pytest.approx((3 * 0.005 + FAILED_COST) / 4)
+    assert FAILED_COST > 0.5 + PENALTY_M  # worse than any trial that succeeds
+    # a failure costs the same however far off it stood: no gradient towards the
+    # standing error of a trial no configuration gets through
+    far = [t(1.3, 1.4, False)] + [t(0.005, 0.02, True)] * 3
+    assert score_trials(far)[0] == pytest.approx(v_s)
 
 
 def test_crawling_in_slow_is_penalised_beyond_the_allowance():

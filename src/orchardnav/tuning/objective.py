@@ -1,21 +1,27 @@
-"""The tuning objective: mean lateral RMSE plus penalties for failing and for crawling.
+"""The tuning objective: lateral RMSE of the trials that succeed, a fixed cost for a failure.
 
 For every scenario and tuning seed one closed-loop trial; a trial *fails* when it does not
 reach the end of the route or its largest |e_y| exceeds ``CLEARANCE_M`` (0.5 m, a row's
 clearance). Per trial
 
-    cost = RMSE + PENALTY_M * [failed] + PENALTY_M * clip((d - DEGRADED_FREE) / DEGRADED_FREE, 0, 1)
+    cost = FAILED_COST                                      if it failed,
+    cost = RMSE + PENALTY_M * clip((d - DEGRADED_FREE) / DEGRADED_FREE, 0, 1)   otherwise,
 
 with d the share of the trial's time the integrity monitor held it in SLOW or STOP; the
-objective is the mean cost over the trials. The RMSE is the trial's own, over the route it
-drove; the failure penalty (larger than any RMSE inside the clearance) makes sure that a
-method which stops early or leaves the row never wins by the accuracy of the part it did
-drive. The degraded-time penalty (campaign 2, docs/tuning.md) does the same for a method
-that finishes but crawls: campaign 1's baseline chose a GNSS sigma so large that its
-monitor held it in SLOW for the whole of every tuning route (slower is more accurate), and
-the same values stopped it on the 480 m vineyard. Up to ``DEGRADED_FREE`` (10 %, the
-allowance of issue 13's long-run goal) SLOW/STOP costs nothing; the penalty then ramps
-linearly to ``PENALTY_M`` at twice that share, so the search sees a slope, not a cliff.
+objective is the mean cost over the trials.
+
+- A failure costs the same however it failed (``FAILED_COST`` = 1.5 m, more than any
+  trial that succeeds can cost). Campaign 2 found tuning worlds that no method gets
+  through (the vehicle cannot climb a wet 8 deg grade); when a failed trial still
+  counted its RMSE, the search tuned the gains to the standing error of those hopeless
+  trials (docs/tuning.md). Now they are a constant that every configuration pays.
+- The degraded-time penalty does for a method that finishes but crawls what the failure
+  cost does for one that stops: campaign 1's baseline chose a GNSS sigma so large that
+  its monitor held it in SLOW for the whole of every tuning route (slower is more
+  accurate), and the same values stopped it on the 480 m vineyard. Up to
+  ``DEGRADED_FREE`` (10 %, the allowance of issue 13's long-run goal) SLOW/STOP costs
+  nothing; the penalty then ramps linearly to ``PENALTY_M`` at twice that share, so the
+  search sees a slope, not a cliff.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ if TYPE_CHECKING:
 CLEARANCE_M = 0.5
 PENALTY_M = 0.5
 DEGRADED_FREE = 0.10  # share of a trial's time in SLOW/STOP that costs nothing
+FAILED_COST = CLEARANCE_M + 2.0 * PENALTY_M  # [m], any failed trial
 
 
 @dataclass(frozen=True)
@@ -69,8 +76,8 @@ def score_trials(trials: list[TrialResult], penalty: float = PENALTY_M) -> tuple
     rmse = np.where(np.isfinite(rmse), rmse, CLEARANCE_M)
     fail = np.array([trial_failed(t) for t in trials])
     slow = np.array([degraded_penalty(degraded_share(t), penalty) for t in trials])
-    value = float(np.mean(rmse + penalty * fail + slow))
-    return value, float(np.mean(rmse)), int(fail.sum())
+    cost = np.where(fail, CLEARANCE_M + 2.0 * penalty, rmse + slow)
+    return float(np.mean(cost)), float(np.mean(rmse)), int(fail.sum())
 
 
 def evaluate(method: Any, scenarios: list[Any], seeds: list[int]) -> Score:
@@ -89,6 +96,7 @@ def evaluate(method: Any, scenarios: list[Any], seeds: list[int]) -> Score:
 __all__ = [
     "CLEARANCE_M",
     "DEGRADED_FREE",
+    "FAILED_COST",
     "PENALTY_M",
     "Score",
     "degraded_penalty",
