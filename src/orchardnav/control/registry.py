@@ -20,6 +20,14 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from orchardnav._types import Array
+from orchardnav.control.offset_free import (
+    IntegralMemory,
+    OffsetFreeStanleyGains,
+    course_error,
+    integral_step,
+    integral_term,
+    new_memory,
+)
 from orchardnav.control.stanley import (
     FrontAxleStanleyGains,
     ImprovedStanleyGains,
@@ -48,23 +56,29 @@ class ControlInput(NamedTuple):
     vehicle: TrackedVehicleParams
     limits: CommandLimits
     memory: Any = None  # the controller's own memory (see the module docstring), or None
+    slip: Array | None = None  # (N, 3) estimated [i_l, i_r, alpha], for controllers that use it
 
 
 ControllerFn = Callable[[Any, ControlInput], Array]
 MemoryFactory = Callable[[Any, int, float, TrackedVehicleParams, CommandLimits], Any]
 CONTROLLERS: dict[str, ControllerFn] = {}
 MEMORY: dict[str, MemoryFactory] = {}
+#: controllers that read ``ControlInput.slip`` (the pipeline estimates it for them)
+USES_SLIP: set[str] = set()
 
 
 def register(
-    name: str, memory: MemoryFactory | None = None
+    name: str, memory: MemoryFactory | None = None, uses_slip: bool = False
 ) -> Callable[[ControllerFn], ControllerFn]:
-    """Decorator: make ``fn`` available as controller ``name`` (with a memory factory)."""
+    """Decorator: make ``fn`` available as controller ``name`` (with a memory factory;
+    ``uses_slip``: it reads the slip estimate ``ControlInput.slip``)."""
 
     def deco(fn: ControllerFn) -> ControllerFn:
         CONTROLLERS[name] = fn
         if memory is not None:
             MEMORY[name] = memory
+        if uses_slip:
+            USES_SLIP.add(name)
         return fn
 
     return deco
@@ -99,6 +113,33 @@ def _improved(gains: ImprovedStanleyGains, inp: ControlInput) -> Array:
     delta = improved_stanley(
         inp.proj.e_y, inp.proj.e_theta, inp.v, ka, gains, inp.vehicle.wheelbase_eq, inp.sigma_lat
     )
+    return _steer_to_yaw_rate(delta, inp)
+
+
+def _offset_free_memory(
+    gains: OffsetFreeStanleyGains, n: int, control_period: float,
+    vehicle: TrackedVehicleParams, limits: CommandLimits,
+) -> IntegralMemory:  # fmt: skip
+    return new_memory(n)
+
+
+@register("improved-offset-free", memory=_offset_free_memory, uses_slip=True)
+def _improved_offset_free(gains: OffsetFreeStanleyGains, inp: ControlInput) -> Array:
+    """Improved Stanley on the course error e_theta + alpha_hat, plus integral action with
+    anti-windup (control/offset_free.py)."""
+    ka = inp.path.curvature_ahead(inp.proj.s, gains.preview_time * np.abs(inp.v))
+    alpha = None if inp.slip is None else inp.slip[:, 2]
+    e_c = course_error(inp.proj.e_theta, alpha, gains)
+    delta = improved_stanley(
+        inp.proj.e_y, e_c, inp.v, ka, gains, inp.vehicle.wheelbase_eq, inp.sigma_lat
+    )
+    mem = inp.memory
+    if mem is not None:
+        mem.integral = integral_step(
+            mem.integral, inp.proj.e_y, inp.v, ka, inp.omega_prev, inp.limits.max_yaw_rate,
+            inp.dt, gains,
+        )  # fmt: skip
+        delta = delta + integral_term(mem.integral, gains)
     return _steer_to_yaw_rate(delta, inp)
 
 

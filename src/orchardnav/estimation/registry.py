@@ -13,7 +13,9 @@ registration, with no change to the pipeline, the simulator or the runtime::
 
 The built-in estimator is the tracked-vehicle EKF / IMM-EKF
 (:class:`orchardnav.estimation.tracked.PoseEstimator`, registered as ``"tracked-imm"``
-for :class:`~orchardnav.estimation.tracked.EstimatorConfig`).
+for :class:`~orchardnav.estimation.tracked.EstimatorConfig`); the EKF with slip and GNSS
+bias as states (:class:`orchardnav.estimation.augmented.SlipBiasEstimator`,
+``"slip-bias-ekf"``, for :class:`~orchardnav.estimation.augmented.SlipBiasConfig`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 from orchardnav._types import Array, IndexArray
+from orchardnav.estimation.augmented import SlipBiasConfig, SlipBiasEstimator
 from orchardnav.estimation.tracked import EstimatorConfig, PoseEstimator, UpdateCounts
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.vehicle.params import TrackedVehicleParams
@@ -116,6 +119,11 @@ def make_estimator(config: Any, vehicle: TrackedVehicleParams) -> Estimator:
 @register_estimator("tracked-imm", EstimatorConfig)
 def _tracked_imm(config: EstimatorConfig, vehicle: TrackedVehicleParams) -> Estimator:
     return PoseEstimator(config, vehicle)
+
+
+@register_estimator("slip-bias-ekf", SlipBiasConfig)
+def _slip_bias(config: SlipBiasConfig, vehicle: TrackedVehicleParams) -> Estimator:
+    return SlipBiasEstimator(config, vehicle)
 
 
 __all__ = [

@@ -22,6 +22,10 @@ A table (every key optional)::
     process_noise = 1.0           # scale of every model's sigma_u and q_add, relative to
                                   # the method's reference definition (never compounded)
     gate_prob = 0.9995            # chi-square gate probability
+    slip_noise = 1.0              # slip-state estimators only (proposed+slip): scale of the
+                                  # slip prior's stationary stds, relative to the reference
+    slip_tau = 20.0               # ... the slip's correlation time [s]
+    bias_scale = 1.0              # ... scale of the GNSS bias stds, relative to the reference
 
 An unknown method, key, a wrong type or an impossible value (``k_e = -5``) is one
 :class:`~orchardnav.errors.UserError` line naming the source and the field.
@@ -54,6 +58,9 @@ class EstimatorOverrides(BaseModel):
     inflation: Annotated[float, Field(ge=1, le=1000, allow_inf_nan=False)] | None = None
     process_noise: Annotated[float, Field(gt=0, le=1e4, allow_inf_nan=False)] | None = None
     gate_prob: Annotated[float, Field(gt=0, lt=1)] | None = None
+    slip_noise: Annotated[float, Field(gt=0, le=1e3, allow_inf_nan=False)] | None = None
+    slip_tau: Pos | None = None
+    bias_scale: Annotated[float, Field(gt=0, le=1e3, allow_inf_nan=False)] | None = None
 
 
 class MethodTable(BaseModel):
@@ -183,6 +190,22 @@ def _apply_estimator(e: Any, est: dict) -> Any:
         out = replace(out, hypotheses=hyp)
     if "gate_prob" in est:
         out = replace(out, gate_prob=float(est["gate_prob"]))
+    slip_keys = [k for k in ("slip_noise", "slip_tau", "bias_scale") if k in est]
+    if slip_keys and not (hasattr(e, "slip") and hasattr(e, "bias")):
+        raise UserError(
+            f"estimator.{slip_keys[0]}: only for estimators with slip and bias states"
+            " (e.g. proposed+slip)"
+        )
+    if "slip_noise" in est:
+        f = float(est["slip_noise"])
+        out = replace(
+            out, slip=replace(e.slip, sigma_slip=e.slip.sigma_slip * f,
+                              sigma_alpha=e.slip.sigma_alpha * f),
+        )  # fmt: skip
+    if "slip_tau" in est:
+        out = replace(out, slip=replace(out.slip, tau=float(est["slip_tau"])))
+    if "bias_scale" in est:
+        out = replace(out, bias=replace(e.bias, scale=e.bias.scale * float(est["bias_scale"])))
     return out
 
 

@@ -17,6 +17,9 @@
               the proposed method with one part switched off (docs/benchmark.md).
 ``pure-pursuit``, ``mpc``  peer controllers (regulated pure pursuit; LTV MPC with OSQP)
               with the proposed estimator and slip compensation.
+``proposed+slip``  issue 13: one EKF with the slip (i_l, i_r, alpha) and the GNSS bias as
+              Gauss-Markov states + offset-free improved Stanley (slip-angle feed-forward,
+              integral action) + slip compensation (docs/estimation.md, docs/control.md).
 ``ekf-robust``  a strong estimator baseline: a single EKF with chi-square (Mahalanobis)
               rejection and fix-type-aware noise, what a robot_localization user gets,
               + improved Stanley (docs/peers.md).
@@ -43,7 +46,9 @@ from orchardnav.control.stanley import (
     PaperGains,
     StanleyGains,
 )
+from orchardnav.control.offset_free import OffsetFreeStanleyGains
 from orchardnav.errors import UserError
+from orchardnav.estimation.augmented import SlipBiasConfig
 from orchardnav.estimation.tracked import (
     DEFAULT_HYPOTHESES,
     EstimatorConfig,
@@ -270,6 +275,39 @@ def _peers() -> dict[str, Method]:
     }
 
 
+# proposed+slip (issue 13): slip and GNSS bias as states (one EKF, estimation/augmented.py)
+# + the offset-free improved Stanley (slip-angle feed-forward, integral action with
+# anti-windup; control/offset_free.py) + slip compensation with the estimated per-track
+# slip + curvature speed limit. Gains: proposed's reference values, untuned (the lead tunes
+# it with the same budget: docs/tuning.md).
+SLIP_BIAS_EKF = SlipBiasConfig()
+SLIP_STANLEY = OffsetFreeStanleyGains(k_e=5.0, k_theta=2.5)
+SLIP_TUNABLE = (
+    *IMPROVED_GAINS,
+    Tunable("gains.k_i", 0.01, 3.0, log=True),  # [rad/(m s)]
+    *IMM_NOISE,
+    Tunable("estimator.slip_noise", 0.1, 10.0, log=True),  # x the slip prior's stds
+    Tunable("estimator.slip_tau", 2.0, 100.0, log=True),  # [s]
+    Tunable("estimator.bias_scale", 0.3, 3.0, log=True),  # x the GNSS bias stds
+)
+
+
+def _slip_methods() -> dict[str, Method]:
+    return {
+        "proposed+slip": Method(
+            "proposed+slip",
+            SLIP_BIAS_EKF,
+            "improved-offset-free",
+            SLIP_STANLEY,
+            slip_compensation=True,
+            curvature_speed=True,
+            description="EKF with slip (i_l, i_r, alpha) and GNSS bias as states + offset-free"
+            " improved Stanley (slip feed-forward, integral) + slip compensation",
+            tunable=SLIP_TUNABLE,
+        ),
+    }
+
+
 #: the peer methods and the ablations, by name (subsets of METHODS)
 PEER_NAMES = ("pure-pursuit", "mpc", "ekf-robust")
 ABLATION_NAMES = (
@@ -355,6 +393,7 @@ def _registry() -> dict[str, Method]:
 REFERENCE: dict[str, Method] = _registry()
 REFERENCE.update(_ablations(REFERENCE["proposed"]))
 REFERENCE.update(_peers())
+REFERENCE.update(_slip_methods())
 
 #: what each ablation variant switches off: never inherited from proposed's tuned values
 _ABLATION_FIXED = {
@@ -450,6 +489,8 @@ __all__ = [
     "REFERENCE",
     "ROBUST_EKF",
     "ROBUST_STANLEY",
+    "SLIP_BIAS_EKF",
+    "SLIP_STANLEY",
     "TUNED",
     "Method",
     "Tunable",

@@ -47,7 +47,12 @@ from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
 from orchardnav._types import Array, BoolArray
-from orchardnav.control.registry import ControlInput, make_memory, yaw_rate_command
+from orchardnav.control.registry import (
+    USES_SLIP,
+    ControlInput,
+    make_memory,
+    yaw_rate_command,
+)
 from orchardnav.control.tracks import (
     CommandLimits,
     curvature_speed_limit,
@@ -611,9 +616,14 @@ class NavigationPipeline:
         since = since[act & np.isfinite(since)]
         dt_cmd = float(since.max()) if since.size else p.control_period
         m = self.method
+        # the slip estimate (pure in the state): for the slip compensation and the
+        # controllers that read it (control.registry.USES_SLIP)
+        slip_est = self.estimator.slip(self.state, self.u) if (
+            (m.slip_compensation or m.controller in USES_SLIP) and self.state is not None
+        ) else None  # fmt: skip
         inp = ControlInput(
             c_x, c_pr, c_path, v, sig, self.omega_prev, dt_cmd, self.vehicle, self.limits,
-            self.memory,
+            self.memory, slip_est,
         )  # fmt: skip
         w = yaw_rate_command(m.controller, m.gains, inp)
         if np.any(pivot_go):
@@ -624,9 +634,7 @@ class NavigationPipeline:
         w = limit_yaw_rate(w, self.omega_prev, dt_cmd, self.limits)
         moving = (v > 0) | pivot_go
         w = np.where(moving, w, 0.0)  # stopped: no yaw rate, no counter-rotating tracks
-        slip = self.estimator.slip(self.state, self.u) if (
-            m.slip_compensation and self.state is not None
-        ) else None  # fmt: skip
+        slip = slip_est if m.slip_compensation else None
         v = v * dirn  # reverse legs: the mirrored problem's speed, negated
         u = sprocket_speeds(v, w, self.vehicle, slip, self.limits)
         u = np.where(moving[:, None] & np.isfinite(u), u, 0.0)
