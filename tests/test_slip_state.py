@@ -32,13 +32,25 @@ def _numeric_jacobian(fun, x0: np.ndarray, eps: float = 1e-6) -> np.ndarray:
 def test_analytic_jacobians_match_central_differences(seed: int) -> None:
     rng = np.random.default_rng(seed)
     proc = ss.SlipProcess(tau=7.0)
-    s0 = np.array([rng.normal(), rng.normal(), rng.uniform(-3, 3),
-                   rng.uniform(-0.2, 0.4), rng.uniform(-0.2, 0.4), rng.uniform(-0.2, 0.2)])
+    s0 = np.array(
+        [
+            rng.normal(),
+            rng.normal(),
+            rng.uniform(-3, 3),
+            rng.uniform(-0.2, 0.4),
+            rng.uniform(-0.2, 0.4),
+            rng.uniform(-0.2, 0.2),
+        ]
+    )
     u0 = rng.uniform(-10, 10, 2)
     T = 0.05
     _, F, G = ss.step_with_jacobians(s0[None], u0[None], T, R_SPROCKET, GAUGE, proc)
-    F_num = _numeric_jacobian(lambda s: ss.step(s[None], u0[None], T, R_SPROCKET, GAUGE, proc)[0], s0)
-    G_num = _numeric_jacobian(lambda u: ss.step(s0[None], u[None], T, R_SPROCKET, GAUGE, proc)[0], u0)
+    F_num = _numeric_jacobian(
+        lambda s: ss.step(s[None], u0[None], T, R_SPROCKET, GAUGE, proc)[0], s0
+    )
+    G_num = _numeric_jacobian(
+        lambda u: ss.step(s0[None], u[None], T, R_SPROCKET, GAUGE, proc)[0], u0
+    )
     np.testing.assert_allclose(F[0], F_num, atol=1e-7)
     np.testing.assert_allclose(G[0], G_num, atol=1e-7)
 
@@ -75,8 +87,9 @@ def test_slip_prior_keeps_its_stationary_variance_for_any_step() -> None:
 
 
 # ---------------------------------------------------------------- observability
-def _observability(u: list[float], rows: list[int], n_steps: int = 100, T: float = 0.1,
-                   bias_rows: bool = False) -> np.ndarray:
+def _observability(
+    u: list[float], rows: list[int], n_steps: int = 100, T: float = 0.1, bias_rows: bool = False
+) -> np.ndarray:
     """Observability matrix [H; H F_1; H F_2 F_1; ...] of the pose + slip state along the
     nominal motion with input u, measuring the state components ``rows``; with
     ``bias_rows`` the position measurement carries a constant bias (RTK float, 8 states).

@@ -96,8 +96,14 @@ class SlipBiasEstimator:
         g = config.gate_prob
         self._gate = None if g is None else (chi2_threshold(g, 2), chi2_threshold(g, 1))
 
-    model_names = ["slip-bias"]
-    n_models = 1
+    @property
+    def model_names(self) -> list[str]:
+        """One model (the slip is a state, not a hypothesis)."""
+        return ["slip-bias"]
+
+    @property
+    def n_models(self) -> int:
+        return 1
 
     def mode_probabilities(self, state: SlipBiasState) -> Array:
         return np.ones((state.x.shape[0], 1))
@@ -140,7 +146,9 @@ class SlipBiasEstimator:
         P[:, [3, 4, 5], [3, 4, 5]] = cfg.slip.sigma**2
         sb = np.where(gb.biased(f), cfg.bias.sigma_of(f), 0.0)
         P[:, I_BIAS, I_BIAS] = P[:, I_BIAS + 1, I_BIAS + 1] = np.maximum(sb, 1e-6) ** 2
-        return SlipBiasState(x, P, np.zeros((n, 2), np.int64), f.astype(np.int64), f.astype(np.int64))
+        return SlipBiasState(
+            x, P, np.zeros((n, 2), np.int64), f.astype(np.int64), f.astype(np.int64)
+        )
 
     def transition(self, state: SlipBiasState, u: Array, dt: float) -> tuple[Array, Array, Array]:
         """Predicted state (N, 8), F (N, 8, 8) and Q (N, 8, 8) over dt [s] with inputs u."""
@@ -181,9 +189,7 @@ class SlipBiasEstimator:
         H[:, 1, I_BIAS + 1] = on
         return H
 
-    def update(
-        self, state: SlipBiasState, batch: GnssBatch
-    ) -> tuple[SlipBiasState, UpdateCounts]:
+    def update(self, state: SlipBiasState, batch: GnssBatch) -> tuple[SlipBiasState, UpdateCounts]:
         """GNSS update: bias restarted at a new biased solution, partial, gated, fix-aware."""
         cfg = self.config
         z = batch.z

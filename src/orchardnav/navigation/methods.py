@@ -39,6 +39,7 @@ from importlib import resources
 from typing import Any
 
 from orchardnav.control.mpc import MpcGains
+from orchardnav.control.offset_free import OffsetFreeStanleyGains
 from orchardnav.control.pure_pursuit import PurePursuitGains
 from orchardnav.control.stanley import (
     FrontAxleStanleyGains,
@@ -46,7 +47,6 @@ from orchardnav.control.stanley import (
     PaperGains,
     StanleyGains,
 )
-from orchardnav.control.offset_free import OffsetFreeStanleyGains
 from orchardnav.errors import UserError
 from orchardnav.estimation.augmented import SlipBiasConfig
 from orchardnav.estimation.tracked import (
