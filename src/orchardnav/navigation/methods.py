@@ -121,6 +121,10 @@ class Method:
     curvature_speed: bool = False  # slow down where the path needs > 70 % of the yaw-rate limit
     integrity_speed: bool = True  # the integrity monitor may slow down (it always may stop)
     tunable: tuple[Tunable, ...] = ()  # what `orchardnav tune` searches, with ranges
+    # slip compensation with the mean of the two tracks' slip on both (the differential
+    # part left to the feedback): per-track compensation with a *learned* differential slip
+    # closes a loop through the estimator (docs/control.md, "Offset-free control")
+    slip_compensation_common: bool = False
 
 
 # Tuned with benchmarks/tune_gains.py (seeds 100000-100003, vineyard; docs/tuning.md):
@@ -300,6 +304,7 @@ def _slip_methods() -> dict[str, Method]:
             "improved-offset-free",
             SLIP_STANLEY,
             slip_compensation=True,
+            slip_compensation_common=True,
             curvature_speed=True,
             description="EKF with slip (i_l, i_r, alpha) and GNSS bias as states + offset-free"
             " improved Stanley (slip feed-forward, integral) + slip compensation",

@@ -635,6 +635,9 @@ class NavigationPipeline:
         moving = (v > 0) | pivot_go
         w = np.where(moving, w, 0.0)  # stopped: no yaw rate, no counter-rotating tracks
         slip = slip_est if m.slip_compensation else None
+        if slip is not None and m.slip_compensation_common:  # the mean on both tracks
+            slip = slip.copy()
+            slip[:, :2] = np.mean(slip[:, :2], axis=1, keepdims=True)
         v = v * dirn  # reverse legs: the mirrored problem's speed, negated
         u = sprocket_speeds(v, w, self.vehicle, slip, self.limits)
         u = np.where(moving[:, None] & np.isfinite(u), u, 0.0)
