@@ -41,7 +41,7 @@ def test_every_tunable_of_proposed_slip_changes_its_field() -> None:
 
 
 def test_slip_keys_are_refused_for_an_estimator_without_slip_states() -> None:
-    with pytest.raises(UserError, match="estimator.slip_noise"):
+    with pytest.raises(UserError, match=r"estimator\.slip_noise"):
         apply_config(REFERENCE["proposed"], {"estimator": {"slip_noise": 2.0}})
 
 
