@@ -56,6 +56,12 @@ class SlipBiasConfig:
             the pose covariance inflated by the innovation; None: never.
         init_sigma: initial std of (x, y, theta) [m, m, rad].
         encoder_tolerance: the pipeline's encoder check [rad/s] (None: off).
+        slip_from_biased_position: let a float / DGPS / single position correct the slip.
+            False (default): a *consider* update — the gain from those position components
+            to the slip states is zero (the slip is not corrected by them, its covariance
+            and cross-covariances follow exactly, Joseph form), because a drifting bias is
+            indistinguishable from a slip there (docs/estimation.md); the heading still
+            corrects the slip.
     """
 
     hypotheses: tuple[SlipHypothesis, ...] = (
@@ -68,10 +74,36 @@ class SlipBiasConfig:
     reacquire_after: int | None = 10
     init_sigma: tuple[float, float, float] = (0.05, 0.05, 0.02)
     encoder_tolerance: float | None = 1.5
+    slip_from_biased_position: bool = False
 
     def __post_init__(self) -> None:
         if len(self.hypotheses) != 1:
             raise ValueError("SlipBiasConfig needs exactly one hypothesis (its process noise)")
+
+
+def _update(
+    x: Array, P: Array, nu: Array, H: Array, R: Array, mask: Array, frozen: Array | None
+) -> kalman.UpdateResult:
+    """EKF update (Joseph form) with the gain from the position components to the slip
+    states set to zero where ``frozen`` (N,): a suboptimal gain, for which the Joseph
+    form is still the exact posterior covariance."""
+    if frozen is None or not np.any(frozen):
+        return kalman.update(x, P, nu, H, R, mask, STATE_ANGLES)
+    nu, H, R = kalman.apply_mask(nu, H, R, mask)
+    Ht = np.swapaxes(H, -1, -2)
+    PHt = P @ Ht
+    S = kalman.symmetrize(H @ PHt + R)
+    S_inv = np.linalg.inv(S)
+    K = PHt @ S_inv
+    K[frozen, ss.N_POSE : ss.N_STATE, :2] = 0.0
+    x_new = x + (K @ nu[..., None])[..., 0]
+    x_new[:, 2] = wrap_angle(x_new[:, 2])
+    IKH = np.eye(x.shape[-1]) - K @ H
+    P_new = kalman.symmetrize(IKH @ P @ np.swapaxes(IKH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2))
+    nis = (nu[..., None, :] @ S_inv @ nu[..., :, None])[..., 0, 0]
+    dof = np.sum(mask, axis=-1).astype(float)
+    loglik = -0.5 * (nis + np.log(np.linalg.det(S)) + nu.shape[-1] * kalman.LOG_2PI)
+    return kalman.UpdateResult(x_new, P_new, nu, S, nis, loglik, dof)
 
 
 class SlipBiasState(NamedTuple):
@@ -233,7 +265,10 @@ class SlipBiasEstimator:
                     gated = gated | (np.stack([re[:, 0], re[:, 0], re[:, 1]], axis=-1) & mask)
             mask = gated
             rej_p, rej_h = rej[:, 0], rej[:, 1]
-        res = kalman.update(x, P, nu, H, R, mask, STATE_ANGLES)
+        frozen = None
+        if cfg.slip_from_biased_position is False:  # consider update (docstring)
+            frozen = mask[:, 0] & gb.biased(fix)
+        res = _update(x, P, nu, H, R, mask, frozen)
         used = np.any(mask, axis=-1)
         x_new = np.where(used[:, None], ss.clamp_slip(res.x, cfg.slip), x)
         P_new = np.where(used[:, None, None], res.P, P)
