@@ -104,3 +104,33 @@ def test_first_fixed_epoch_after_float_pulls_the_estimate_back() -> None:
     # the covariance said how far off the float estimate could be (consistent, 3 sigma)
     var = np.trace(st_float.P[0, :2, :2])
     assert err_float**2 < 9 * var
+
+
+def test_consider_update_leaves_the_slip_to_the_heading_under_float() -> None:
+    """A float position (no heading) does not move the slip states by default (the
+    consider update); the posterior covariance is the Joseph form of that gain (SPD,
+    and the slip variance does not shrink); with ``slip_from_biased_position`` it does."""
+    from dataclasses import replace
+
+    veh = TrackedVehicleParams()
+    outs = {}
+    for flag in (False, True):
+        est = SlipBiasEstimator(replace(SlipBiasConfig(), slip_from_biased_position=flag), veh)
+        st = est.init(np.zeros((1, 3)), np.array([FLOAT]), np.array([0.16]))
+        u = np.array([[6.67, 6.67]])
+        for _ in range(40):  # correlate pose and slip
+            st = est.predict(st, u, 0.05)
+        b = GnssBatch(
+            np.array([[st.x[0, 0] + 0.2, st.x[0, 1] - 0.2, np.nan]]),
+            np.array([FLOAT]), np.array([0.16]), np.array([np.nan]), np.array([True]),
+        )  # fmt: skip
+        new, cnt = est.update(st, b)
+        assert not cnt.rejected_position[0]
+        assert np.all(np.linalg.eigvalsh(new.P[0]) > 0)
+        outs[flag] = (st, new)
+    st, new = outs[False]
+    np.testing.assert_allclose(new.x[0, 3:6], st.x[0, 3:6], atol=1e-15)
+    assert np.all(np.diag(new.P[0])[3:6] <= np.diag(st.P[0])[3:6] + 1e-15)
+    assert np.any(np.abs(new.x[0, :2] - st.x[0, :2]) > 1e-3)  # the pose still moves
+    st, new = outs[True]
+    assert np.max(np.abs(new.x[0, 3:6] - st.x[0, 3:6])) > 1e-6
