@@ -134,3 +134,29 @@ def test_consider_update_leaves_the_slip_to_the_heading_under_float() -> None:
     assert np.any(np.abs(new.x[0, :2] - st.x[0, :2]) > 1e-3)  # the pose still moves
     st, new = outs[True]
     assert np.max(np.abs(new.x[0, 3:6] - st.x[0, 3:6])) > 1e-6
+
+
+def test_a_standing_vehicle_under_float_keeps_its_position_covariance() -> None:
+    """120 s standing still under RTK float (the bias absorbs the float offset): the pose
+    noise acts on a moving vehicle only, so the lateral 3-sigma stays below the
+    integrity monitor's resume threshold (0.7 x 0.25 m); without the speed scaling it
+    grows to the bias's size (3-sigma 0.22 m) and a stopped vehicle never resumes."""
+    from dataclasses import replace
+
+    from orchardnav.safety.integrity import IntegrityParams
+
+    stop = IntegrityParams().stop_sigma3
+    veh = TrackedVehicleParams()
+    sig = {}
+    for floor in (0.02, 1.0):
+        est = SlipBiasEstimator(replace(SlipBiasConfig(), q_add_floor=floor), veh)
+        st = est.init(np.zeros((1, 3)))
+        u = np.zeros((1, 2))
+        for k in range(2400):
+            st = est.predict(st, u, 0.05)
+            if k % 2:
+                z = np.array([0.2, 0.1, 0.0])
+                st, _ = est.update(st, _batch(z, FLOAT, 0.16))
+        sig[floor] = float(np.sqrt(st.P[0, 1, 1]))
+    # the monitor resumes below resume_factor x stop: a standing vehicle can start again
+    assert 3 * sig[0.02] < IntegrityParams().resume_factor * stop < 3 * sig[1.0]

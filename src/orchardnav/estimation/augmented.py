@@ -56,6 +56,12 @@ class SlipBiasConfig:
             the pose covariance inflated by the innovation; None: never.
         init_sigma: initial std of (x, y, theta) [m, m, rad].
         encoder_tolerance: the pipeline's encoder check [rad/s] (None: off).
+        q_add_speed, q_add_floor: the additive pose noise (``q_add``) is scaled by
+            clip(v_track / q_add_speed, q_add_floor, 1), v_track [m/s] the nominal speed of
+            the tracks (mean forward plus half the differential, so a pivot counts): the
+            disturbances it stands for (weeds, ruts, sliding) act on a moving vehicle; a
+            standing one's covariance would otherwise grow until the integrity monitor
+            stops it for good under float.
         slip_from_biased_position: let a float / DGPS / single position correct the slip.
             False (default): a *consider* update — the gain from those position components
             to the slip states is zero (the slip is not corrected by them, its covariance
@@ -75,6 +81,8 @@ class SlipBiasConfig:
     init_sigma: tuple[float, float, float] = (0.05, 0.05, 0.02)
     encoder_tolerance: float | None = 1.5
     slip_from_biased_position: bool = False
+    q_add_speed: float = 0.5
+    q_add_floor: float = 0.02
 
     def __post_init__(self) -> None:
         if len(self.hypotheses) != 1:
@@ -199,7 +207,12 @@ class SlipBiasEstimator:
         F[:, I_BIAS, I_BIAS] = F[:, I_BIAS + 1, I_BIAS + 1] = phi_b
         Q = np.zeros((n, N_STATE, N_STATE))
         Q[:, : ss.N_STATE, : ss.N_STATE] = (G6 * self._sigma_u2) @ np.swapaxes(G6, -1, -2)
-        Q[:, [0, 1, 2], [0, 1, 2]] += self._q_add * dt
+        # unmodelled position / yaw disturbances act while the vehicle moves: scaled by
+        # the nominal track speed (floor: a standing vehicle's covariance barely grows)
+        r_s = veh.sprocket_radius
+        vn = 0.5 * r_s * np.abs(u[:, 0] + u[:, 1]) + 0.25 * r_s * np.abs(u[:, 1] - u[:, 0])
+        scale = np.clip(vn / cfg.q_add_speed, cfg.q_add_floor, 1.0)
+        Q[:, [0, 1, 2], [0, 1, 2]] += self._q_add * dt * scale[:, None]
         Q[:, 3:6, 3:6] += ss.slip_process_noise(dt, cfg.slip)
         Q[:, I_BIAS, I_BIAS] += q_b
         Q[:, I_BIAS + 1, I_BIAS + 1] += q_b

@@ -34,18 +34,18 @@ class SlipProcess:
 
     Attributes:
         mean_slip: prior mean of i_l and i_r [-] (firm ground, the middle of 0.02-0.05).
-        sigma_slip: stationary std of each slip ratio [-] (covers wet/loose 0.10-0.20 and
-            the skid of a turn).
-        sigma_alpha: stationary std of the slip angle [rad] (0.05 rad ~ 3 deg: a cross
-            slope on soft ground).
+        sigma_slip: stationary std of each slip ratio [-] (firm ground 0.02-0.05 within
+            one sigma, wet/loose 0.10-0.20 within three; the skid of a turn).
+        sigma_alpha: stationary std of the slip angle [rad] (0.015 rad ~ 0.9 deg: a cross
+            slope on firm ground; soft ground on a steep slope is a few sigma).
         tau: correlation time of the slip [s] (a soil patch at 1 m/s lasts 10-30 m).
         limit_slip: slip ratios are kept inside +-limit_slip after each update [-].
         limit_alpha: the slip angle is kept inside +-limit_alpha [rad].
     """
 
     mean_slip: float = 0.03
-    sigma_slip: float = 0.10
-    sigma_alpha: float = 0.05
+    sigma_slip: float = 0.05
+    sigma_alpha: float = 0.015
     tau: float = 20.0
     limit_slip: float = 0.9
     limit_alpha: float = 0.5
