@@ -116,7 +116,7 @@ def test_anti_windup_bounds_the_integral_and_waits_for_the_band() -> None:
 def test_estimated_slip_in_the_loop_removes_the_offset() -> None:
     """The slip/bias EKF, fed RTK-fixed poses every period, learns alpha; the
     feed-forward of its estimate alone (no integral) takes the offset below 20 %
-    (measured: 5 %; with the integral 1.4 %)."""
+    (measured: 11 %; with the integral 2.8 %)."""
     g = OffsetFreeStanleyGains(**GAINS, k_i=0.0)
     e, _ = _closed_loop("improved-offset-free", g, ALPHA, estimator=True)
     assert abs(np.mean(e[-200:])) < 0.2 * _formula(ALPHA)
