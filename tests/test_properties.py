@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 from orchardnav.control.registry import CONTROLLERS, ControlInput, yaw_rate_command
 from orchardnav.control.tracks import CommandLimits, limit_yaw_rate
 from orchardnav.errors import UserError
-from orchardnav.estimation.tracked import PoseEstimator
+from orchardnav.estimation.registry import make_estimator
 from orchardnav.io.detect import read_log
 from orchardnav.io.nmea import parse_nmea_bytes
 from orchardnav.io.record import GnssLog
@@ -92,14 +92,15 @@ epoch = st.fixed_dictionaries(
 
 
 def _check_state(est, state, cfg):
-    P = state.imm.P[0]  # (r, 3, 3)
-    assert np.all(np.isfinite(state.imm.x)) and np.all(np.isfinite(P))
+    # the IMM's per-model posteriors (r, 3, 3), or the slip/bias EKF's full state (1, n, n)
+    xs, P = (state.imm.x, state.imm.P[0]) if hasattr(state, "imm") else (state.x, state.P)
+    assert np.all(np.isfinite(xs)) and np.all(np.isfinite(P))
     scale = max(1.0, float(np.max(np.abs(P))))
     assert np.max(np.abs(P - np.swapaxes(P, -1, -2))) <= 1e-12 * scale
     assert np.all(np.linalg.eigvalsh(P) > 0)
-    mu = state.mu[0]
+    mu = est.mode_probabilities(state)[0]
     assert abs(mu.sum() - 1.0) <= 1e-9
-    assert np.all(mu > 0) if cfg.mu_floor > 0 else np.all(mu >= 0)
+    assert np.all(mu > 0) if getattr(cfg, "mu_floor", 0.0) > 0 else np.all(mu >= 0)
     x, Pf = est.fused(state)
     assert np.all(np.isfinite(x)) and np.all(np.isfinite(Pf))
     assert np.max(np.abs(Pf - np.swapaxes(Pf, -1, -2))) <= 1e-12 * max(1.0, np.max(np.abs(Pf)))
@@ -117,7 +118,7 @@ def _check_state(est, state, cfg):
 )
 def test_filters_keep_an_spd_covariance_and_normalised_probabilities(name, cfg, start, steps):
     CALLS["filters"] += 1
-    est = PoseEstimator(cfg, VEH)
+    est = make_estimator(cfg, VEH)  # every registered estimator a method uses
     x0 = np.array([[start[0], start[1], start[2]]])
     state = est.init(x0)
     _check_state(est, state, cfg)
