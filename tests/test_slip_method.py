@@ -59,3 +59,26 @@ def test_closed_loop_runs_alike_with_and_without_the_numba_kernels(monkeypatch) 
         out[k] = (float(t.lateral.rmse), float(t.lateral.max))  # 120 s: not to the end
     np.testing.assert_allclose(out["numpy"], out["numba"], rtol=1e-6)
     assert out["numpy"][0] < 0.05 and out["numpy"][1] < 0.2
+
+
+def test_the_runtime_navigator_drives_with_proposed_slip() -> None:
+    """The on-vehicle API with the new method: a short straight drive from RTK fixes and
+    encoder readings gives finite commands that go forward, and the slip estimate."""
+    from orchardnav.paths.path import Path
+    from orchardnav.runtime import Navigator
+
+    path = Path.from_waypoints(np.array([[0.0, 0.0], [50.0, 0.0]]), ds=0.05)
+    nav = Navigator(path, "proposed+slip")
+    x = 0.0
+    cmd = None
+    for k in range(100):  # 5 s at 20 Hz, fixes at 10 Hz, the vehicle at 1 m/s
+        t = 0.05 * k
+        nav.add_encoders(t, 6.87, 6.87)
+        if k % 2 == 0:
+            nav.add_gnss(t, x, 0.01, 0.0, h_acc=0.01, heading_acc=0.0035)
+        cmd = nav.command(t)
+        x += 0.05 * 1.0
+    assert cmd is not None and cmd.status == "go"
+    assert np.isfinite(cmd.omega_left) and cmd.omega_left > 0 and cmd.omega_right > 0
+    slip = nav.pipeline.slip()[0]
+    assert np.all(np.isfinite(slip)) and abs(slip[2]) < 0.05
