@@ -160,22 +160,3 @@ def test_a_standing_vehicle_under_float_keeps_its_position_covariance() -> None:
         sig[floor] = float(np.sqrt(st.P[0, 1, 1]))
     # the monitor resumes below resume_factor x stop: a standing vehicle can start again
     assert 3 * sig[0.02] < IntegrityParams().resume_factor * stop < 3 * sig[1.0]
-
-
-def test_a_heading_the_model_cannot_predict_is_reacquired_quickly_with_slip_freed() -> None:
-    """A heading 0.3 rad off the prediction (a spinning track): gated for
-    ``reacquire_heading_after`` epochs, then accepted with the track-slip variances
-    widened by ``reacquire_slip_sigma``^2; the position block is not affected."""
-    est = SlipBiasEstimator(SlipBiasConfig(), TrackedVehicleParams())
-    cfg = est.config
-    st = est.init(np.zeros((1, 3)))
-    rejected = []
-    for _ in range(cfg.reacquire_heading_after + 1):
-        st_prev = st
-        st, cnt = est.update(st, _batch(np.array([0.0, 0.0, 0.3]), FIXED, 0.01))
-        rejected.append(bool(cnt.rejected_heading[0]))
-        assert not cnt.rejected_position[0]
-    assert rejected == [True] * cfg.reacquire_heading_after + [False]
-    assert abs(st.x[0, 2] - 0.3) < 0.01  # the heading taken
-    # the slip variances were widened before that update (then reduced by it only a little)
-    assert st.P[0, 3, 3] > st_prev.P[0, 3, 3] + 0.5 * cfg.reacquire_slip_sigma**2

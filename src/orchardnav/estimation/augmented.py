@@ -56,10 +56,6 @@ class SlipBiasConfig:
             the pose covariance inflated by the innovation; None: never.
         init_sigma: initial std of (x, y, theta) [m, m, rad].
         encoder_tolerance: the pipeline's encoder check [rad/s] (None: off).
-        reacquire_heading_after: the heading block is accepted again after this many
-            consecutive rejections (a dual-antenna heading is rarely an outlier; a
-            heading the model cannot predict is mostly a track that spins), with
-            ``reacquire_slip_sigma`` [-] added to the std of both track slips.
         q_add_speed, q_add_floor: the additive pose noise (``q_add``) is scaled by
             clip(v_track / q_add_speed, q_add_floor, 1), v_track [m/s] the nominal speed of
             the tracks (mean forward plus half the differential, so a pivot counts): the
@@ -85,8 +81,6 @@ class SlipBiasConfig:
     init_sigma: tuple[float, float, float] = (0.05, 0.05, 0.02)
     encoder_tolerance: float | None = 1.5
     slip_from_biased_position: bool = False
-    reacquire_heading_after: int = 2
-    reacquire_slip_sigma: float = 0.3
     q_add_speed: float = 0.5
     q_add_floor: float = 0.02
 
@@ -273,18 +267,12 @@ class SlipBiasEstimator:
             gated, rej = gate(nu[:, None], S[:, None], mask, ([0, 1], [2]), self._gate)
             run = np.where(rej, run + 1, np.where(mask[:, [0, 2]], 0, run))
             if cfg.reacquire_after is not None:
-                after = np.array([cfg.reacquire_after, cfg.reacquire_heading_after])
-                re = rej & (run > after)
+                re = rej & (run > cfg.reacquire_after)
                 if np.any(re):  # persistent rejection: accept, pose covariance inflated
                     P = P.copy()
                     dp = np.where(re[:, 0, None, None], nu[:, :2, None] * nu[:, None, :2], 0.0)
                     P[:, :2, :2] += dp
                     P[:, 2, 2] += np.where(re[:, 1], nu[:, 2] ** 2, 0.0)
-                    # a heading the slip model could not predict: the track slip is off
-                    # (a spinning track); let the slip states learn again
-                    ds = np.where(re[:, 1], cfg.reacquire_slip_sigma**2, 0.0)
-                    P[:, ss.I_L, ss.I_L] += ds
-                    P[:, ss.I_R, ss.I_R] += ds
                     rej = rej & ~re
                     run = np.where(re, 0, run)
                     gated = gated | (np.stack([re[:, 0], re[:, 0], re[:, 1]], axis=-1) & mask)
