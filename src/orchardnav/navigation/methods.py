@@ -17,6 +17,9 @@
               the proposed method with one part switched off (docs/benchmark.md).
 ``pure-pursuit``, ``mpc``  peer controllers (regulated pure pursuit; LTV MPC with OSQP)
               with the proposed estimator and slip compensation.
+``proposed+slip``  issue 13: one EKF with the slip (i_l, i_r, alpha) and the GNSS bias as
+              Gauss-Markov states + offset-free improved Stanley (slip-angle feed-forward,
+              integral action) + slip compensation (docs/estimation.md, docs/control.md).
 ``ekf-robust``  a strong estimator baseline: a single EKF with chi-square (Mahalanobis)
               rejection and fix-type-aware noise, what a robot_localization user gets,
               + improved Stanley (docs/peers.md).
@@ -36,6 +39,7 @@ from importlib import resources
 from typing import Any
 
 from orchardnav.control.mpc import MpcGains
+from orchardnav.control.offset_free import OffsetFreeStanleyGains
 from orchardnav.control.pure_pursuit import PurePursuitGains
 from orchardnav.control.stanley import (
     FrontAxleStanleyGains,
@@ -44,6 +48,7 @@ from orchardnav.control.stanley import (
     StanleyGains,
 )
 from orchardnav.errors import UserError
+from orchardnav.estimation.augmented import SlipBiasConfig
 from orchardnav.estimation.tracked import (
     DEFAULT_HYPOTHESES,
     EstimatorConfig,
@@ -116,6 +121,10 @@ class Method:
     curvature_speed: bool = False  # slow down where the path needs > 70 % of the yaw-rate limit
     integrity_speed: bool = True  # the integrity monitor may slow down (it always may stop)
     tunable: tuple[Tunable, ...] = ()  # what `orchardnav tune` searches, with ranges
+    # slip compensation with the mean of the two tracks' slip on both (the differential
+    # part left to the feedback): per-track compensation with a *learned* differential slip
+    # closes a loop through the estimator (docs/control.md, "Offset-free control")
+    slip_compensation_common: bool = False
 
 
 # Tuned with benchmarks/tune_gains.py (seeds 100000-100003, vineyard; docs/tuning.md):
@@ -270,6 +279,40 @@ def _peers() -> dict[str, Method]:
     }
 
 
+# proposed+slip (issue 13): slip and GNSS bias as states (one EKF, estimation/augmented.py)
+# + the offset-free improved Stanley (slip-angle feed-forward, integral action with
+# anti-windup; control/offset_free.py) + slip compensation with the estimated per-track
+# slip + curvature speed limit. Gains: proposed's reference values, untuned (the lead tunes
+# it with the same budget: docs/tuning.md).
+SLIP_BIAS_EKF = SlipBiasConfig()
+SLIP_STANLEY = OffsetFreeStanleyGains(k_e=5.0, k_theta=2.5)
+SLIP_TUNABLE = (
+    *IMPROVED_GAINS,
+    Tunable("gains.k_i", 0.01, 3.0, log=True),  # [rad/(m s)]
+    *IMM_NOISE,
+    Tunable("estimator.slip_noise", 0.1, 10.0, log=True),  # x the slip prior's stds
+    Tunable("estimator.slip_tau", 2.0, 100.0, log=True),  # [s]
+    Tunable("estimator.bias_scale", 0.3, 3.0, log=True),  # x the GNSS bias stds
+)
+
+
+def _slip_methods() -> dict[str, Method]:
+    return {
+        "proposed+slip": Method(
+            "proposed+slip",
+            SLIP_BIAS_EKF,
+            "improved-offset-free",
+            SLIP_STANLEY,
+            slip_compensation=True,
+            slip_compensation_common=True,
+            curvature_speed=True,
+            description="EKF with slip (i_l, i_r, alpha) and GNSS bias as states + offset-free"
+            " improved Stanley (slip feed-forward, integral) + slip compensation",
+            tunable=SLIP_TUNABLE,
+        ),
+    }
+
+
 #: the peer methods and the ablations, by name (subsets of METHODS)
 PEER_NAMES = ("pure-pursuit", "mpc", "ekf-robust")
 ABLATION_NAMES = (
@@ -355,6 +398,7 @@ def _registry() -> dict[str, Method]:
 REFERENCE: dict[str, Method] = _registry()
 REFERENCE.update(_ablations(REFERENCE["proposed"]))
 REFERENCE.update(_peers())
+REFERENCE.update(_slip_methods())
 
 #: what each ablation variant switches off: never inherited from proposed's tuned values
 _ABLATION_FIXED = {
@@ -450,6 +494,8 @@ __all__ = [
     "REFERENCE",
     "ROBUST_EKF",
     "ROBUST_STANLEY",
+    "SLIP_BIAS_EKF",
+    "SLIP_STANLEY",
     "TUNED",
     "Method",
     "Tunable",
