@@ -230,6 +230,54 @@ def test_world_slip_kernel_equals_the_numpy_reference(monkeypatch):
     assert np.any(np.abs(out["numpy"][..., :2]) == 0.95)  # the spin branch was taken
 
 
+@pytest.mark.parametrize("slope_deg", [0.0, 6.0])
+def test_world_step_kernel_equals_the_numpy_reference(monkeypatch, slope_deg):
+    """One control period of the world (OU noise, soil patches, actuator with and without
+    the rate limit, slip, kinematics) over 300 periods, headings crossing +/- pi."""
+    from orchardnav.world import truth
+
+    sc = load_scenario("vineyard")
+    tp = dataclasses.replace(sc.terrain, side_slope_deg=slope_deg, downhill_yaw_deg=30.0)
+    terrain = truth.Terrain(tp, sc.canopy)
+    assert terrain.n_patches == 4
+    rng = np.random.default_rng(3)
+    b = 200
+    pose = np.column_stack(  # some of them inside the soil patches
+        [rng.uniform(10, 120, b), rng.uniform(-2, 13, b), np.pi - rng.uniform(0, 0.01, b)]
+    )
+    pose[::2, 2] *= -1.0
+    soil = terrain.draw_trial(rng.random((b, terrain.n_uniform)))
+    world = {k: truth.init_world(pose, soil) for k in ("numpy", "numba")}
+    vehicle = TrackedVehicleParams()
+    binds = 0
+    for k in range(300):
+        w0 = world["numpy"]
+        target = rng.normal(6.7, 2.0, (b, 2)) + rng.normal(0, 3.0, (b, 1)) * [[-1, 1]]
+        hold = rng.random(b) < 0.5  # close to the current speed: the closed form
+        target[hold] = w0.omega[hold] + rng.normal(0, 0.1, (hold.sum(), 2))
+        target[rng.random(b) < 0.05, 0] = np.nan  # no command: zero
+        target[:5] = 200.0  # beyond the sprocket speed limit: saturated
+        normals = rng.normal(size=(b, truth.N_NORMAL))
+        lag = 1.0 - np.exp(-0.01 / vehicle.actuator_tau)
+        w_max = vehicle.max_sprocket_speed
+        t_ok = np.clip(np.nan_to_num(target), -w_max, w_max)
+        big = lag * np.abs(t_ok - w0.omega) > vehicle.max_sprocket_accel * 0.01
+        binds += int(np.sum(np.any(big, axis=1)))
+        slip = {}
+        for kind in ("numpy", "numba"):
+            monkeypatch.setenv(ENV, kind)
+            world[kind], slip[kind] = truth.advance(
+                world[kind], target, 0.05, 5, normals, terrain, vehicle
+            )
+        for f in truth.WorldState._fields:
+            u, v = getattr(world["numpy"], f), getattr(world["numba"], f)
+            np.testing.assert_allclose(u, v, rtol=0, atol=1e-9, err_msg=f"{f} period {k}")
+        np.testing.assert_allclose(slip["numpy"], slip["numba"], rtol=0, atol=1e-9)
+    th = world["numpy"].pose[:, 2]
+    assert np.all(np.abs(th) <= np.pi) and np.any(np.abs(th) > 3.0)
+    assert 0 < binds < 300 * b  # both actuator branches were taken
+
+
 @pytest.mark.parametrize("dynamic", [True, False])
 def test_stanley_kernel_equals_the_numpy_reference(monkeypatch, dynamic):
     from orchardnav.control.stanley import ImprovedStanleyGains, improved_stanley

@@ -36,7 +36,14 @@ def _numba_available() -> bool:
 def backend() -> str:
     """The kernel implementation in use: ``"numba"`` or ``"numpy"`` (read from the
     environment at each call, so a test can switch it)."""
-    want = os.environ.get(ENV, "").strip().lower()
+    return _backend(os.environ.get(ENV, ""))
+
+
+@functools.lru_cache(maxsize=8)
+def _backend(value: str) -> str:
+    """:func:`backend` for one value of the environment variable (cached: it is asked
+    several times per control step)."""
+    want = value.strip().lower()
     if want == "numpy":
         return "numpy"
     if want not in ("", "numba"):

@@ -1,9 +1,16 @@
-"""The compiled twin of ``world.terramechanics.slip_from_physics`` (broadcasting wrapper);
-the numpy function stays the reference (tests/test_kernels.py compares both)."""
+"""The compiled twins of ``world.terramechanics.slip_from_physics`` (broadcasting wrapper)
+and ``world.truth.advance`` (one control period of the world); the numpy functions stay
+the reference (tests/test_kernels.py compares both)."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from orchardnav.vehicle.params import TrackedVehicleParams
+    from orchardnav.world.truth import Terrain, WorldState
 
 
 def slip_from_physics(
@@ -32,3 +39,39 @@ def slip_from_physics(
         float(track_width), float(cg_height), float(cos_slope), tab_f, tab_x,
     )  # fmt: skip
     return out.reshape((*shape, 3))
+
+
+def advance(
+    world: WorldState,
+    target: np.ndarray,
+    dt_control: float,
+    n_sub: int,
+    normals: np.ndarray,
+    terrain: Terrain,
+    vehicle: TrackedVehicleParams,
+    ou_sigma: np.ndarray,
+    ou_tau: np.ndarray,
+    tab_f: np.ndarray,
+    tab_x: np.ndarray,
+) -> tuple[WorldState, np.ndarray]:
+    """``world.truth.advance`` (same arguments plus its OU parameters and the
+    Janosi-Hanamoto table)."""
+    from orchardnav.kernels import world_nb
+    from orchardnav.world.truth import WorldState
+
+    h = dt_control / n_sub
+    lag = 1.0 - np.exp(-h / vehicle.actuator_tau)  # as world.actuator.actuator_response
+    ou_a = np.exp(-dt_control / ou_tau)  # as world.noise.ou_step
+    c = np.ascontiguousarray
+    pose, omega, phi, ou, slip = world_nb.advance(
+        c(world.pose, float), c(world.omega, float), c(world.phi, float), c(world.ou, float),
+        c(world.soil, float), c(target, float), c(normals, float), ou_a,
+        ou_sigma * np.sqrt(1.0 - ou_a * ou_a), c(terrain._patch_box, float),
+        float(terrain.downhill), float(np.sin(terrain.slope)), float(np.cos(terrain.slope)),
+        h, (1.0 - lag) ** np.arange(1, n_sub + 1), float(lag),
+        float(vehicle.max_sprocket_accel * h), float(vehicle.max_sprocket_speed),
+        float(vehicle.sprocket_radius), float(vehicle.track_gauge), float(vehicle.mass),
+        float(vehicle.contact_length), float(vehicle.track_width), float(vehicle.cg_height),
+        tab_f, tab_x,
+    )  # fmt: skip
+    return WorldState(pose, omega, phi, ou, world.soil), slip

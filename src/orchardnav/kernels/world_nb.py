@@ -1,6 +1,8 @@
-"""Compiled world step part (numba, ``cache=True``): the terramechanics slip of
+"""Compiled world step (numba, ``cache=True``): the terramechanics slip of
 ``world.terramechanics.slip_from_physics`` element by element (same operations; the
-Janosi-Hanamoto inverse is the same table lookup, as ``np.interp``, plus one Newton step).
+Janosi-Hanamoto inverse is the same table lookup, as ``np.interp``, plus one Newton step),
+and the whole control period of ``world.truth.advance`` (OU noise, soil lookup, actuator,
+slip, kinematics) per vehicle.
 """
 
 from __future__ import annotations
@@ -66,6 +68,47 @@ def _sign(a):
 
 
 @njit(cache=True, error_model="numpy")
+def _slip_one(
+    v, w, a, slope_lat, slope_lon, soil, s0, s1, mass, gauge, contact_length, track_width,
+    cg_height, cos_slope, tab_f, tab_x, out,
+):  # fmt: skip
+    """Slip [i_l, i_r, alpha] of one element into ``out`` (3,); soil (5,)."""
+    W = mass * G
+    L, B = contact_length, gauge
+    A = track_width * L
+    f_last = tab_f[tab_f.size - 1]
+    c = soil[0] * 1e3
+    tan_phi = math.tan(soil[1] * (math.pi / 180.0))
+    K = soil[2]
+    f_r = soil[3]
+    mu_max = soil[4]
+    shift = W * slope_lat * cg_height / B
+    Wl = max(0.5 * W * cos_slope + shift, 0.05 * W)
+    Wr = max(0.5 * W * cos_slope - shift, 0.05 * W)
+    den = 0.925 * B * abs(w) + 0.15 * abs(v)
+    mu_t = mu_max * B * w / max(den, 1e-12) if den > 1e-12 else 0.0
+    turn = mu_t * W * cos_slope * L / 4.0 / B
+    common = -0.5 * W * slope_lon + 0.5 * mass * a
+    Fl = f_r * Wl + common - turn
+    Fr = f_r * Wr + common + turn
+    fmax_l = s0 * (A * c + Wl * tan_phi)
+    fmax_r = s1 * (A * c + Wr * tan_phi)
+    Fy = mass * v * w - W * slope_lat
+    fy_max = 0.5 * (s0 + s1) * (2.0 * A * c + W * cos_slope * tan_phi)
+    for t in range(3):
+        F = Fl if t == 0 else (Fr if t == 1 else Fy)
+        fm = fmax_l if t == 0 else (fmax_r if t == 1 else fy_max)
+        rho = abs(F) / max(fm, 1e-9)
+        sg = _sign(F) if t < 2 else -_sign(F)
+        x = sg * _inverse(rho, tab_f, tab_x) * K / L
+        if t < 2:
+            i = _sign(F) * MAX_SLIP if rho >= f_last else x
+            out[t] = min(max(i, MIN_SLIP), MAX_SLIP)
+        else:
+            out[t] = min(max(math.atan(x), -MAX_SLIP_ANGLE), MAX_SLIP_ANGLE)
+
+
+@njit(cache=True, error_model="numpy")
 def slip_from_physics(
     v, w, a, slope_lat, slope_lon, soil, strength, mass, gauge, contact_length, track_width,
     cg_height, cos_slope, tab_f, tab_x,
@@ -73,39 +116,117 @@ def slip_from_physics(
     """Slip [i_l, i_r, alpha] (n, 3) for flat inputs (n,), soil (n, 5), strength (n, 2)."""
     n = v.size
     out = np.empty((n, 3))
-    W = mass * G
-    L, B = contact_length, gauge
-    A = track_width * L
-    f_last = tab_f[tab_f.size - 1]
     for k in range(n):
-        c = soil[k, 0] * 1e3
-        tan_phi = math.tan(soil[k, 1] * (math.pi / 180.0))
-        K = soil[k, 2]
-        f_r = soil[k, 3]
-        mu_max = soil[k, 4]
-        shift = W * slope_lat[k] * cg_height / B
-        Wl = max(0.5 * W * cos_slope + shift, 0.05 * W)
-        Wr = max(0.5 * W * cos_slope - shift, 0.05 * W)
-        den = 0.925 * B * abs(w[k]) + 0.15 * abs(v[k])
-        mu_t = mu_max * B * w[k] / max(den, 1e-12) if den > 1e-12 else 0.0
-        turn = mu_t * W * cos_slope * L / 4.0 / B
-        common = -0.5 * W * slope_lon[k] + 0.5 * mass * a[k]
-        Fl = f_r * Wl + common - turn
-        Fr = f_r * Wr + common + turn
-        s0, s1 = strength[k, 0], strength[k, 1]
-        fmax_l = s0 * (A * c + Wl * tan_phi)
-        fmax_r = s1 * (A * c + Wr * tan_phi)
-        Fy = mass * v[k] * w[k] - W * slope_lat[k]
-        fy_max = 0.5 * (s0 + s1) * (2.0 * A * c + W * cos_slope * tan_phi)
-        for t in range(3):
-            F = Fl if t == 0 else (Fr if t == 1 else Fy)
-            fm = fmax_l if t == 0 else (fmax_r if t == 1 else fy_max)
-            rho = abs(F) / max(fm, 1e-9)
-            sg = _sign(F) if t < 2 else -_sign(F)
-            x = sg * _inverse(rho, tab_f, tab_x) * K / L
-            if t < 2:
-                i = _sign(F) * MAX_SLIP if rho >= f_last else x
-                out[k, t] = min(max(i, MIN_SLIP), MAX_SLIP)
-            else:
-                out[k, t] = min(max(math.atan(x), -MAX_SLIP_ANGLE), MAX_SLIP_ANGLE)
+        _slip_one(
+            v[k], w[k], a[k], slope_lat[k], slope_lon[k], soil[k], strength[k, 0],
+            strength[k, 1], mass, gauge, contact_length, track_width, cg_height, cos_slope,
+            tab_f, tab_x, out[k],
+        )  # fmt: skip
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _wrap(a):
+    """(-pi, pi], as ``geometry.angles.wrap_angle`` (same operations)."""
+    two_pi = 2.0 * math.pi
+    w = a - two_pi * math.floor((a + math.pi) / two_pi)
+    if w <= -math.pi:
+        w += two_pi
+    return w
+
+
+@njit(cache=True, error_model="numpy")
+def advance(
+    pose, omega, phi, ou, soil, target, normals, ou_a, ou_c, patch_box, downhill, sin_slope,
+    cos_slope, dt, decay, lag, a_max, w_max, r, gauge, mass, contact_length, track_width,
+    cg_height, tab_f, tab_x,
+):  # fmt: skip
+    """One control period of the world for B vehicles (``world.truth.advance``, same
+    operations per vehicle): OU step (``ou_a`` x + ``ou_c`` n), soil under the vehicle
+    (last containing patch, else the ground), slopes, the actuator's n_sub steps (closed
+    form, or stepped where the rate limit binds), the slip of every step and the Euler
+    integration; ``decay`` (n_sub,): (1 - lag)^(j + 1). Returns (pose, omega, phi, ou,
+    mean slip (B, 3))."""
+    nb = pose.shape[0]
+    n_sub = decay.size
+    n_patch = patch_box.shape[0]
+    pose_o = np.empty((nb, 3))
+    omega_o = np.empty((nb, 2))
+    phi_o = np.empty((nb, 2))
+    ou_o = np.empty((nb, 5))
+    slip_o = np.empty((nb, 3))
+    seq = np.empty((n_sub, 2))
+    eta = np.empty((n_sub, 3))
+    for b in range(nb):
+        for j in range(5):
+            ou_o[b, j] = ou_a[j] * ou[b, j] + ou_c[j] * normals[b, j]
+        x, y, th = pose[b, 0], pose[b, 1], pose[b, 2]
+        ks = 0
+        for k in range(n_patch - 1, -1, -1):
+            bx = patch_box[k]
+            if x >= bx[0] and x <= bx[1] and y >= bx[2] and y <= bx[3]:
+                ks = k + 1
+                break
+        rel = downhill - th
+        slope_lat = sin_slope * math.sin(rel)
+        slope_lon = sin_slope * math.cos(rel)
+        s0 = math.exp(ou_o[b, 0] + ou_o[b, 1])
+        s1 = math.exp(ou_o[b, 0] + ou_o[b, 2])
+        # the actuator (world.actuator.actuator_response)
+        o0, o1 = omega[b, 0], omega[b, 1]
+        t0 = target[b, 0] if math.isfinite(target[b, 0]) else 0.0
+        t1 = target[b, 1] if math.isfinite(target[b, 1]) else 0.0
+        t0 = min(max(t0, -w_max), w_max)
+        t1 = min(max(t1, -w_max), w_max)
+        if lag * abs(t0 - o0) > a_max or lag * abs(t1 - o1) > a_max:
+            m0, m1 = o0, o1
+            for j in range(n_sub):
+                m0 = min(max(m0 + min(max(lag * (t0 - m0), -a_max), a_max), -w_max), w_max)
+                m1 = min(max(m1 + min(max(lag * (t1 - m1), -a_max), a_max), -w_max), w_max)
+                seq[j, 0], seq[j, 1] = m0, m1
+        else:
+            for j in range(n_sub):
+                seq[j, 0] = t0 + (o0 - t0) * decay[j]
+                seq[j, 1] = t1 + (o1 - t1) * decay[j]
+        # the slip of every step (nominal speed, yaw rate, acceleration)
+        v_prev = 0.5 * r * (o0 + o1)
+        for j in range(n_sub):
+            wn = r * (seq[j, 1] - seq[j, 0]) / gauge
+            vn = 0.5 * r * (seq[j, 0] + seq[j, 1])
+            an = (vn - v_prev) / dt
+            v_prev = vn
+            _slip_one(
+                vn, wn, an, slope_lat, slope_lon, soil[b, ks], s0, s1, mass, gauge,
+                contact_length, track_width, cg_height, cos_slope, tab_f, tab_x, eta[j],
+            )  # fmt: skip
+            eta[j, 2] += ou_o[b, 3]
+        # the kinematics (vehicle.kinematics.integrate)
+        cum, sx, sy = 0.0, 0.0, 0.0
+        for j in range(n_sub):
+            vl = r * seq[j, 0] * (1.0 - eta[j, 0])
+            vr = r * seq[j, 1] * (1.0 - eta[j, 1])
+            v = 0.5 * (vl + vr)
+            w = (vr - vl) / gauge + ou_o[b, 4]
+            dth = dt * w
+            cum += dth
+            th_s = th + cum - dth
+            ta = math.tan(eta[j, 2])
+            c, s = math.cos(th_s), math.sin(th_s)
+            sx += v * (c - s * ta)
+            sy += v * (s + c * ta)
+        pose_o[b, 0] = x + dt * sx
+        pose_o[b, 1] = y + dt * sy
+        pose_o[b, 2] = _wrap(th + cum)
+        p0, p1 = 0.0, 0.0
+        for j in range(n_sub):
+            p0 += seq[j, 0]
+            p1 += seq[j, 1]
+        phi_o[b, 0] = phi[b, 0] + dt * p0
+        phi_o[b, 1] = phi[b, 1] + dt * p1
+        omega_o[b, 0], omega_o[b, 1] = seq[n_sub - 1, 0], seq[n_sub - 1, 1]
+        for t in range(3):
+            acc = 0.0
+            for j in range(n_sub):
+                acc += eta[j, t]
+            slip_o[b, t] = acc / n_sub
+    return pose_o, omega_o, phi_o, ou_o, slip_o

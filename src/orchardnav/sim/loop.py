@@ -271,10 +271,13 @@ class _Recorder:
 
     def series(self, i: int, m: Method, seeds: list[int]) -> dict[int, TrialSeries]:
         out = {}
+        k, nb, r = len(self.rows["t"]), self.b.size, len(self.pipes[i].model_names)
+        cols = {c: np.array(self.rows[c]).reshape(k, nb) for c in SERIES_CHANNELS}
+        mus = np.array(self.mu[i]).reshape(k, len(self.idx), r)
         for j, n in enumerate(self.idx):
             col = i * len(self.idx) + j
-            data = {c: np.array([r[col] for r in self.rows[c]]) for c in SERIES_CHANNELS}
-            mu = np.array([r[j] for r in self.mu[i]])
+            data = {c: v[:, col].copy() for c, v in cols.items()}
+            mu = mus[:, j].copy()
             # up to the trial's own end, so that a series does not depend on its batch
             act = np.flatnonzero(data["active"] > 0)
             stop = act[-1] + 1 if act.size else 0

@@ -64,6 +64,12 @@ _X = np.concatenate([[0.0], np.geomspace(1e-6, 400.0, 800)])
 _F = jh_fraction(_X)
 
 
+def jh_table() -> tuple[Array, Array]:
+    """The Janosi-Hanamoto table (thrust fraction, slip variable) that ``jh_inverse``
+    interpolates (the compiled kernels use the same one)."""
+    return _F, _X
+
+
 def jh_inverse(rho: Array) -> Array:
     """x >= 0 with jh_fraction(x) = rho for rho in [0, 1); the table's end (x = 400) beyond."""
     rho = np.clip(np.asarray(rho, dtype=float), 0.0, _F[-1])

@@ -24,7 +24,8 @@ from orchardnav.world.actuator import actuator_response
 from orchardnav.world.noise import ou_step
 from orchardnav.world.params import CanopyParams, TerrainParams
 from orchardnav.world.soil import N_SOIL_PARAMS, draw_soil, soil_class
-from orchardnav.world.terramechanics import slip_from_physics
+from orchardnav.kernels import use_numba
+from orchardnav.world.terramechanics import jh_table, slip_from_physics
 
 #: Normals one control period of the world consumes: OU common soil strength, strength
 #: of the left and right track, slip angle, yaw disturbance.
@@ -119,6 +120,11 @@ def advance(
     sd = tp.strength_diff_sigma
     sigma = np.array([tp.strength_sigma, sd, sd, tp.ou_alpha_sigma, tp.yaw_disturbance_sigma])
     tau = np.array([tp.strength_tau] * 3 + [tp.ou_alpha_tau, tp.yaw_disturbance_tau])
+    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
+        from orchardnav.kernels.world import advance as compiled
+
+        args = (world, target, dt_control, n_sub, normals, terrain, vehicle, sigma, tau)
+        return compiled(*args, *jh_table())
     ou = ou_step(world.ou, normals, sigma, tau, dt_control)
     pose = world.pose
     soil = terrain.soil_at(pose[:, 0], pose[:, 1], world.soil)  # (B, P)
