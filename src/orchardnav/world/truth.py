@@ -18,13 +18,13 @@ from typing import NamedTuple
 import numpy as np
 
 from orchardnav._types import Array
+from orchardnav.kernels import use_numba
 from orchardnav.vehicle import kinematics
 from orchardnav.vehicle.params import TrackedVehicleParams
 from orchardnav.world.actuator import actuator_response
 from orchardnav.world.noise import ou_step
 from orchardnav.world.params import CanopyParams, TerrainParams
 from orchardnav.world.soil import N_SOIL_PARAMS, draw_soil, soil_class
-from orchardnav.kernels import use_numba
 from orchardnav.world.terramechanics import jh_table, slip_from_physics
 
 #: Normals one control period of the world consumes: OU common soil strength, strength
