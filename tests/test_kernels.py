@@ -278,6 +278,71 @@ def test_world_step_kernel_equals_the_numpy_reference(monkeypatch, slope_deg):
     assert 0 < binds < 300 * b  # both actuator branches were taken
 
 
+def test_integrity_kernel_equals_the_numpy_reference(monkeypatch):
+    """Statuses and reasons identical over 400 steps (hysteresis, NaN inputs, fix ages)."""
+    from orchardnav.safety import integrity as ig
+
+    rng = np.random.default_rng(5)
+    n, p = 300, ig.IntegrityParams()
+    state = {k: ig.init_integrity(n) for k in ("numpy", "numba")}
+    seen = set()
+    for k in range(400):
+        t = np.full(n, 0.05 * k)
+        t[::7] = 0.0  # vehicles that do not run: t = 0 (as the pipeline passes them)
+        sig = np.abs(rng.normal(0.05, 0.04, n))
+        sig[rng.random(n) < 0.05] = np.nan  # no estimate
+        fix = rng.random(n) < (0.0 if 100 <= k < 250 else 0.8)  # an outage: the age grows
+        e_y, e_th = rng.normal(0, 0.6, n), rng.normal(0, 0.7, n)
+        e_y[rng.random(n) < 0.03] = np.nan
+        e_th[rng.random(n) < 0.03] = np.nan
+        for kind in ("numpy", "numba"):
+            monkeypatch.setenv(ENV, kind)
+            state[kind] = ig.integrity_step(state[kind], t, sig, fix, e_y, e_th, p)
+        a, b = state["numpy"], state["numba"]
+        np.testing.assert_array_equal(a.status, b.status)
+        np.testing.assert_array_equal(a.reason, b.reason)
+        np.testing.assert_array_equal(a.t_last_fix, b.t_last_fix)
+        assert a.status.dtype == b.status.dtype and a.reason.dtype == b.reason.dtype
+        seen |= set(a.reason.tolist())
+    assert {ig.REASON_SIGMA, ig.REASON_FIX_AGE, ig.REASON_OFF_PATH} <= seen
+    assert any(r & ig.REASON_HEADING for r in seen)
+
+
+def test_drive_model_kernel_equals_the_numpy_reference(monkeypatch):
+    """The encoder check's drive model: constant commands (closed form), commands taking
+    effect inside the interval (stepped), no command yet, non-finite and saturated ones."""
+    from orchardnav.navigation.pipeline import NavigationPipeline
+
+    rng = np.random.default_rng(6)
+    n = 400
+    pipes = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        pipes[kind] = NavigationPipeline(get_methods(["proposed"])[0], row_route(), n)
+    changed = 0
+    for k in range(60):
+        t0 = 0.05 * k + rng.normal(0, 0.002, n)
+        t1 = t0 + rng.choice([0.05, 0.05, 0.049, 0.1, 0.013], n)
+        cmd_t = t0[:, None] - 0.05 * np.arange(3, -1, -1)[None, :] + rng.normal(0, 0.02, (n, 4))
+        cmd_t[rng.random(n) < 0.1, :2] = np.nan  # fewer commands issued yet
+        cmd_u = rng.normal(6.7, 4.0, (n, 4, 2))
+        cmd_u[rng.random(n) < 0.05, 3, 0] = np.nan
+        cmd_u[:3] = 40.0  # beyond max_speed
+        sel = rng.random(n) < 0.8
+        eff = cmd_t + 0.05
+        changed += int(np.sum(sel & np.any((eff > t0[:, None]) & (eff < t1[:, None]), axis=1)))
+        out = {}
+        for kind, pipe in pipes.items():
+            monkeypatch.setenv(ENV, kind)
+            pipe.cmd_t, pipe.cmd_u = cmd_t.copy(), cmd_u.copy()
+            pipe.drive[:3] = 19.9  # reaches the saturated command
+            out[kind] = pipe._drive_expected(t0, t1, sel)
+        np.testing.assert_allclose(out["numpy"], out["numba"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(pipes["numpy"].drive, pipes["numba"].drive, rtol=0, atol=1e-9)
+    assert 0 < changed < 60 * n  # both branches taken
+    assert np.all(pipes["numpy"].drive[:3] == 20.0)  # saturated
+
+
 @pytest.mark.parametrize("dynamic", [True, False])
 def test_stanley_kernel_equals_the_numpy_reference(monkeypatch, dynamic):
     from orchardnav.control.stanley import ImprovedStanleyGains, improved_stanley

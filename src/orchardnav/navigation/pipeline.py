@@ -58,6 +58,7 @@ from orchardnav.estimation.registry import make_estimator
 from orchardnav.estimation.tracked import lateral_std
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.geometry.polygon import check_polygon, signed_margin
+from orchardnav.kernels import use_numba
 from orchardnav.navigation.drive import DriveModel
 from orchardnav.navigation.methods import Method
 from orchardnav.paths.path import Path, Projection
@@ -292,6 +293,16 @@ class NavigationPipeline:
         h = t1[idx] - t0[idx]
         eff = self.cmd_t[idx] + self.params.drive_latency  # when each command takes effect
         n_sub = np.maximum(1, np.rint(h / _DRIVE_STEP).astype(int))
+        if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
+            from orchardnav.kernels import pipeline_nb
+
+            dm = self.drive_model
+            mean, self.drive[idx] = pipeline_nb.drive_expected(
+                t0[idx], t1[idx], self.cmd_t[idx], self.cmd_u[idx], self.drive[idx],
+                n_sub.astype(np.int64), float(self.params.drive_latency), float(dm.max_accel),
+                float(dm.max_speed),
+            )  # fmt: skip
+            return mean
 
         omega0 = self.drive[idx]
         start = self._targets(idx, t0[idx])
