@@ -343,6 +343,49 @@ def test_drive_model_kernel_equals_the_numpy_reference(monkeypatch):
     assert np.all(pipes["numpy"].drive[:3] == 20.0)  # saturated
 
 
+@pytest.mark.parametrize("start_fix", ["rtk_fixed", "none"])
+def test_gnss_receiver_kernel_equals_the_numpy_reference(monkeypatch, start_fix):
+    """Receiver epochs under varying canopy: the fix chain, biases, heading dropouts,
+    multipath, forced outages (all / heading only), lever arm and heading offset near pi."""
+    from orchardnav.sensors import gnss as gn
+
+    p = gn.GnssParams(
+        lever_arm=(0.4, -0.2), heading_offset=3.1, start_fix=start_fix,
+        outages=(gn.Outage(5.0, 8.0, "all"), gn.Outage(12.0, 14.0, "heading")),
+        multipath_prob=(0.05, 0.1),
+    )  # fmt: skip
+    rng = np.random.default_rng(8)
+    b = 300
+    state = {k: gn.init_state(p, rng.normal(size=(b, gn.N_INITIAL))) for k in ("numpy",)}
+    state["numba"] = state["numpy"]
+    fixes, jumps = set(), 0
+    for k in range(200):
+        t = 0.1 * k
+        pose = np.column_stack(
+            [rng.normal(0, 50, b), rng.normal(0, 50, b), rng.uniform(-np.pi, np.pi, b)]
+        )
+        dens = np.clip(rng.normal(0.5, 0.4, b), 0.0, 1.0)
+        nrm, uni = rng.normal(size=(b, gn.N_NORMAL)), rng.random((b, gn.N_UNIFORM))
+        out = {}
+        for kind in ("numpy", "numba"):
+            monkeypatch.setenv(ENV, kind)
+            out[kind] = gn.gnss_epoch(state[kind], pose, dens, t, nrm, uni, p)
+            state[kind] = out[kind][0]
+        (sa, ba), (sb, bb) = out["numpy"], out["numba"]
+        np.testing.assert_array_equal(sa.fix, sb.fix)
+        np.testing.assert_array_equal(sa.heading_ok, sb.heading_ok)
+        assert sa.fix.dtype == sb.fix.dtype and ba.fix.dtype == bb.fix.dtype
+        for u, v in zip((*sa[1:3], *ba), (*sb[1:3], *bb), strict=True):
+            np.testing.assert_allclose(u, v, rtol=0, atol=1e-9)
+        fixes |= set(sa.fix.tolist())
+        jumps += int(np.sum(uni[:, 2] < np.clip(0.05 + 0.1 * dens, 0, 1)))
+        if 5.0 <= t <= 8.0:
+            assert np.all(sa.fix == 0) and np.all(np.isnan(ba.z))
+        if 12.0 <= t <= 14.0:
+            assert np.all(np.isnan(ba.z[:, 2]))
+    assert fixes == {0, 2, 3, 4} and jumps > 0
+
+
 @pytest.mark.parametrize("dynamic", [True, False])
 def test_stanley_kernel_equals_the_numpy_reference(monkeypatch, dynamic):
     from orchardnav.control.stanley import ImprovedStanleyGains, improved_stanley

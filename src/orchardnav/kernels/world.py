@@ -1,14 +1,18 @@
-"""The compiled twins of ``world.terramechanics.slip_from_physics`` (broadcasting wrapper)
-and ``world.truth.advance`` (one control period of the world); the numpy functions stay
+"""The compiled twins of the world and sensor step: ``world.terramechanics.
+slip_from_physics`` (broadcasting wrapper), ``world.truth.advance`` (one control period of
+the world) and ``sensors.gnss.gnss_epoch`` (one receiver epoch); the numpy functions stay
 the reference (tests/test_kernels.py compares both)."""
 
 from __future__ import annotations
 
+import functools
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 if TYPE_CHECKING:
+    from orchardnav.sensors.gnss import GnssParams, GnssState
+    from orchardnav.sensors.measurements import GnssBatch
     from orchardnav.vehicle.params import TrackedVehicleParams
     from orchardnav.world.truth import Terrain, WorldState
 
@@ -75,3 +79,62 @@ def advance(
         tab_f, tab_x,
     )  # fmt: skip
     return WorldState(pose, omega, phi, ou, world.soil), slip
+
+
+@functools.lru_cache(maxsize=16)
+def _fix_chain_table(p: GnssParams) -> tuple[np.ndarray, ...]:
+    """The fix-type chain of ``sensors.gnss._transitions`` as arrays indexed by fix code:
+    number of destinations, destination codes, rate bases and slopes [1/s]."""
+    from orchardnav.sensors.gnss import _transitions
+
+    n_out = np.zeros(5, dtype=np.int64)
+    dest = np.zeros((5, 3), dtype=np.int64)
+    base, slope = np.zeros((5, 3)), np.zeros((5, 3))
+    for src, outs in _transitions(p).items():
+        n_out[src] = len(outs)
+        for j, (d, (r0, r1)) in enumerate(outs):
+            dest[src, j], base[src, j], slope[src, j] = d, r0, r1
+    return n_out, dest, base, slope
+
+
+def gnss_epoch(
+    state: GnssState,
+    pose: np.ndarray,
+    density: np.ndarray,
+    normals: np.ndarray,
+    uniforms: np.ndarray,
+    p: GnssParams,
+    forced_all: bool,
+    forced_head: bool,
+) -> tuple[GnssState, GnssBatch]:
+    """``sensors.gnss.gnss_epoch`` (after its outage windows are evaluated)."""
+    from orchardnav.kernels import gnss_nb
+    from orchardnav.sensors.gnss import GnssState
+    from orchardnav.sensors.measurements import GnssBatch
+
+    dt = 1.0 / p.rate_hz
+    ou = []
+    biases = ((p.float_bias_sigma, p.float_bias_tau), (p.dgps_bias_sigma, p.dgps_bias_tau))
+    for sigma, tau in biases:
+        a = np.exp(-dt / np.asarray(tau, dtype=float))  # as world.noise.ou_step
+        ou += [float(a), float(np.asarray(sigma, dtype=float) * np.sqrt(1.0 - a * a))]
+    nan = np.nan
+    sigma = np.array([1.0, 1.0, p.sigma_dgps, p.sigma_float, p.sigma_fixed])
+    hsig = np.array([nan, nan, p.sigma_heading_dgps, p.sigma_heading_float, p.sigma_heading_fixed])
+    nominal = np.array(
+        [nan, nan, np.hypot(p.sigma_dgps, p.dgps_bias_sigma),
+         np.hypot(p.sigma_float, p.float_bias_sigma), p.sigma_fixed]
+    )  # fmt: skip
+    c = np.ascontiguousarray
+    fix, bf, bd, h_ok, z, h_acc, head_acc = gnss_nb.gnss_epoch(
+        c(state.fix, np.int64), c(state.bias_float, float), c(state.bias_dgps, float),
+        c(state.heading_ok, np.bool_), c(pose, float), c(density, float), c(normals, float),
+        c(uniforms, float), *_fix_chain_table(p), float(p.min_rate), dt, bool(forced_all),
+        bool(forced_head), np.array(ou), sigma, hsig, nominal,
+        np.array(p.heading_drop_rate, float), float(1.0 - np.exp(-p.heading_recover_rate * dt)),
+        np.array(p.multipath_prob, float), np.array(p.multipath_jump, float),
+        np.array(p.lever_arm, float), float(p.heading_offset),
+        float(p.reported_accuracy_spread),
+    )  # fmt: skip
+    batch = GnssBatch(z, fix, h_acc, head_acc, np.ones(fix.shape, bool))
+    return GnssState(fix, bf, bd, h_ok), batch

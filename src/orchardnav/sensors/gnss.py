@@ -20,6 +20,7 @@ from pydantic.dataclasses import dataclass
 
 from orchardnav._types import Array
 from orchardnav.geometry.angles import wrap_angle
+from orchardnav.kernels import use_numba
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.world.noise import ou_step
@@ -162,9 +163,13 @@ def gnss_epoch(
     """
     dt = 1.0 / p.rate_hz
     c = density
-    fix = step_fix_chain(state.fix, uniforms[:, 0], c, dt, p)
     forced_all = any(o.kind == "all" and o.start <= t <= o.end for o in p.outages)
     forced_head = any(o.start <= t <= o.end for o in p.outages)
+    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
+        from orchardnav.kernels.world import gnss_epoch as compiled
+
+        return compiled(state, pose, c, normals, uniforms, p, forced_all, forced_head)
+    fix = step_fix_chain(state.fix, uniforms[:, 0], c, dt, p)
     if forced_all:
         fix = np.zeros_like(fix)
     bf = ou_step(state.bias_float, normals[:, 0:2], p.float_bias_sigma, p.float_bias_tau, dt)
