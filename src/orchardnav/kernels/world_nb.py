@@ -69,19 +69,16 @@ def _sign(a):
 
 @njit(cache=True, error_model="numpy")
 def _slip_one(
-    v, w, a, slope_lat, slope_lon, soil, s0, s1, mass, gauge, contact_length, track_width,
-    cg_height, cos_slope, tab_f, tab_x, out,
+    v, w, a, slope_lat, slope_lon, c_kpa, phi_deg, K, f_r, mu_max, s0, s1, mass, gauge,
+    contact_length, track_width, cg_height, cos_slope, tab_f, tab_x,
 ):  # fmt: skip
-    """Slip [i_l, i_r, alpha] of one element into ``out`` (3,); soil (5,)."""
+    """Slip (i_l, i_r, alpha) of one element (the soil's five parameters as scalars)."""
     W = mass * G
     L, B = contact_length, gauge
     A = track_width * L
     f_last = tab_f[tab_f.size - 1]
-    c = soil[0] * 1e3
-    tan_phi = math.tan(soil[1] * (math.pi / 180.0))
-    K = soil[2]
-    f_r = soil[3]
-    mu_max = soil[4]
+    c = c_kpa * 1e3
+    tan_phi = math.tan(phi_deg * (math.pi / 180.0))
     shift = W * slope_lat * cg_height / B
     Wl = max(0.5 * W * cos_slope + shift, 0.05 * W)
     Wr = max(0.5 * W * cos_slope - shift, 0.05 * W)
@@ -95,6 +92,7 @@ def _slip_one(
     fmax_r = s1 * (A * c + Wr * tan_phi)
     Fy = mass * v * w - W * slope_lat
     fy_max = 0.5 * (s0 + s1) * (2.0 * A * c + W * cos_slope * tan_phi)
+    out0, out1, out2 = 0.0, 0.0, 0.0
     for t in range(3):
         F = Fl if t == 0 else (Fr if t == 1 else Fy)
         fm = fmax_l if t == 0 else (fmax_r if t == 1 else fy_max)
@@ -103,9 +101,14 @@ def _slip_one(
         x = sg * _inverse(rho, tab_f, tab_x) * K / L
         if t < 2:
             i = _sign(F) * MAX_SLIP if rho >= f_last else x
-            out[t] = min(max(i, MIN_SLIP), MAX_SLIP)
+            i = min(max(i, MIN_SLIP), MAX_SLIP)
+            if t == 0:
+                out0 = i
+            else:
+                out1 = i
         else:
-            out[t] = min(max(math.atan(x), -MAX_SLIP_ANGLE), MAX_SLIP_ANGLE)
+            out2 = min(max(math.atan(x), -MAX_SLIP_ANGLE), MAX_SLIP_ANGLE)
+    return out0, out1, out2
 
 
 @njit(cache=True, error_model="numpy")
@@ -117,10 +120,10 @@ def slip_from_physics(
     n = v.size
     out = np.empty((n, 3))
     for k in range(n):
-        _slip_one(
-            v[k], w[k], a[k], slope_lat[k], slope_lon[k], soil[k], strength[k, 0],
-            strength[k, 1], mass, gauge, contact_length, track_width, cg_height, cos_slope,
-            tab_f, tab_x, out[k],
+        out[k, 0], out[k, 1], out[k, 2] = _slip_one(
+            v[k], w[k], a[k], slope_lat[k], slope_lon[k], soil[k, 0], soil[k, 1], soil[k, 2],
+            soil[k, 3], soil[k, 4], strength[k, 0], strength[k, 1], mass, gauge,
+            contact_length, track_width, cg_height, cos_slope, tab_f, tab_x,
         )  # fmt: skip
     return out
 
@@ -195,9 +198,10 @@ def advance(
             vn = 0.5 * r * (seq[j, 0] + seq[j, 1])
             an = (vn - v_prev) / dt
             v_prev = vn
-            _slip_one(
-                vn, wn, an, slope_lat, slope_lon, soil[b, ks], s0, s1, mass, gauge,
-                contact_length, track_width, cg_height, cos_slope, tab_f, tab_x, eta[j],
+            eta[j, 0], eta[j, 1], eta[j, 2] = _slip_one(
+                vn, wn, an, slope_lat, slope_lon, soil[b, ks, 0], soil[b, ks, 1],
+                soil[b, ks, 2], soil[b, ks, 3], soil[b, ks, 4], s0, s1, mass, gauge,
+                contact_length, track_width, cg_height, cos_slope, tab_f, tab_x,
             )  # fmt: skip
             eta[j, 2] += ou_o[b, 3]
         # the kinematics (vehicle.kinematics.integrate)
