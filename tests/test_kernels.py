@@ -386,6 +386,51 @@ def test_gnss_receiver_kernel_equals_the_numpy_reference(monkeypatch, start_fix)
     assert fixes == {0, 2, 3, 4} and jumps > 0
 
 
+def test_track_command_kernel_equals_the_numpy_reference(monkeypatch):
+    """The end of a command: yaw-rate limits, stopped vehicles, reverse legs, pivots, slip
+    compensation (NaN and beyond the cap), saturation, the command history of the active
+    vehicles; and the integrity speed factor and the mode-weighted slip it uses."""
+    from orchardnav.navigation.pipeline import NavigationPipeline
+    from orchardnav.safety import integrity as ig
+
+    rng = np.random.default_rng(9)
+    n = 500
+    pipes = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        pipes[kind] = NavigationPipeline(get_methods(["proposed"])[0], row_route(), n)
+        pipes[kind].state = pipes[kind].estimator.init(rng.normal(0, 1, (n, 3)))
+    mu = rng.dirichlet(np.ones(3), n)
+    for p in pipes.values():
+        p.state = p.state._replace(imm=p.state.imm._replace(mu=mu))
+    for k in range(50):
+        w = rng.normal(0, 0.6, n)
+        v = np.where(rng.random(n) < 0.2, 0.0, rng.normal(1.0, 0.5, n))
+        pivot_go = rng.random(n) < 0.1
+        dirn = np.where(rng.random(n) < 0.3, -1.0, 1.0)
+        act = rng.random(n) < 0.9
+        t = np.full(n, 0.05 * k)
+        u_held = rng.normal(6.7, 3.0, (n, 2))
+        u_held[:20] *= 10.0  # large slip estimates: beyond the compensation's cap
+        u_held[20:25] = np.nan  # a NaN slip estimate: not compensated
+        v[:10] = 5.0  # beyond the sprocket speed limit
+        status = rng.choice([ig.GO, ig.SLOW, ig.STOP], n)
+        out = {}
+        for kind, p in pipes.items():
+            monkeypatch.setenv(ENV, kind)
+            p.u = u_held.copy()
+            slip = p.estimator.slip(p.state, p.u)
+            fac = ig.speed_factor(status, p.integrity)
+            res = p._track_command(w, v * fac, pivot_go, dirn, act, t, 0.05)
+            out[kind] = (slip, fac, *res, p.omega_prev, p.t_cmd, p.cmd_t, p.cmd_u)
+        for a, b in zip(out["numpy"], out["numba"], strict=True):
+            assert a.shape == b.shape and a.dtype == b.dtype
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+    u = out["numpy"][2]
+    assert np.all(np.isnan(out["numpy"][0][20:25]))
+    assert np.any(u == 0.0) and np.any(np.abs(u) == 20.0) and np.any(u < 0)
+
+
 @pytest.mark.parametrize("dynamic", [True, False])
 def test_stanley_kernel_equals_the_numpy_reference(monkeypatch, dynamic):
     from orchardnav.control.stanley import ImprovedStanleyGains, improved_stanley

@@ -382,4 +382,6 @@ class PoseEstimator:
 
     def slip(self, state: EstimatorState, u: Array) -> Array:
         """Mode-weighted slip estimate [i_l, i_r, alpha] (N, 3) for inputs u (N, 2)."""
+        if self._compiled is not None:
+            return self._compiled.slip(state, u)
         return np.einsum("nr,nrk->nk", state.imm.mu, self.bank.eta(u))

@@ -1,7 +1,8 @@
-"""The compiled twin of ``estimation.tracked.PoseEstimator``'s predict, update and fused.
+"""The compiled twin of ``estimation.tracked.PoseEstimator``'s predict, update, fused and
+slip.
 
 ``PoseEstimator`` builds one :class:`CompiledEstimator` when the numba kernels are
-selected (``orchardnav.kernels.backend``) and hands its three hot methods to it; the
+selected (``orchardnav.kernels.backend``) and hands its hot methods to it; the
 numpy methods stay the reference (tests/test_kernels.py compares both to 1e-9).
 """
 
@@ -65,6 +66,12 @@ class CompiledEstimator:
         )  # fmt: skip
         new = EstimatorState(imm._replace(x=x, P=P, mu=mu), run, last)
         return new, UpdateCounts(rp, rh, inv, nis, dof)
+
+    def slip(self, state: EstimatorState, u: np.ndarray) -> np.ndarray:
+        b = self._bank
+        return self._nb.mixed_slip(
+            state.imm.mu, np.asarray(u, float), b[0], b[1], b[2], b[3], b[6], b[7]
+        )
 
     def fused(self, state: EstimatorState) -> tuple[np.ndarray, np.ndarray]:
         imm = state.imm

@@ -441,3 +441,20 @@ def combine(x, P, mu):
             for b in range(3):
                 Pc[k, a, b] = 0.5 * (M[a, b] + M[b, a])
     return xc, Pc
+
+
+@njit(cache=True, error_model="numpy")
+def mixed_slip(mu, u, slip, skid, turn, turn_a, rs, B):
+    """Mode-weighted slip [i_l, i_r, alpha] (N, 3) for inputs u (N, 2)
+    (``PoseEstimator.slip``: sum over models of mu x eta)."""
+    N, r = mu.shape
+    out = np.empty((N, 3))
+    e = np.empty((r, 3))
+    for k in range(N):
+        eta(u[k, 0], u[k, 1], slip, skid, turn, turn_a, rs, B, e)
+        for c in range(3):
+            acc = 0.0
+            for j in range(r):
+                acc += mu[k, j] * e[j, c]
+            out[k, c] = acc
+    return out

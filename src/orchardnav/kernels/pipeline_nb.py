@@ -120,3 +120,56 @@ def drive_expected(t0, t1, cmd_t, cmd_u, omega0, n_sub, latency, max_accel, max_
                     acc += om
                 mean[i, side], end[i, side] = acc / k, om
     return mean, end
+
+
+@njit(cache=True, error_model="numpy")
+def speed_factor(status, slow):
+    """``safety.integrity.speed_factor``: 1 (go), ``slow`` (slow), 0 (stop)."""
+    out = np.empty(status.size)
+    for i in range(status.size):
+        out[i] = 1.0 if status[i] == GO else (slow if status[i] == SLOW else 0.0)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def track_command(
+    w, omega_prev, v, pivot_go, dirn, slip, has_slip, act, t, t_cmd, cmd_t, cmd_u, step,
+    max_yaw_rate, r, gauge, cap, max_speed,
+):  # fmt: skip
+    """The end of ``NavigationPipeline.command`` for N vehicles: the yaw-rate limits
+    (``control.tracks.limit_yaw_rate``, ``step`` = max_yaw_accel x dt [rad/s]), no yaw
+    rate when stopped, the direction of the leg, the sprocket mapping with slip
+    compensation (``control.tracks.sprocket_speeds``), and the command bookkeeping of
+    the vehicles in ``act`` (``cmd_t``, ``cmd_u`` shifted in place). Returns (u (N, 2),
+    v, omega, omega_prev, t_cmd)."""
+    n = w.size
+    hist = cmd_t.shape[1]
+    u = np.empty((n, 2))
+    v_o = np.empty(n)
+    w_o = np.empty(n)
+    prev_o = np.empty(n)
+    tc_o = np.empty(n)
+    for i in range(n):
+        wi = min(max(w[i], omega_prev[i] - step), omega_prev[i] + step)
+        wi = min(max(wi, -max_yaw_rate), max_yaw_rate)
+        moving = v[i] > 0 or pivot_go[i]
+        wi = wi if moving else 0.0
+        vi = v[i] * dirn[i]
+        for side in range(2):
+            out = (vi - 0.5 * wi * gauge if side == 0 else vi + 0.5 * wi * gauge) / r
+            if has_slip:
+                s = slip[i, side]
+                s = 0.0 if math.isnan(s) else s  # np.nan_to_num, then the cap
+                out = out / (1.0 - min(max(s, -cap), cap))
+            out = min(max(out, -max_speed), max_speed)
+            u[i, side] = out if (moving and math.isfinite(out)) else 0.0
+        v_o[i], w_o[i] = vi, wi
+        prev_o[i] = wi if act[i] else omega_prev[i]
+        tc_o[i] = t[i] if act[i] else t_cmd[i]
+        if act[i]:
+            for j in range(hist - 1):
+                cmd_t[i, j] = cmd_t[i, j + 1]
+                cmd_u[i, j, 0], cmd_u[i, j, 1] = cmd_u[i, j + 1, 0], cmd_u[i, j + 1, 1]
+            cmd_t[i, hist - 1] = t[i]
+            cmd_u[i, hist - 1, 0], cmd_u[i, hist - 1, 1] = u[i, 0], u[i, 1]
+    return u, v_o, w_o, prev_o, tc_o

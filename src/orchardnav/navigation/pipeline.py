@@ -632,20 +632,7 @@ class NavigationPipeline:
             err = wrap_angle(st.heading_out[j] - x[:, 2])
             w_piv = np.clip(p.pivot_gain * err, -p.pivot_yaw_rate, p.pivot_yaw_rate)
             w = np.where(pivot_go, w_piv, w)
-        w = limit_yaw_rate(w, self.omega_prev, dt_cmd, self.limits)
-        moving = (v > 0) | pivot_go
-        w = np.where(moving, w, 0.0)  # stopped: no yaw rate, no counter-rotating tracks
-        slip = self.estimator.slip(self.state, self.u) if (
-            m.slip_compensation and self.state is not None
-        ) else None  # fmt: skip
-        v = v * dirn  # reverse legs: the mirrored problem's speed, negated
-        u = sprocket_speeds(v, w, self.vehicle, slip, self.limits)
-        u = np.where(moving[:, None] & np.isfinite(u), u, 0.0)
-        self.omega_prev = np.where(act, w, self.omega_prev)
-        self.t_cmd = np.where(act, t, self.t_cmd)
-        if np.any(act):
-            self.cmd_t[act] = np.concatenate([self.cmd_t[act, 1:], t[act, None]], axis=1)
-            self.cmd_u[act] = np.concatenate([self.cmd_u[act, 1:], u[act, None, :]], axis=1)
+        u, v, w = self._track_command(w, v, pivot_go, dirn, act, t, dt_cmd)
         proj = Projection(*(np.where(est, f, nan) if f.dtype.kind == "f" else f for f in pr))
         return CommandBatch(
             u=np.where(act[:, None], u, 0.0),
@@ -658,6 +645,50 @@ class NavigationPipeline:
             has_estimate=est,
             at_end=at_end,
         )
+
+    def _track_command(
+        self, w: Array, v: Array, pivot_go: BoolArray, dirn: Array, act: BoolArray, t: Array,
+        dt_cmd: float,
+    ) -> tuple[Array, Array, Array]:  # fmt: skip
+        """The yaw-rate limits, no yaw rate when stopped, the leg's direction, the sprocket
+        mapping (slip compensation) and the bookkeeping of the commands issued to the
+        vehicles in ``act``. Returns the sprocket commands (N, 2), the speed and the yaw
+        rate commands."""
+        slip = self.estimator.slip(self.state, self.u) if (
+            self.method.slip_compensation and self.state is not None
+        ) else None  # fmt: skip
+        if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
+            return self._track_command_compiled(w, v, pivot_go, dirn, slip, act, t, dt_cmd)
+        w = limit_yaw_rate(w, self.omega_prev, dt_cmd, self.limits)
+        moving = (v > 0) | pivot_go
+        w = np.where(moving, w, 0.0)  # stopped: no yaw rate, no counter-rotating tracks
+        v = v * dirn  # reverse legs: the mirrored problem's speed, negated
+        u = sprocket_speeds(v, w, self.vehicle, slip, self.limits)
+        u = np.where(moving[:, None] & np.isfinite(u), u, 0.0)
+        self.omega_prev = np.where(act, w, self.omega_prev)
+        self.t_cmd = np.where(act, t, self.t_cmd)
+        if np.any(act):
+            self.cmd_t[act] = np.concatenate([self.cmd_t[act, 1:], t[act, None]], axis=1)
+            self.cmd_u[act] = np.concatenate([self.cmd_u[act, 1:], u[act, None, :]], axis=1)
+        return u, v, w
+
+    def _track_command_compiled(
+        self, w: Array, v: Array, pivot_go: BoolArray, dirn: Array, slip: Array | None,
+        act: BoolArray, t: Array, dt_cmd: float,
+    ) -> tuple[Array, Array, Array]:  # fmt: skip
+        """:meth:`_track_command` by the compiled kernel (``kernels.pipeline_nb``)."""
+        from orchardnav.kernels import pipeline_nb
+
+        lim, veh, f = self.limits, self.vehicle, float
+        c = np.ascontiguousarray
+        u, v, w, self.omega_prev, self.t_cmd = pipeline_nb.track_command(
+            c(w, f), c(self.omega_prev, f), c(v, f), c(pivot_go, np.bool_), c(dirn, f),
+            np.zeros((self.n, 3)) if slip is None else c(slip, f), slip is not None,
+            c(act, np.bool_), c(t, f), c(self.t_cmd, f), self.cmd_t, self.cmd_u,
+            f(lim.max_yaw_accel * dt_cmd), f(lim.max_yaw_rate), f(veh.sprocket_radius),
+            f(veh.track_gauge), f(lim.max_slip_comp), f(veh.max_sprocket_speed),
+        )  # fmt: skip
+        return u, v, w
 
     def _no_path(self, t: Array, act: BoolArray, est: BoolArray) -> CommandBatch:
         """Estimation only: zero commands, STOP (no path to follow)."""

@@ -148,4 +148,8 @@ def _compiled_step(
 
 def speed_factor(status: NDArray[np.int64], p: IntegrityParams) -> Array:
     """Speed scale per vehicle: 1 (go), slow_speed_factor (slow), 0 (stop)."""
+    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
+        from orchardnav.kernels import pipeline_nb
+
+        return pipeline_nb.speed_factor(np.asarray(status, np.int64), float(p.slow_speed_factor))
     return np.select([status == GO, status == SLOW], [1.0, p.slow_speed_factor], 0.0)
