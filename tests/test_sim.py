@@ -32,6 +32,32 @@ def test_same_seed_gives_identical_results_whatever_the_batch():
     assert _rmse(a, "proposed") != _rmse(a, "baseline")
 
 
+@pytest.mark.parametrize("kernels", ["numpy", "numba"])
+def test_trials_finishing_early_give_the_same_results_as_alone(monkeypatch, kernels):
+    """A finished trial stops moving (only the trials still driving take a world step): the
+    others' results and series are bit-identical to running each alone."""
+    if kernels == "numba":
+        pytest.importorskip("numba")
+    monkeypatch.setenv("ORCHARDNAV_KERNELS", kernels)
+    sc = load_scenario("straight")
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=0.0, max_time=300.0))
+    sc = dataclasses.replace(sc, route=dataclasses.replace(sc.route, length=20.0))
+    methods, seeds = get_methods(["proposed", "baseline"]), [0, 1, 2, 3]
+    sc = dataclasses.replace(sc, speed=1.0)
+    batch = run_closed_loop(sc, methods, seeds, record={0, 1, 2, 3})
+    times = {t.time_s for run in batch.runs.values() for t in run.trials}
+    assert len(times) > 1 and all(t.finished for r in batch.runs.values() for t in r.trials)
+    for i, seed in enumerate(seeds):
+        alone = run_closed_loop(sc, methods, [seed], record={0})
+        for name, run in alone.runs.items():
+            assert run.trials[0] == batch.runs[name].trials[i]
+            a, b = run.series[0].data, batch.runs[name].series[i].data
+            assert a.keys() == b.keys()
+            for c in a:
+                np.testing.assert_array_equal(a[c], b[c], err_msg=c)
+            assert np.all(np.isfinite(b["slip_left"]))  # the world moved to the trial's end
+
+
 def test_trial_statistics_are_ordered_and_series_are_consistent():
     sc = _short("vineyard", 30.0)
     res = run_closed_loop(sc, get_methods(["proposed", "baseline"]), [0, 1], record={0})

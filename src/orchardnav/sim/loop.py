@@ -237,13 +237,35 @@ class _Vehicles:
             )
         return t, self.u_enc, batch, nw
 
-    def drive(self, u_cmd: Array, nw: Array) -> None:
-        """Apply last period's command, integrate one period; this period's is pending."""
-        self.world, self.slip = truth.advance(
-            self.world, self.pending, self.dt, self.n_sub, nw, self.terrain, self.true_vehicle
-        )
+    def drive(self, u_cmd: Array, nw: Array, active: Array) -> None:
+        """Apply last period's command, integrate one period; this period's is pending.
+        Only the trials still driving (``active``) move: a finished trial's world is no
+        longer observed (its statistics and series end with it), so it stays where it
+        stopped (slip NaN) instead of costing a world step to the end of the batch."""
+        args = (self.dt, self.n_sub)
+        if np.all(active):
+            self.world, self.slip = truth.advance(
+                self.world, self.pending, *args, nw, self.terrain, self.true_vehicle
+            )
+        else:
+            idx = np.flatnonzero(active)
+            part = truth.WorldState(*(a[idx] for a in self.world))
+            part, slip = truth.advance(
+                part, self.pending[idx], *args, nw[idx], self.terrain, self.true_vehicle
+            )
+            rows = zip(self.world, part, strict=True)
+            self.world = truth.WorldState(*(_put(a, idx, b) for a, b in rows))
+            self.slip = np.full((self.B, 3), np.nan)
+            self.slip[idx] = slip
         self.pending = u_cmd
         self.history = [*self.history[1:], self.world.pose.copy()]
+
+
+def _put(full: Array, idx: Array, part: Array) -> Array:
+    """A copy of ``full`` with rows ``idx`` replaced by ``part``."""
+    out = full.copy()
+    out[idx] = part
+    return out
 
 
 class _Recorder:
@@ -260,8 +282,9 @@ class _Recorder:
         return bool(self.b.size)
 
     def add(self, row: dict[str, Array]) -> None:
-        for c in SERIES_CHANNELS:
-            self.rows[c].append(np.asarray(row[c])[self.b].copy())
+        mat = np.stack([row[c] for c in SERIES_CHANNELS])[:, self.b]  # (channels, recorded)
+        for c, r in zip(SERIES_CHANNELS, mat, strict=True):
+            self.rows[c].append(r)
         for i, p in enumerate(self.pipes):
             self.mu[i].append(p.mode_probabilities()[self.idx].copy())
 
@@ -272,11 +295,15 @@ class _Recorder:
     def series(self, i: int, m: Method, seeds: list[int]) -> dict[int, TrialSeries]:
         out = {}
         k, nb, r = len(self.rows["t"]), self.b.size, len(self.pipes[i].model_names)
-        cols = {c: np.array(self.rows[c]).reshape(k, nb) for c in SERIES_CHANNELS}
+        cols = [i * len(self.idx) + j for j in range(len(self.idx))]
+        per_trial: list[dict[str, Array]] = [{} for _ in self.idx]
+        for c in SERIES_CHANNELS:  # one channel at a time: bounded extra memory
+            v = np.array(self.rows[c]).reshape(k, nb)
+            for j, col in enumerate(cols):
+                per_trial[j][c] = v[:, col].copy()
         mus = np.array(self.mu[i]).reshape(k, len(self.idx), r)
         for j, n in enumerate(self.idx):
-            col = i * len(self.idx) + j
-            data = {c: v[:, col].copy() for c, v in cols.items()}
+            data = per_trial[j]
             mu = mus[:, j].copy()
             # up to the trial's own end, so that a series does not depend on its batch
             act = np.flatnonzero(data["active"] > 0)
@@ -485,7 +512,7 @@ def _step(run: _Run, k: int) -> bool:
     st.finished_at = np.where(done, t, st.finished_at)
     run.active = active & ~done
 
-    veh.drive(u_cmd, nw)
+    veh.drive(u_cmd, nw, active)
     if run.rec:
         run.rec.set_slip(veh.slip)
     return bool(np.any(run.active))
