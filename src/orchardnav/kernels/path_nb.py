@@ -52,6 +52,20 @@ def window_nearest(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, k
 
 
 @njit(cache=True, error_model="numpy")
+def far_from_window(X, Y, idx, qx, qy, sg, fallback_distance):
+    """Distance [m] from each query to its window's nearest sample, and how many queries
+    need the global search (no finite ``sg``, or farther than ``fallback_distance``)."""
+    n = qx.size
+    wd = np.empty(n)
+    count = 0
+    for k in range(n):
+        wd[k] = math.hypot(X[idx[k]] - qx[k], Y[idx[k]] - qy[k])
+        if not math.isfinite(sg[k]) or wd[k] > fallback_distance:
+            count += 1
+    return wd, count
+
+
+@njit(cache=True, error_model="numpy")
 def refine(X, Y, H, C, S, direction, cx, cy, idx, qx, qy, qth, klo, khi, bounded):
     """Foot point on one of the two segments next to sample ``idx`` (``Path._refine``),
     interpolated; returns s, e_y, e_theta, curvature, x_p, y_p, heading_p, index,

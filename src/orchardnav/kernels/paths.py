@@ -37,16 +37,16 @@ def project(
         _, idx = path._tree.query(np.column_stack([qx, qy]))
         idx = np.asarray(idx, dtype=np.intp)
     else:
-        finite = np.isfinite(sg)
         ds = path.ds
         w = int(np.ceil((window_back + window_ahead) / ds)) + 2
         xs32, ys32, x0, y0 = _padded(path, w)
         idx = path_nb.window_nearest(
             xs32, ys32, x0, y0, qx, qy, sg, float(window_back), ds, w, m, klo, khi, bounded
         )
-        wd = np.hypot(path.x[idx] - qx, path.y[idx] - qy)
-        check = ~finite | (wd > fallback_distance)
-        if check.any():
+        wd, n_far = path_nb.far_from_window(path.x, path.y, idx, qx, qy, sg, fallback_distance)
+        if n_far:
+            finite = np.isfinite(sg)
+            check = ~finite | (wd > fallback_distance)
             gd, gi = path._tree.query(np.column_stack([qx[check], qy[check]]))
             use = ~finite[check] | (gd < 0.5 * wd[check])
             if bounded:

@@ -615,12 +615,7 @@ class Path:
         refinement never leave [s_lo, s_hi], so a pose near a pivot or a cusp stays on its
         leg even where the next leg runs over the same ground.
         """
-        px, py, th = np.broadcast_arrays(
-            np.asarray(x, dtype=float), np.asarray(y, dtype=float), np.asarray(theta, dtype=float)
-        )
-        if s_guess is not None:
-            sg_b = np.broadcast_to(np.asarray(s_guess, dtype=float), px.shape)
-            px, py, th, sg_b = np.broadcast_arrays(px, py, th, sg_b)
+        px, py, th, sg_b = _queries(x, y, theta, s_guess)
         if not (window_back >= 0.0 and window_ahead >= 0.0):
             raise UserError("window_back and window_ahead must be non-negative distances [m]")
         shape = px.shape
@@ -699,3 +694,23 @@ class Path:
             index=r(nearest),
             distance=r(np.hypot(dx, dy)),
         )
+
+
+def _queries(
+    x: ArrayLike, y: ArrayLike, theta: ArrayLike, s_guess: ArrayLike | None
+) -> tuple[NDArray, NDArray, NDArray, NDArray | None]:
+    """``Path.project``'s query arrays broadcast to one shape (float); arrays that already
+    are float arrays of one shape are used as they are (the common, batched call)."""
+    qs = (x, y, theta) if s_guess is None else (x, y, theta, s_guess)
+    if all(type(q) is np.ndarray and q.dtype == np.float64 for q in qs):
+        shape = qs[0].shape
+        if all(q.shape == shape for q in qs):
+            return x, y, theta, s_guess  # type: ignore[return-value]
+    px, py, th = np.broadcast_arrays(
+        np.asarray(x, dtype=float), np.asarray(y, dtype=float), np.asarray(theta, dtype=float)
+    )
+    sg_b = None
+    if s_guess is not None:
+        sg_b = np.broadcast_to(np.asarray(s_guess, dtype=float), px.shape)
+        px, py, th, sg_b = np.broadcast_arrays(px, py, th, sg_b)
+    return px, py, th, sg_b
