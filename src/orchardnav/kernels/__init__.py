@@ -1,8 +1,9 @@
 """Compiled kernels of the navigation step (optional, numba) and their selection.
 
-The numpy code in ``estimation``, ``paths`` and ``control`` is the readable reference;
-the kernels here compute the same quantities with plain loops compiled by numba
-(``cache=True``: compiled once per machine, in ``__pycache__``). They agree with the
+The numpy code in ``estimation``, ``paths``, ``control``, ``world``, ``sensors``,
+``safety`` and ``navigation`` is the readable reference; the kernels here compute the
+same quantities with plain loops compiled by numba (``cache=True``: compiled once per
+machine, in ``__pycache__``). They agree with the
 reference to ~1e-15 relative per step (tests/test_kernels.py pins 1e-9); they are not
 bit-identical to it, because numpy's small matrix products go through BLAS (FMA) and its
 exp/log use SIMD implementations that round differently from libm.
