@@ -230,6 +230,207 @@ def test_world_slip_kernel_equals_the_numpy_reference(monkeypatch):
     assert np.any(np.abs(out["numpy"][..., :2]) == 0.95)  # the spin branch was taken
 
 
+@pytest.mark.parametrize("slope_deg", [0.0, 6.0])
+def test_world_step_kernel_equals_the_numpy_reference(monkeypatch, slope_deg):
+    """One control period of the world (OU noise, soil patches, actuator with and without
+    the rate limit, slip, kinematics) over 300 periods, headings crossing +/- pi."""
+    from orchardnav.world import truth
+
+    sc = load_scenario("vineyard")
+    tp = dataclasses.replace(sc.terrain, side_slope_deg=slope_deg, downhill_yaw_deg=30.0)
+    terrain = truth.Terrain(tp, sc.canopy)
+    assert terrain.n_patches == 4
+    rng = np.random.default_rng(3)
+    b = 200
+    pose = np.column_stack(  # some of them inside the soil patches
+        [rng.uniform(10, 120, b), rng.uniform(-2, 13, b), np.pi - rng.uniform(0, 0.01, b)]
+    )
+    pose[::2, 2] *= -1.0
+    soil = terrain.draw_trial(rng.random((b, terrain.n_uniform)))
+    world = {k: truth.init_world(pose, soil) for k in ("numpy", "numba")}
+    vehicle = TrackedVehicleParams()
+    binds = 0
+    for k in range(300):
+        w0 = world["numpy"]
+        target = rng.normal(6.7, 2.0, (b, 2)) + rng.normal(0, 3.0, (b, 1)) * [[-1, 1]]
+        hold = rng.random(b) < 0.5  # close to the current speed: the closed form
+        target[hold] = w0.omega[hold] + rng.normal(0, 0.1, (hold.sum(), 2))
+        target[rng.random(b) < 0.05, 0] = np.nan  # no command: zero
+        target[:5] = 200.0  # beyond the sprocket speed limit: saturated
+        normals = rng.normal(size=(b, truth.N_NORMAL))
+        lag = 1.0 - np.exp(-0.01 / vehicle.actuator_tau)
+        w_max = vehicle.max_sprocket_speed
+        t_ok = np.clip(np.nan_to_num(target), -w_max, w_max)
+        big = lag * np.abs(t_ok - w0.omega) > vehicle.max_sprocket_accel * 0.01
+        binds += int(np.sum(np.any(big, axis=1)))
+        slip = {}
+        for kind in ("numpy", "numba"):
+            monkeypatch.setenv(ENV, kind)
+            world[kind], slip[kind] = truth.advance(
+                world[kind], target, 0.05, 5, normals, terrain, vehicle
+            )
+        for f in truth.WorldState._fields:
+            u, v = getattr(world["numpy"], f), getattr(world["numba"], f)
+            np.testing.assert_allclose(u, v, rtol=0, atol=1e-9, err_msg=f"{f} period {k}")
+        np.testing.assert_allclose(slip["numpy"], slip["numba"], rtol=0, atol=1e-9)
+    th = world["numpy"].pose[:, 2]
+    assert np.all(np.abs(th) <= np.pi) and np.any(np.abs(th) > 3.0)
+    assert 0 < binds < 300 * b  # both actuator branches were taken
+
+
+def test_integrity_kernel_equals_the_numpy_reference(monkeypatch):
+    """Statuses and reasons identical over 400 steps (hysteresis, NaN inputs, fix ages)."""
+    from orchardnav.safety import integrity as ig
+
+    rng = np.random.default_rng(5)
+    n, p = 300, ig.IntegrityParams()
+    state = {k: ig.init_integrity(n) for k in ("numpy", "numba")}
+    seen = set()
+    for k in range(400):
+        t = np.full(n, 0.05 * k)
+        t[::7] = 0.0  # vehicles that do not run: t = 0 (as the pipeline passes them)
+        sig = np.abs(rng.normal(0.05, 0.04, n))
+        sig[rng.random(n) < 0.05] = np.nan  # no estimate
+        fix = rng.random(n) < (0.0 if 100 <= k < 250 else 0.8)  # an outage: the age grows
+        e_y, e_th = rng.normal(0, 0.6, n), rng.normal(0, 0.7, n)
+        e_y[rng.random(n) < 0.03] = np.nan
+        e_th[rng.random(n) < 0.03] = np.nan
+        for kind in ("numpy", "numba"):
+            monkeypatch.setenv(ENV, kind)
+            state[kind] = ig.integrity_step(state[kind], t, sig, fix, e_y, e_th, p)
+        a, b = state["numpy"], state["numba"]
+        np.testing.assert_array_equal(a.status, b.status)
+        np.testing.assert_array_equal(a.reason, b.reason)
+        np.testing.assert_array_equal(a.t_last_fix, b.t_last_fix)
+        assert a.status.dtype == b.status.dtype and a.reason.dtype == b.reason.dtype
+        seen |= set(a.reason.tolist())
+    assert {ig.REASON_SIGMA, ig.REASON_FIX_AGE, ig.REASON_OFF_PATH} <= seen
+    assert any(r & ig.REASON_HEADING for r in seen)
+
+
+def test_drive_model_kernel_equals_the_numpy_reference(monkeypatch):
+    """The encoder check's drive model: constant commands (closed form), commands taking
+    effect inside the interval (stepped), no command yet, non-finite and saturated ones."""
+    from orchardnav.navigation.pipeline import NavigationPipeline
+
+    rng = np.random.default_rng(6)
+    n = 400
+    pipes = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        pipes[kind] = NavigationPipeline(get_methods(["proposed"])[0], row_route(), n)
+    changed = 0
+    for k in range(60):
+        t0 = 0.05 * k + rng.normal(0, 0.002, n)
+        t1 = t0 + rng.choice([0.05, 0.05, 0.049, 0.1, 0.013], n)
+        cmd_t = t0[:, None] - 0.05 * np.arange(3, -1, -1)[None, :] + rng.normal(0, 0.02, (n, 4))
+        cmd_t[rng.random(n) < 0.1, :2] = np.nan  # fewer commands issued yet
+        cmd_u = rng.normal(6.7, 4.0, (n, 4, 2))
+        cmd_u[rng.random(n) < 0.05, 3, 0] = np.nan
+        cmd_u[:3] = 40.0  # beyond max_speed
+        sel = rng.random(n) < 0.8
+        eff = cmd_t + 0.05
+        changed += int(np.sum(sel & np.any((eff > t0[:, None]) & (eff < t1[:, None]), axis=1)))
+        out = {}
+        for kind, pipe in pipes.items():
+            monkeypatch.setenv(ENV, kind)
+            pipe.cmd_t, pipe.cmd_u = cmd_t.copy(), cmd_u.copy()
+            pipe.drive[:3] = 19.9  # reaches the saturated command
+            out[kind] = pipe._drive_expected(t0, t1, sel)
+        np.testing.assert_allclose(out["numpy"], out["numba"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(pipes["numpy"].drive, pipes["numba"].drive, rtol=0, atol=1e-9)
+    assert 0 < changed < 60 * n  # both branches taken
+    assert np.all(pipes["numpy"].drive[:3] == 20.0)  # saturated
+
+
+@pytest.mark.parametrize("start_fix", ["rtk_fixed", "none"])
+def test_gnss_receiver_kernel_equals_the_numpy_reference(monkeypatch, start_fix):
+    """Receiver epochs under varying canopy: the fix chain, biases, heading dropouts,
+    multipath, forced outages (all / heading only), lever arm and heading offset near pi."""
+    from orchardnav.sensors import gnss as gn
+
+    p = gn.GnssParams(
+        lever_arm=(0.4, -0.2), heading_offset=3.1, start_fix=start_fix,
+        outages=(gn.Outage(5.0, 8.0, "all"), gn.Outage(12.0, 14.0, "heading")),
+        multipath_prob=(0.05, 0.1),
+    )  # fmt: skip
+    rng = np.random.default_rng(8)
+    b = 300
+    state = {k: gn.init_state(p, rng.normal(size=(b, gn.N_INITIAL))) for k in ("numpy",)}
+    state["numba"] = state["numpy"]
+    fixes, jumps = set(), 0
+    for k in range(200):
+        t = 0.1 * k
+        pose = np.column_stack(
+            [rng.normal(0, 50, b), rng.normal(0, 50, b), rng.uniform(-np.pi, np.pi, b)]
+        )
+        dens = np.clip(rng.normal(0.5, 0.4, b), 0.0, 1.0)
+        nrm, uni = rng.normal(size=(b, gn.N_NORMAL)), rng.random((b, gn.N_UNIFORM))
+        out = {}
+        for kind in ("numpy", "numba"):
+            monkeypatch.setenv(ENV, kind)
+            out[kind] = gn.gnss_epoch(state[kind], pose, dens, t, nrm, uni, p)
+            state[kind] = out[kind][0]
+        (sa, ba), (sb, bb) = out["numpy"], out["numba"]
+        np.testing.assert_array_equal(sa.fix, sb.fix)
+        np.testing.assert_array_equal(sa.heading_ok, sb.heading_ok)
+        assert sa.fix.dtype == sb.fix.dtype and ba.fix.dtype == bb.fix.dtype
+        for u, v in zip((*sa[1:3], *ba), (*sb[1:3], *bb), strict=True):
+            np.testing.assert_allclose(u, v, rtol=0, atol=1e-9)
+        fixes |= set(sa.fix.tolist())
+        jumps += int(np.sum(uni[:, 2] < np.clip(0.05 + 0.1 * dens, 0, 1)))
+        if 5.0 <= t <= 8.0:
+            assert np.all(sa.fix == 0) and np.all(np.isnan(ba.z))
+        if 12.0 <= t <= 14.0:
+            assert np.all(np.isnan(ba.z[:, 2]))
+    assert fixes == {0, 2, 3, 4} and jumps > 0
+
+
+def test_track_command_kernel_equals_the_numpy_reference(monkeypatch):
+    """The end of a command: yaw-rate limits, stopped vehicles, reverse legs, pivots, slip
+    compensation (NaN and beyond the cap), saturation, the command history of the active
+    vehicles; and the integrity speed factor and the mode-weighted slip it uses."""
+    from orchardnav.navigation.pipeline import NavigationPipeline
+    from orchardnav.safety import integrity as ig
+
+    rng = np.random.default_rng(9)
+    n = 500
+    pipes = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        pipes[kind] = NavigationPipeline(get_methods(["proposed"])[0], row_route(), n)
+        pipes[kind].state = pipes[kind].estimator.init(rng.normal(0, 1, (n, 3)))
+    mu = rng.dirichlet(np.ones(3), n)
+    for p in pipes.values():
+        p.state = p.state._replace(imm=p.state.imm._replace(mu=mu))
+    for k in range(50):
+        w = rng.normal(0, 0.6, n)
+        v = np.where(rng.random(n) < 0.2, 0.0, rng.normal(1.0, 0.5, n))
+        pivot_go = rng.random(n) < 0.1
+        dirn = np.where(rng.random(n) < 0.3, -1.0, 1.0)
+        act = rng.random(n) < 0.9
+        t = np.full(n, 0.05 * k)
+        u_held = rng.normal(6.7, 3.0, (n, 2))
+        u_held[:20] *= 10.0  # large slip estimates: beyond the compensation's cap
+        u_held[20:25] = np.nan  # a NaN slip estimate: not compensated
+        v[:10] = 5.0  # beyond the sprocket speed limit
+        status = rng.choice([ig.GO, ig.SLOW, ig.STOP], n)
+        out = {}
+        for kind, p in pipes.items():
+            monkeypatch.setenv(ENV, kind)
+            p.u = u_held.copy()
+            slip = p.estimator.slip(p.state, p.u)
+            fac = ig.speed_factor(status, p.integrity)
+            res = p._track_command(w, v * fac, pivot_go, dirn, slip, act, t, 0.05)
+            out[kind] = (slip, fac, *res, p.omega_prev, p.t_cmd, p.cmd_t, p.cmd_u)
+        for a, b in zip(out["numpy"], out["numba"], strict=True):
+            assert a.shape == b.shape and a.dtype == b.dtype
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+    u = out["numpy"][2]
+    assert np.all(np.isnan(out["numpy"][0][20:25]))
+    assert np.any(u == 0.0) and np.any(np.abs(u) == 20.0) and np.any(u < 0)
+
+
 @pytest.mark.parametrize("dynamic", [True, False])
 def test_stanley_kernel_equals_the_numpy_reference(monkeypatch, dynamic):
     from orchardnav.control.stanley import ImprovedStanleyGains, improved_stanley

@@ -1,8 +1,9 @@
 """Compiled kernels of the navigation step (optional, numba) and their selection.
 
-The numpy code in ``estimation``, ``paths`` and ``control`` is the readable reference;
-the kernels here compute the same quantities with plain loops compiled by numba
-(``cache=True``: compiled once per machine, in ``__pycache__``). They agree with the
+The numpy code in ``estimation``, ``paths``, ``control``, ``world``, ``sensors``,
+``safety`` and ``navigation`` is the readable reference; the kernels here compute the
+same quantities with plain loops compiled by numba (``cache=True``: compiled once per
+machine, in ``__pycache__``). They agree with the
 reference to ~1e-15 relative per step (tests/test_kernels.py pins 1e-9); they are not
 bit-identical to it, because numpy's small matrix products go through BLAS (FMA) and its
 exp/log use SIMD implementations that round differently from libm.
@@ -36,7 +37,14 @@ def _numba_available() -> bool:
 def backend() -> str:
     """The kernel implementation in use: ``"numba"`` or ``"numpy"`` (read from the
     environment at each call, so a test can switch it)."""
-    want = os.environ.get(ENV, "").strip().lower()
+    return _backend(os.environ.get(ENV, ""))
+
+
+@functools.lru_cache(maxsize=8)
+def _backend(value: str) -> str:
+    """:func:`backend` for one value of the environment variable (cached: it is asked
+    several times per control step)."""
+    want = value.strip().lower()
     if want == "numpy":
         return "numpy"
     if want not in ("", "numba"):
