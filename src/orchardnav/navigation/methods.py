@@ -389,7 +389,14 @@ def _registry() -> dict[str, Method]:
             PROPOSED_STANLEY,
             slip_compensation=False,
             description="ablation: single EKF + improved Stanley",
-            tunable=(*IMPROVED_GAINS, *FIXED_NOISE),
+            # campaign 2 put k_e and sigma_pos on the low edges of the shared ranges
+            # (0.536 of [0.5, 50], 0.0105 m of [0.01, 1]); widened and retuned
+            tunable=(
+                Tunable("gains.k_e", 0.05, 50.0, log=True),  # [1/s]
+                *IMPROVED_GAINS[1:],
+                Tunable("estimator.sigma_pos", 0.002, 1.0, log=True),  # [m]
+                *FIXED_NOISE[1:],
+            ),
         ),
     }
 
