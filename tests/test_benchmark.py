@@ -215,14 +215,27 @@ def test_success_is_the_first_column_of_every_comparison():
     from orchardnav.evaluation.benchmark import success_fields, timed_experiment
     from orchardnav.report.markdown import success_cell
 
+    def trials(*times):
+        return dict(trials=[dict(time_s=t) for t in times])
+
     routed = dict(
         clearance=dict(
             a=dict(within=6, success=4, trials=6, finished=4),
             b=dict(within=5, success=5, trials=6, finished=6),
-        )
+        ),
+        methods=dict(a=trials(480.0, 748.0), b=trials(479.0)),
+        path=dict(length_m=478.7),
+        speed_mps=1.0,
     )
-    timed = dict(clearance=dict(a=dict(within=19, success=0, trials=20, finished=0)))
+    timed = dict(
+        clearance=dict(a=dict(within=19, success=0, trials=20, finished=0)),
+        methods=dict(a=trials(120.0, 120.0)),
+        path=dict(length_m=130.0),
+        speed_mps=1.0,
+    )
+    stuck = dict(routed, methods=dict(a=trials(748.0), b=trials(748.0)))  # nobody finished
     assert not timed_experiment(routed) and timed_experiment(timed)
+    assert not timed_experiment(stuck)
     assert success_cell(success_fields(routed, "a")) == "4/6"
     assert success_cell(success_fields(routed, "b")) == "5/6"
     assert success_cell(success_fields(timed, "a")) == "19/20*"

@@ -158,9 +158,14 @@ def clearance(trials: Sequence[TrialResult], limit: float = CLEARANCE_M) -> dict
 
 
 def timed_experiment(summary: dict[str, Any]) -> bool:
-    """An experiment without a route end (the straight line and the circle run a fixed
-    time): no trial of any method reaches one, so success is judged by the clearance."""
-    return not any(c["finished"] for c in summary["clearance"].values())
+    """An experiment without a reachable route end: the straight line and the circle run a
+    fixed time that is shorter than the route takes at the scenario's speed, so success is
+    judged by the clearance alone. (A routed experiment that no method finishes, such as
+    severe slip, is not timed: its failures to finish count.)"""
+    times = [t["time_s"] for m in summary["methods"].values() for t in m["trials"]]
+    if not times:
+        return False
+    return float(summary["path"]["length_m"]) > float(summary["speed_mps"]) * max(times)
 
 
 def success_fields(summary: dict[str, Any], method: str) -> dict[str, Any]:
