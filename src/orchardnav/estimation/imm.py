@@ -25,6 +25,8 @@ from orchardnav._types import Array
 from orchardnav.estimation import kalman
 from orchardnav.geometry.angles import wrap_angle
 
+_CACHE = 64  # transition matrices kept per MarkovRates (one per distinct interval)
+
 
 class Model(Protocol):
     """A motion model on (N, n) states."""
@@ -194,7 +196,7 @@ class MarkovRates:
         self._lam = lam
         self._left = sq[:, None] * W  # S W
         self._right = W.T / sq[None, :]  # W^T S^-1
-        self._last: tuple[float, Array] | None = None
+        self._cache: dict[float, Array] = {}
 
     @property
     def generator(self) -> Array:
@@ -206,16 +208,20 @@ class MarkovRates:
         return np.outer(a, np.ones(r)) - np.diag(r * a)
 
     def matrix(self, dt: float) -> Array:
-        """Transition matrix over dt [s] (one-entry cache: the control period repeats)."""
+        """Transition matrix over dt [s] (cached per exact dt: the intervals between
+        time stamps k x period take few distinct float values; at most ``_CACHE`` kept)."""
         if self.n_modes == 1:
             return np.ones((1, 1))
         dt = float(dt)
-        if self._last is not None and self._last[0] == dt:
-            return self._last[1]
+        Pi = self._cache.get(dt)
+        if Pi is not None:
+            return Pi
         Pi = (self._left * np.exp(self._lam * dt)[None, :]) @ self._right
         Pi = np.clip(Pi, 0.0, None)
         Pi /= Pi.sum(axis=1, keepdims=True)
-        self._last = (dt, Pi)
+        if len(self._cache) >= _CACHE:
+            self._cache.clear()
+        self._cache[dt] = Pi
         return Pi
 
     __call__ = matrix

@@ -248,7 +248,8 @@ class NavigationPipeline:
         return self.estimator.model_names
 
     def _count(self, name: str, mask: BoolArray) -> None:
-        self.counters[name] += mask
+        if mask.any():  # most events count nothing: skip the in-place add
+            self.counters[name] += mask
 
     def _stale(self, t: Array, last: Array, mask: BoolArray) -> BoolArray:
         """Count and return the elements of ``mask`` whose t is not after ``last``."""
@@ -266,20 +267,20 @@ class NavigationPipeline:
         ok = mask & ~back
         dt = np.where(ok & np.isfinite(tf), t - np.where(np.isfinite(tf), tf, t), 0.0)
         jump = ok & self.has_estimate & (dt > self.params.max_gap)
-        if np.any(jump):  # do not dead-reckon across a long jump: drop the estimate
+        if jump.any():  # do not dead-reckon across a long jump: drop the estimate
             self.has_estimate = self.has_estimate & ~jump
             self.s_hint = np.where(jump, np.nan, self.s_hint)
             self._count("time_jump", jump)
             dt = np.where(jump, 0.0, dt)
         go = ok & self.has_estimate & (dt > 0)
-        if np.any(go):
+        if go.any():
             assert self.state is not None
             steps = np.ceil(dt / self.params.max_step - 1e-9).astype(int)
             for val in np.unique(dt[go]):
                 sel = go & (dt == val)
                 k = int(steps[sel][0])
                 h = float(val) / k
-                if np.all(sel):
+                if sel.all():
                     for _ in range(k):
                         self.state = self.estimator.predict(self.state, u, h)
                 else:
@@ -317,7 +318,7 @@ class NavigationPipeline:
         for k in np.unique(n_sub):
             g = n_sub == k
             const = g & ~changes.any(axis=1)
-            if np.any(const):
+            if const.any():
                 for hv in np.unique(h[const]):
                     c = const & (h == hv)
                     seq = self.drive_model.response(omega0[c], start[c], float(hv), int(k))
@@ -349,7 +350,7 @@ class NavigationPipeline:
         """Sprocket speeds u (N, 2) [rad/s] measured at t [s] (scalar or (N,)) for the
         vehicles in ``arrived`` (default all). Returns the readings accepted."""
         n = self.n
-        t = np.broadcast_to(np.asarray(t, dtype=float), (n,))
+        t = _times(t, n)
         u = np.asarray(u, dtype=float).reshape(n, 2)
         m = np.ones(n, dtype=bool) if arrived is None else np.asarray(arrived, dtype=bool)
         bad_t = m & ~np.isfinite(t)
@@ -360,7 +361,7 @@ class NavigationPipeline:
         tol = self.method.estimator.encoder_tolerance
         if tol is not None:
             chk = m & np.isfinite(self.t_enc) & np.isfinite(self.cmd_t[:, -1])
-            if np.any(chk):
+            if chk.any():
                 exp = np.zeros((n, 2))
                 exp[chk] = self._drive_expected(self.t_enc, t, chk)
                 checked, bad = check_speeds(u, exp, tol)
@@ -376,7 +377,7 @@ class NavigationPipeline:
         """A GNSS epoch at t [s] for the vehicles where ``batch.arrived``. Returns the
         vehicles whose position was used (not gated, valid)."""
         n = self.n
-        t = np.broadcast_to(np.asarray(t, dtype=float), (n,)).copy()
+        t = _times(t, n).copy()
         m = np.asarray(batch.arrived, dtype=bool).copy()
         bad_t = m & ~np.isfinite(t)
         self._count("non_finite", bad_t)
@@ -395,11 +396,11 @@ class NavigationPipeline:
         invalid = ok & (batch.fix > 0) & ~np.all(np.isfinite(batch.z[:, :2]), axis=1)
         self._count("non_finite", invalid)
         start = ok & ~self.has_estimate & pos_ok
-        if np.any(start):
+        if start.any():
             self._start(start, batch)
             used |= start
         upd = ok & self.has_estimate & ~start
-        if np.any(upd):
+        if upd.any():
             assert self.state is not None
             sub = batch._replace(arrived=batch.arrived & upd)
             self.state, cnt = self.estimator.update(self.state, sub)
@@ -512,7 +513,7 @@ class NavigationPipeline:
         j = np.minimum(self.leg, st.s.size - 1)
         err = wrap_angle(st.heading_out[j] - x[:, 2])
         done = est & self.pivoting & (np.abs(err) < p.pivot_tolerance)
-        if np.any(done):
+        if done.any():
             self.leg = np.where(done, self.leg + 1, self.leg)
             self.s_hint = np.where(done, st.s[j], self.s_hint)
             self.pivoting = self.pivoting & ~done
@@ -526,11 +527,11 @@ class NavigationPipeline:
         """Commands at t [s] for the vehicles in ``active`` (default all; the others get
         zero and keep their state)."""
         n = self.n
-        t = np.broadcast_to(np.asarray(t, dtype=float), (n,))
+        t = _times(t, n)
         act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
         act = act & np.isfinite(t)
         ahead = act & self.has_estimate & (t > self.t_filter)
-        if np.any(ahead):
+        if ahead.any():
             self._advance(t, ahead, self.u)
         est = act & self.has_estimate
         nan = np.full(n, np.nan)
@@ -558,7 +559,7 @@ class NavigationPipeline:
             arrive = est & (self.leg < st.s.size) & ~self.pivoting & (pr.s >= hi - p.end_margin)
             self.pivoting = self.pivoting | (arrive & st.pivot[j])
             cusp = arrive & ~st.pivot[j]
-            if np.any(cusp):
+            if cusp.any():
                 self.leg = np.where(cusp, self.leg + 1, self.leg)
                 self.s_hint = np.where(cusp, st.s[j], self.s_hint)
                 lo, hi, dirn, th_ctrl = self._legs(x, est)
@@ -582,7 +583,7 @@ class NavigationPipeline:
         run = est & ~at_end
         e_th = pr.e_theta
         piv = self.pivoting & run
-        if np.any(piv):  # turning in place: heading error = distance outside the sweep
+        if piv.any():  # turning in place: heading error = distance outside the sweep
             j = np.minimum(self.leg, st.s.size - 1)
             h_in, h_out = st.heading_in[j], st.heading_out[j]
             sweep = wrap_angle(h_out - h_in)
@@ -637,7 +638,7 @@ class NavigationPipeline:
             self.memory, slip_est,
         )  # fmt: skip
         w = yaw_rate_command(m.controller, m.gains, inp)
-        if np.any(pivot_go):
+        if pivot_go.any():
             j = np.minimum(self.leg, st.s.size - 1)
             err = wrap_angle(st.heading_out[j] - x[:, 2])
             w_piv = np.clip(p.pivot_gain * err, -p.pivot_yaw_rate, p.pivot_yaw_rate)
@@ -647,7 +648,10 @@ class NavigationPipeline:
             slip = slip.copy()
             slip[:, :2] = np.mean(slip[:, :2], axis=1, keepdims=True)
         u, v, w = self._track_command(w, v, pivot_go, dirn, slip, act, t, dt_cmd)
-        proj = Projection(*(np.where(est, f, nan) if f.dtype.kind == "f" else f for f in pr))
+        if est.all():  # every vehicle has an estimate: the projection as it is
+            proj = pr
+        else:
+            proj = Projection(*(np.where(est, f, nan) if f.dtype.kind == "f" else f for f in pr))
         return CommandBatch(
             u=np.where(act[:, None], u, 0.0),
             v=v,
@@ -678,7 +682,7 @@ class NavigationPipeline:
         u = np.where(moving[:, None] & np.isfinite(u), u, 0.0)
         self.omega_prev = np.where(act, w, self.omega_prev)
         self.t_cmd = np.where(act, t, self.t_cmd)
-        if np.any(act):
+        if act.any():
             self.cmd_t[act] = np.concatenate([self.cmd_t[act, 1:], t[act, None]], axis=1)
             self.cmd_u[act] = np.concatenate([self.cmd_u[act, 1:], u[act, None, :]], axis=1)
         return u, v, w
@@ -740,6 +744,15 @@ class NavigationPipeline:
         """The controller memory's statistics (the MPC's solve counts), if it keeps any."""
         st = getattr(self.memory, "stats", None)
         return None if st is None else dict(st)
+
+
+def _times(t: float | Array, n: int) -> Array:
+    """The time stamps t [s] (a scalar or (n,)) as an (n,) float array (read-only when
+    ``t`` is an array; a scalar gives a fresh array without a broadcast view)."""
+    a = np.asarray(t, dtype=float)
+    if a.ndim == 0:
+        return np.full(n, float(a))
+    return np.broadcast_to(a, (n,))
 
 
 __all__ = ["COUNTER_NAMES", "CommandBatch", "NavigationPipeline", "PipelineParams"]
