@@ -214,11 +214,16 @@ class _Vehicles:
     def tile(self, a: Array) -> Array:
         return np.concatenate([a] * self.M, axis=0)
 
-    def sense(self, k: int) -> tuple[float, Array, gn.GnssBatch | None, Array]:
+    def sense(
+        self, k: int, active: Array | None = None
+    ) -> tuple[float, Array, gn.GnssBatch | None, Array]:
         """The sensor outputs of control period k: time, encoder readings (B, 2), the GNSS
-        epoch (or None) and the world normals for the period's integration."""
+        epoch (or None) and the world normals for the period's integration. Only the seeds
+        with a trial still driving (``active`` (B,), default all) draw new noise blocks:
+        a finished trial's sensors are no longer read (its rows are stale)."""
         t = k * self.dt
-        draws = self.noise.step()
+        live = None if active is None else active.reshape(self.M, self.N).any(axis=0)
+        draws = self.noise.step(live)
         nw = self.tile(draws.normal("world"))
         ne = self.tile(draws.normal("encoders"))
         ng = self.tile(draws.normal("gnss"))
@@ -463,9 +468,9 @@ def _step(run: _Run, k: int) -> bool:
     Returns whether any trial is still driving."""
     veh, path, st = run.veh, run.path, run.stats
     B, dt = veh.B, veh.dt
-    t, u_enc, batch, nw = veh.sense(k)
-    run.t = t
     active = run.active
+    t, u_enc, batch, nw = veh.sense(k, active)
+    run.t = t
     if batch is not None:
         st.gnss(batch, active)
     outs = _navigate(run, t, u_enc, batch)
@@ -488,9 +493,7 @@ def _step(run: _Run, k: int) -> bool:
     if n_legs > 1:  # a route with pivots or cusps: the truth stays on its navigator's leg
         leg = np.minimum(np.concatenate([p.leg for p in run.pipes]), n_legs - 1)
         legs = dict(s_lo=np.tile(leg_lo[leg], len(qs)), s_hi=np.tile(leg_hi[leg], len(qs)))
-    pr = path.project(
-        q[:, 0], q[:, 1], q[:, 2], s_guess=sg, window_back=1.0, window_ahead=2.0, **legs
-    )
+    pr = _project_truth(path, q, sg, legs, np.concatenate([active] * len(qs)))
     pt = Projection(*(a[:B] for a in pr))
     run.s_true = pt.s
     use = active & (pt.s < path.length - 1e-6)
@@ -516,6 +519,31 @@ def _step(run: _Run, k: int) -> bool:
     if run.rec:
         run.rec.set_slip(veh.slip)
     return bool(np.any(run.active))
+
+
+def _project_truth(
+    path: Path, q: Array, sg: Array, legs: dict[str, Array], rows: Array
+) -> Projection:
+    """The truth (and fix) poses q (K, 3) projected onto the path with the hints sg, for
+    the ``rows`` of trials still driving; the other rows are NaN (index 0): a finished
+    trial's errors are no longer scored, and each row's projection does not depend on the
+    others, so the driving trials' results are the same as with every row projected."""
+    if rows.all():
+        return path.project(
+            q[:, 0], q[:, 1], q[:, 2], s_guess=sg, window_back=1.0, window_ahead=2.0, **legs
+        )
+    idx = np.flatnonzero(rows)
+    sub = {k: v[idx] for k, v in legs.items()}
+    part = path.project(
+        q[idx, 0], q[idx, 1], q[idx, 2], s_guess=sg[idx], window_back=1.0, window_ahead=2.0,
+        **sub,
+    )  # fmt: skip
+    out = []
+    for a in part:
+        full = np.zeros(rows.size, a.dtype) if a.dtype.kind != "f" else np.full(rows.size, np.nan)
+        full[idx] = a
+        out.append(full)
+    return Projection(*out)
 
 
 def _finish(run: _Run) -> LoopResult:

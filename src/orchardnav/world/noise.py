@@ -53,8 +53,8 @@ class TrialNoise:
         )
         self.n_normal, self.n_uniform, self.block = n_normal, n_uniform, block
         self._i = block
-        self._normal = np.empty((len(seeds), block, n_normal))
-        self._uniform = np.empty((len(seeds), block, n_uniform))
+        self._normal = np.zeros((len(seeds), block, n_normal))
+        self._uniform = np.zeros((len(seeds), block, n_uniform))
 
     def initial(self, n: int) -> Array:
         """Draws for the initial condition: (B, n) standard normals (call before ``step``)."""
@@ -64,9 +64,16 @@ class TrialNoise:
         """Per-trial uniforms (B, n) for the trial's fixed draws (call before ``step``)."""
         return np.stack([g.random(n) for g in self.gens])
 
-    def step(self) -> tuple[Array, Array]:
+    def step(self, live: Array | None = None) -> tuple[Array, Array]:
+        """The next step's (B, n_normal) normals and (B, n_uniform) uniforms. ``live``
+        (B,) bool: the trials that still use their draws (default all); a block is drawn
+        only for those, the others' rows keep stale values (and their generators stop:
+        such a trial must not read its draws again). A trial's draws never depend on the
+        others', so the live trials' draws are the same."""
         if self._i == self.block:
             for b, g in enumerate(self.gens):
+                if live is not None and not live[b]:
+                    continue
                 self._normal[b] = g.standard_normal((self.block, self.n_normal))
                 self._uniform[b] = g.random((self.block, self.n_uniform))
             self._i = 0
@@ -159,9 +166,9 @@ class NamedNoise:
         """(B, n) uniforms for the trial's fixed draws (shared generator)."""
         return self._base.initial_uniform(n)
 
-    def step(self) -> StepDraws:
-        """The next step's draws of every block."""
-        normals, uniforms = self._base.step()
+    def step(self, live: Array | None = None) -> StepDraws:
+        """The next step's draws of every block (``live``: see :meth:`TrialNoise.step`)."""
+        normals, uniforms = self._base.step(live)
         parts: dict[str, tuple[Array, Array]] = {}
         i = j = 0
         for b in self.shared:
@@ -169,7 +176,7 @@ class NamedNoise:
             i += b.n_normal
             j += b.n_uniform
         for name, tn in self._own.items():
-            parts[name] = tn.step()
+            parts[name] = tn.step(live)
         return StepDraws(parts)
 
 
