@@ -276,7 +276,9 @@ class NavigationPipeline:
         if go.any():
             assert self.state is not None
             steps = np.ceil(dt / self.params.max_step - 1e-9).astype(int)
-            for val in np.unique(dt[go]):
+            dts = dt[go]  # one interval for all (the common case): no sort
+            vals = dts[:1] if (dts == dts[0]).all() else np.unique(dts)
+            for val in vals:
                 sel = go & (dt == val)
                 k = int(steps[sel][0])
                 h = float(val) / k

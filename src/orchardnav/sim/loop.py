@@ -212,7 +212,8 @@ class _Vehicles:
         return self.M * self.N
 
     def tile(self, a: Array) -> Array:
-        return np.concatenate([a] * self.M, axis=0)
+        """``a`` (N, ...) repeated for the M methods (B, ...); one method: ``a`` itself."""
+        return a if self.M == 1 else np.concatenate([a] * self.M, axis=0)
 
     def sense(
         self, k: int, active: Array | None = None
