@@ -5,13 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from orchardnav.kernels.paths import same_shape_floats
+
 
 def improved_stanley(e_y, e_theta, v, kappa_ahead, gains, wheelbase_eq, sigma_lat=None):
     """Same arguments and result as the reference."""
     from orchardnav.kernels import control_nb
 
     arrs = [e_y, e_theta, v, kappa_ahead] + ([] if sigma_lat is None else [sigma_lat])
-    b = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in arrs))
+    b = same_shape_floats(arrs)
+    if b is None:
+        b = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in arrs))
     flat = [np.ascontiguousarray(a).reshape(-1) for a in b]
     sig = flat[4] if sigma_lat is not None else flat[0]
     k_psi = wheelbase_eq if gains.k_psi is None else gains.k_psi

@@ -14,6 +14,19 @@ if TYPE_CHECKING:
 _EMPTY = np.zeros(1, dtype=np.intp)
 
 
+def same_shape_floats(arrs: list) -> list[np.ndarray] | None:
+    """``arrs`` as they are when all are float64 arrays of one shape (the batched call:
+    no broadcast views needed), else None."""
+    a0 = arrs[0]
+    if type(a0) is not np.ndarray:
+        return None
+    shape = a0.shape
+    for a in arrs:
+        if type(a) is not np.ndarray or a.dtype != np.float64 or a.shape != shape:
+            return None
+    return arrs
+
+
 def project(
     path: Path,
     qx: np.ndarray,
@@ -84,7 +97,8 @@ def curvature_ahead(path: Path, s: np.ndarray, distance: np.ndarray) -> np.ndarr
     """``Path.curvature_ahead`` for any broadcastable shapes."""
     from orchardnav.kernels import path_nb
 
-    s_b, d_b = np.broadcast_arrays(np.asarray(s, float), np.asarray(distance, float))
+    same = same_shape_floats([s, distance])
+    s_b, d_b = same or np.broadcast_arrays(np.asarray(s, float), np.asarray(distance, float))
     out = path_nb.curvature_ahead(path.curvature, path.ds, path.length, s_b.ravel(), d_b.ravel())
     return out.reshape(s_b.shape)
 
@@ -95,7 +109,8 @@ def curvature_speed_limit(
     """``control.tracks.curvature_speed_limit`` for any broadcastable shapes."""
     from orchardnav.kernels import path_nb
 
-    v_b, s_b = np.broadcast_arrays(np.asarray(v, float), np.asarray(s, float))
+    same = same_shape_floats([v, s])
+    v_b, s_b = same or np.broadcast_arrays(np.asarray(v, float), np.asarray(s, float))
     out = path_nb.curvature_speed_limit(
         path.curvature, path.ds, path.length, v_b.ravel(), s_b.ravel(), float(max_yaw_rate),
         float(margin), float(horizon),

@@ -136,9 +136,11 @@ def _compiled_step(
 
     n = sigma_lat.shape[0]
     f = float
+    tt = np.asarray(t, f)
+    tt = tt.copy() if tt.shape == (n,) else np.broadcast_to(tt, (n,)).copy()
     status, reason, t_fix = pipeline_nb.integrity_step(
         np.asarray(state.status, np.int64), np.asarray(state.t_last_fix, f),
-        np.broadcast_to(np.asarray(t, f), (n,)).copy(), np.asarray(sigma_lat, f),
+        tt, np.asarray(sigma_lat, f),
         np.asarray(fix_used, np.bool_), np.asarray(e_y, f), np.asarray(e_theta, f),
         f(p.slow_sigma3), f(p.stop_sigma3), f(p.slow_fix_age), f(p.stop_fix_age),
         f(p.stop_lateral), f(p.stop_heading), f(p.resume_factor),
