@@ -10,6 +10,7 @@ from orchardnav.estimation.imm import (
     IMM,
     IMMState,
     LinearMeasurement,
+    MarkovRates,
     ModelList,
     combine,
     mix,
@@ -157,3 +158,15 @@ def test_masked_update_equals_reduced_update():
     np.testing.assert_allclose(res.x, xr, atol=1e-12)
     np.testing.assert_allclose(res.P, Pr, atol=1e-12)
     assert res.dof == 2
+
+
+def test_markov_rates_cache_returns_each_intervals_own_matrix():
+    """The per-interval cache gives, for alternating and many distinct intervals, the same
+    matrix as a fresh MarkovRates (bit for bit), and Pi(a) Pi(b) = Pi(a + b) still holds."""
+    dts = [0.05, 0.05000000000000071, 0.1, 0.05, 0.0123] + [0.01 * k for k in range(1, 90)]
+    cached = MarkovRates((20.0, 5.0, 8.0))
+    for dt in dts + dts[::-1]:
+        fresh = MarkovRates((20.0, 5.0, 8.0)).matrix(dt)
+        assert np.array_equal(cached.matrix(dt), fresh)
+    a, b = cached.matrix(0.05), cached.matrix(0.1)
+    assert np.allclose(a @ b, MarkovRates((20.0, 5.0, 8.0)).matrix(0.15), atol=1e-14)

@@ -62,3 +62,22 @@ def test_block_generators_differ_by_name_and_seed():
     assert not np.array_equal(a, block_generator(0, "lidar").standard_normal(4))
     assert not np.array_equal(a, block_generator(1, "imu").standard_normal(4))
     assert np.array_equal(a, block_generator(0, "imu").standard_normal(4))
+
+
+def test_live_trials_draw_the_same_when_others_stop_drawing():
+    """A trial that stops using its draws (``live`` False: finished) no longer refills its
+    blocks; the live trials' draws, own blocks included, are exactly those of a full run."""
+    own = [DrawBlock("imu", n_normal=2, n_uniform=1)]
+    full = _draws(NamedNoise(SEEDS, SHARED_BLOCKS, own))
+    part = NamedNoise(SEEDS, SHARED_BLOCKS, own)
+    live = np.array([True, True, True])
+    for k, ref in enumerate(full):
+        if k == 150:
+            live = np.array([True, False, True])  # trial 1 finishes before the refill at 200
+        d = part.step(live)
+        for name, (n_ref, u_ref) in ref.items():
+            assert np.array_equal(d.normal(name)[live], n_ref[live])
+            assert np.array_equal(d.uniform(name)[live], u_ref[live])
+        if k == 250:  # the finished trial's rows still hold the first block (step 50)
+            assert np.array_equal(d.normal("world")[1], full[50]["world"][0][1])
+            assert not np.array_equal(d.normal("world")[1], ref["world"][0][1])
