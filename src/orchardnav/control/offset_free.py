@@ -44,6 +44,13 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
         i_max: bound of the integral term |delta_I| [rad].
         int_band: integrate only while |e_y| is below this [m].
         int_kappa: integrate only while |kappa ahead| is below this [1/m].
+        traction: traction control in the pipeline (control/traction.py; off by default,
+            ``proposed+slip`` turns it on).
+        slip_on, slip_full: estimated track slip [-] where the slow-down starts / reaches
+            ``traction_min_factor``.
+        traction_min_factor: speed and yaw-rate-limit factor at large slip [-].
+        max_accel: speed ramp (increase limit) of the speed command [m/s^2].
+        slip_comp_max: cap of the slip used by the slip compensation [-].
     """
 
     slip_feedforward: bool = True
@@ -52,6 +59,12 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
     i_max: Pos = 0.1
     int_band: Pos = 0.2
     int_kappa: Pos = 0.05
+    traction: bool = False
+    slip_on: Annotated[float, Field(ge=0, le=0.9)] = 0.2
+    slip_full: Annotated[float, Field(gt=0, le=0.95)] = 0.5
+    traction_min_factor: Annotated[float, Field(gt=0, le=1)] = 0.3
+    max_accel: Pos = 0.3
+    slip_comp_max: Annotated[float, Field(ge=0, le=0.9)] = 0.25
 
 
 @dataclass

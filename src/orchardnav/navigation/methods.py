@@ -285,10 +285,14 @@ def _peers() -> dict[str, Method]:
 # slip + curvature speed limit. Gains: proposed's reference values, untuned (the lead tunes
 # it with the same budget: docs/tuning.md).
 SLIP_BIAS_EKF = SlipBiasConfig()
-SLIP_STANLEY = OffsetFreeStanleyGains(k_e=5.0, k_theta=2.5)
+SLIP_STANLEY = OffsetFreeStanleyGains(k_e=5.0, k_theta=2.5, traction=True)
 SLIP_TUNABLE = (
     *IMPROVED_GAINS,
     Tunable("gains.k_i", 0.01, 3.0, log=True),  # [rad/(m s)]
+    # traction control (control/traction.py): the slow-down's onset and depth, the ramp
+    Tunable("gains.slip_on", 0.1, 0.4),  # [-] estimated slip where the slow-down starts
+    Tunable("gains.traction_min_factor", 0.2, 1.0),  # [-] 1: no slow-down
+    Tunable("gains.max_accel", 0.1, 2.0, log=True),  # [m/s^2] speed ramp
     *IMM_NOISE,
     Tunable("estimator.slip_noise", 0.1, 10.0, log=True),  # x the slip prior's stds
     Tunable("estimator.slip_tau", 2.0, 100.0, log=True),  # [s]

@@ -47,6 +47,7 @@ from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
 from orchardnav._types import Array, BoolArray
+from orchardnav.control import traction as tc
 from orchardnav.control.registry import (
     USES_SLIP,
     ControlInput,
@@ -221,6 +222,7 @@ class NavigationPipeline:
         self.integ = ig.init_integrity(n)
         self.fix_used = np.zeros(n, dtype=bool)  # a fix was accepted since the last command
         self.omega_prev = np.zeros(n)
+        self.v_prev = np.zeros(n)  # last speed command magnitude [m/s] (traction control)
         self.drive = np.zeros((n, 2))  # drive model's sprocket speeds [rad/s]
         self.cmd_t = np.full((n, _CMD_HISTORY), np.nan)  # newest last
         self.cmd_u = np.zeros((n, _CMD_HISTORY, 2))
@@ -632,6 +634,13 @@ class NavigationPipeline:
         slip_est = self.estimator.slip(self.state, self.u) if (
             (m.slip_compensation or m.controller in USES_SLIP) and self.state is not None
         ) else None  # fmt: skip
+        traction = bool(getattr(m.gains, "traction", False))
+        f_slip: Array | float = 1.0
+        if traction:  # less speed while a track slips, a speed ramp (control/traction.py)
+            f_slip = tc.slip_factor(slip_est, m.gains)
+            v_tc = tc.ramp_speed(v * f_slip, self.v_prev, dt_cmd, m.gains.max_accel)
+            v = np.where(v > 0, v_tc, v)
+            self.v_prev = np.where(act, v, self.v_prev)
         inp = ControlInput(
             c_x, c_pr, c_path, v, sig, self.omega_prev, dt_cmd, self.vehicle, self.limits,
             self.memory, slip_est,
@@ -646,6 +655,9 @@ class NavigationPipeline:
         if slip is not None and m.slip_compensation_common:  # the mean on both tracks
             slip = slip.copy()
             slip[:, :2] = np.mean(slip[:, :2], axis=1, keepdims=True)
+        if traction:  # the same factor on the yaw-rate limit; do not feed a spin
+            w = tc.limit_yaw(w, f_slip, self.limits.max_yaw_rate)
+            slip = tc.cap_compensation(slip, m.gains)
         u, v, w = self._track_command(w, v, pivot_go, dirn, slip, act, t, dt_cmd)
         proj = Projection(*(np.where(est, f, nan) if f.dtype.kind == "f" else f for f in pr))
         return CommandBatch(
