@@ -51,6 +51,7 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
         traction_min_factor: speed and yaw-rate-limit factor at large slip [-].
         max_accel: speed ramp (increase limit) of the speed command [m/s^2].
         slip_comp_max: cap of the slip used by the slip compensation [-].
+        yaw_tau: low-pass time constant of the estimated yaw rate (apparent slip) [s].
     """
 
     slip_feedforward: bool = True
@@ -65,6 +66,7 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
     traction_min_factor: Annotated[float, Field(gt=0, le=1)] = 0.3
     max_accel: Pos = 0.3
     slip_comp_max: Annotated[float, Field(ge=0, le=0.9)] = 0.25
+    yaw_tau: Pos = 0.5
 
 
 @dataclass

@@ -17,6 +17,14 @@ slipping track up by 1 / (1 - i)). Three pure laws, used by ``proposed+slip``
    so the curvature the path needs (omega = v kappa) stays feasible.
 2. **Speed ramp.** v_k <= v_{k-1} + a_max dt (start and SLOW -> GO steps); a decrease is
    never limited (a stop stays immediate).
+   The slip that feeds f is the larger of the estimated track slip and the *apparent*
+   slip of the yaw-rate deficit (below): a spinning track is often not in the estimate
+   (the slip prior's sigma is 0.05, a spin is 0.95; the heading that would show it is
+   gated out), but the vehicle turning against the command shows it at once.
+2b. **Apparent slip.** A slip difference di between the tracks turns the vehicle at
+   about v di / B away from the command, so with the estimated yaw rate w_hat (the
+   filter's heading differenced over the control period, low-passed with time constant
+   tau_w) i_app = B |w_cmd,prev - w_hat| / max(v, v_min).
 3. **Compensation cap.** The slip used by the sprocket mapping is clipped to i_comp: a
    track that slips more is not sped up further.
 """
@@ -39,17 +47,39 @@ class TractionGains(Protocol):
     traction_min_factor: float  # [-] f_min
     max_accel: float  # [m/s^2] speed ramp
     slip_comp_max: float  # [-] cap of the slip compensation
+    yaw_tau: float  # [s] low-pass time constant of the estimated yaw rate
 
 
-def slip_factor(slip: Array | None, g: TractionGains) -> Array | float:
-    """The factor f (N,) of the module docstring for the estimated slip (N, >=2) [-]
-    (1 where the slip is unknown)."""
+V_MIN = 0.2  # [m/s] speed floor of the apparent-slip division
+
+
+def slip_factor(
+    slip: Array | None, g: TractionGains, apparent: Array | float = 0.0
+) -> Array | float:
+    """The factor f (N,) of the module docstring for the estimated slip (N, >=2) [-] and
+    the apparent slip (N,) [-] (the estimated slip taken as 0 where unknown)."""
     if slip is None:
-        return 1.0
-    i_hat = np.max(np.abs(np.nan_to_num(np.asarray(slip)[..., :2])), axis=-1)
+        i_hat = np.asarray(apparent, dtype=float)
+    else:
+        i_hat = np.max(np.abs(np.nan_to_num(np.asarray(slip)[..., :2])), axis=-1)
+        i_hat = np.maximum(i_hat, np.nan_to_num(apparent))
     span = max(g.slip_full - g.slip_on, 1e-9)
     x = np.clip((i_hat - g.slip_on) / span, 0.0, 1.0)
     return 1.0 - (1.0 - g.traction_min_factor) * x
+
+
+def apparent_slip(w_prev: Array, w_hat: Array, v: Array, gauge: float) -> Array:
+    """Apparent track slip difference (N,) [-] of a yaw-rate deficit: B |w_prev - w_hat| /
+    max(|v|, V_MIN), w_prev the previous yaw-rate command and w_hat the estimated yaw rate
+    [rad/s], v the speed command [m/s], B the track gauge [m]."""
+    return gauge * np.abs(w_prev - w_hat) / np.maximum(np.abs(v), V_MIN)
+
+
+def yaw_rate_lowpass(w_hat: Array, w_raw: Array, dt: float, tau: float) -> Array:
+    """First-order low pass (N,) [rad/s] of the raw yaw-rate estimate: w + (1 - exp(-dt /
+    tau)) (w_raw - w)."""
+    k = 1.0 - np.exp(-dt / max(tau, 1e-6))
+    return w_hat + k * (w_raw - w_hat)
 
 
 def ramp_speed(v: Array, v_prev: Array, dt: float, a_max: float) -> Array:
@@ -73,4 +103,12 @@ def cap_compensation(slip: Array | None, g: TractionGains) -> Array | None:
     return out
 
 
-__all__ = ["TractionGains", "cap_compensation", "limit_yaw", "ramp_speed", "slip_factor"]
+__all__ = [
+    "TractionGains",
+    "apparent_slip",
+    "cap_compensation",
+    "limit_yaw",
+    "ramp_speed",
+    "slip_factor",
+    "yaw_rate_lowpass",
+]

@@ -223,6 +223,8 @@ class NavigationPipeline:
         self.fix_used = np.zeros(n, dtype=bool)  # a fix was accepted since the last command
         self.omega_prev = np.zeros(n)
         self.v_prev = np.zeros(n)  # last speed command magnitude [m/s] (traction control)
+        self.th_prev = np.full(n, np.nan)  # heading estimate at the last command [rad]
+        self.w_hat = np.zeros(n)  # low-passed estimated yaw rate [rad/s]
         self.drive = np.zeros((n, 2))  # drive model's sprocket speeds [rad/s]
         self.cmd_t = np.full((n, _CMD_HISTORY), np.nan)  # newest last
         self.cmd_u = np.zeros((n, _CMD_HISTORY, 2))
@@ -637,7 +639,18 @@ class NavigationPipeline:
         traction = bool(getattr(m.gains, "traction", False))
         f_slip: Array | float = 1.0
         if traction:  # less speed while a track slips, a speed ramp (control/traction.py)
-            f_slip = tc.slip_factor(slip_est, m.gains)
+            g = m.gains
+            w_raw = np.where(
+                np.isfinite(self.th_prev), wrap_angle(x[:, 2] - self.th_prev) / dt_cmd, 0.0
+            )
+            self.w_hat = np.where(
+                est, tc.yaw_rate_lowpass(self.w_hat, w_raw, dt_cmd, g.yaw_tau), 0.0
+            )
+            self.th_prev = np.where(est, x[:, 2], np.nan)
+            i_app = tc.apparent_slip(
+                self.omega_prev, self.w_hat, self.v_prev, self.vehicle.track_gauge
+            )
+            f_slip = tc.slip_factor(slip_est, g, np.where(est, i_app, 0.0))
             v_tc = tc.ramp_speed(v * f_slip, self.v_prev, dt_cmd, m.gains.max_accel)
             v = np.where(v > 0, v_tc, v)
             self.v_prev = np.where(act, v, self.v_prev)
