@@ -61,10 +61,10 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
     int_band: Pos = 0.2
     int_kappa: Pos = 0.05
     traction: bool = False
-    slip_on: Annotated[float, Field(ge=0, le=0.9)] = 0.2
-    slip_full: Annotated[float, Field(gt=0, le=0.95)] = 0.5
-    traction_min_factor: Annotated[float, Field(gt=0, le=1)] = 0.3
-    max_accel: Pos = 0.3
+    slip_on: Annotated[float, Field(ge=0, le=0.9)] = 0.15
+    slip_full: Annotated[float, Field(gt=0, le=0.95)] = 0.3
+    traction_min_factor: Annotated[float, Field(gt=0, le=1)] = 0.1
+    max_accel: Pos = 0.2
     slip_comp_max: Annotated[float, Field(ge=0, le=0.9)] = 0.25
     yaw_tau: Pos = 0.5
 
