@@ -31,6 +31,7 @@ from orchardnav._types import Array
 from orchardnav.control.stanley import GAINS_CONFIG, ImprovedStanleyGains, NonNeg, Pos
 
 MIN_SPEED = 0.1  # [m/s] no integration below this speed
+SIGMA3_CAP = 0.45  # [m] largest method-level 3-sigma threshold (row clearance 0.5 m less 0.05)
 
 
 @pdataclass(frozen=True, config=GAINS_CONFIG)
@@ -52,6 +53,9 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
         max_accel: speed ramp (increase limit) of the speed command [m/s^2].
         slip_comp_max: cap of the slip used by the slip compensation [-].
         yaw_tau: low-pass time constant of the estimated yaw rate (apparent slip) [s].
+        stop_sigma3, slow_sigma3: the integrity monitor's 3-sigma lateral thresholds for
+            this method [m] (None: the scenario's); at most ``SIGMA3_CAP`` (the row
+            clearance less a margin: docs/faults.md, "Method-level integrity thresholds").
     """
 
     slip_feedforward: bool = True
@@ -67,6 +71,12 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
     max_accel: Pos = 0.2
     slip_comp_max: Annotated[float, Field(ge=0, le=0.9)] = 0.25
     yaw_tau: Pos = 0.5
+    stop_sigma3: Annotated[float, Field(gt=0, le=0.45)] | None = None
+    slow_sigma3: Annotated[float, Field(gt=0, le=0.45)] | None = None
+
+    def __post_init__(self) -> None:
+        if not self.slip_full > self.slip_on:
+            raise ValueError("slip_full must be > slip_on")
 
 
 @dataclass

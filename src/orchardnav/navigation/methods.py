@@ -290,8 +290,8 @@ SLIP_TUNABLE = (
     *IMPROVED_GAINS,
     Tunable("gains.k_i", 0.01, 3.0, log=True),  # [rad/(m s)]
     # traction control (control/traction.py): the slow-down's onset and depth, the ramp
-    Tunable("gains.slip_on", 0.1, 0.4),  # [-] estimated slip where the slow-down starts
-    Tunable("gains.traction_min_factor", 0.2, 1.0),  # [-] 1: no slow-down
+    Tunable("gains.slip_on", 0.05, 0.25),  # [-] slow-down onset (below slip_full 0.3)
+    Tunable("gains.traction_min_factor", 0.05, 1.0),  # [-] 1: no slow-down
     Tunable("gains.max_accel", 0.1, 2.0, log=True),  # [m/s^2] speed ramp
     *IMM_NOISE,
     Tunable("estimator.slip_noise", 0.1, 10.0, log=True),  # x the slip prior's stds

@@ -207,6 +207,12 @@ class NavigationPipeline:
         self.integrity = integrity or ig.IntegrityParams()
         self.params = params or PipelineParams()
         self.drive_model = drive_model or DriveModel()
+        over = {
+            k: getattr(method.gains, k, None) for k in ("stop_sigma3", "slow_sigma3")
+        }  # method-level thresholds (proposed+slip's gains), never above SIGMA3_CAP
+        over = {k: float(v) for k, v in over.items() if v is not None}
+        if over:
+            self.integrity = dataclasses.replace(self.integrity, **over)
         if not method.integrity_speed:  # the monitor still stops; it does not slow down
             self.integrity = dataclasses.replace(self.integrity, slow_speed_factor=1.0)
         self.estimator = make_estimator(method.estimator, self.vehicle)
