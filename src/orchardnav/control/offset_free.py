@@ -50,6 +50,8 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
         slip_on, slip_full: estimated track slip [-] where the slow-down starts / reaches
             ``traction_min_factor``.
         traction_min_factor: speed and yaw-rate-limit factor at large slip [-].
+        yaw_min_factor: the yaw-rate limit is scaled by max(f, yaw_min_factor) [-] (the
+            heading loop keeps this much authority at a crawl).
         max_accel: speed ramp (increase limit) of the speed command [m/s^2].
         slip_comp_max: cap of the slip used by the slip compensation [-].
         yaw_tau: low-pass time constant of the estimated yaw rate (apparent slip) [s].
@@ -68,6 +70,7 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
     slip_on: Annotated[float, Field(ge=0, le=0.9)] = 0.15
     slip_full: Annotated[float, Field(gt=0, le=0.95)] = 0.3
     traction_min_factor: Annotated[float, Field(gt=0, le=1)] = 0.1
+    yaw_min_factor: Annotated[float, Field(gt=0, le=1)] = 0.5
     max_accel: Pos = 0.2
     slip_comp_max: Annotated[float, Field(ge=0, le=0.9)] = 0.25
     yaw_tau: Pos = 0.5

@@ -13,8 +13,9 @@ slipping track up by 1 / (1 - i)). Three pure laws, used by ``proposed+slip``
        f = 1 - (1 - f_min) clip((i_hat - i_on) / (i_full - i_on), 0, 1)
 
    is 1 below i_on, falls linearly to f_min at i_full and stays there. The speed command
-   and the yaw-rate limit are both scaled by f: v <= f v_cmd, |omega| <= f omega_max,
-   so the curvature the path needs (omega = v kappa) stays feasible.
+   and the yaw-rate limit are both scaled: v <= f v_cmd, |omega| <= max(f, f_yaw)
+   omega_max, so the radius v / omega (and with it the world's turning moment) does not
+   shrink, while the heading loop keeps the authority f_yaw omega_max at a crawl.
 2. **Speed ramp.** v_k <= v_{k-1} + a_max dt (start and SLOW -> GO steps); a decrease is
    never limited (a stop stays immediate).
    The slip that feeds f is the larger of the estimated track slip and the *apparent*
@@ -45,6 +46,7 @@ class TractionGains(Protocol):
     slip_on: float  # [-] estimated slip where the slow-down starts
     slip_full: float  # [-] estimated slip where it reaches f_min
     traction_min_factor: float  # [-] f_min
+    yaw_min_factor: float  # [-] floor of the yaw-rate limit's factor
     max_accel: float  # [m/s^2] speed ramp
     slip_comp_max: float  # [-] cap of the slip compensation
     yaw_tau: float  # [s] low-pass time constant of the estimated yaw rate

@@ -675,7 +675,9 @@ class NavigationPipeline:
             slip = slip.copy()
             slip[:, :2] = np.mean(slip[:, :2], axis=1, keepdims=True)
         if traction:  # the same factor on the yaw-rate limit; do not feed a spin
-            w = tc.limit_yaw(w, f_slip, self.limits.max_yaw_rate)
+            w = tc.limit_yaw(
+                w, np.maximum(f_slip, m.gains.yaw_min_factor), self.limits.max_yaw_rate
+            )
             slip = tc.cap_compensation(slip, m.gains)
         u, v, w = self._track_command(w, v, pivot_go, dirn, slip, act, t, dt_cmd)
         proj = Projection(*(np.where(est, f, nan) if f.dtype.kind == "f" else f for f in pr))
