@@ -66,7 +66,7 @@ def test_traction_is_on_for_proposed_slip_only_and_its_tunables_apply() -> None:
     )
     ref = REFERENCE["proposed+slip"]
     tun = {t.path: t for t in ref.tunable}
-    for key in ("slip_on", "traction_min_factor", "max_accel"):
+    for key in ("slip_on", "traction_min_factor", "max_accel", "stop_sigma3", "slow_sigma3"):
         t = tun[f"gains.{key}"]
         m = apply_config(ref, {"gains": {key: t.high}})
         assert getattr(m.gains, key) == t.high
@@ -91,3 +91,27 @@ def test_traction_control_lowers_the_peak_slip_in_the_closed_loop() -> None:
         worst[name] = res.runs[name].trials[0].lateral.max
     assert peak["off"] > 0.5 and peak["on"] < 0.2
     assert worst["on"] < worst["off"]
+
+
+def test_method_level_integrity_thresholds_override_the_scenario_and_are_capped() -> None:
+    from orchardnav.errors import UserError
+    from orchardnav.navigation.config import parse_methods_table
+    from orchardnav.navigation.pipeline import NavigationPipeline
+    from orchardnav.safety.integrity import IntegrityParams
+
+    ref = METHODS["proposed+slip"]
+    scen = IntegrityParams(slow_sigma3=0.15, stop_sigma3=0.25)
+    assert NavigationPipeline(ref, None, integrity=scen).integrity == scen  # None: the scenario's
+    m = apply_config(ref, {"gains": {"stop_sigma3": 0.4, "slow_sigma3": 0.3}})
+    p = NavigationPipeline(m, None, integrity=scen).integrity
+    assert (p.stop_sigma3, p.slow_sigma3, p.stop_lateral) == (0.4, 0.3, scen.stop_lateral)
+    other = NavigationPipeline(METHODS["proposed"], None, integrity=scen).integrity
+    assert other == scen
+    with pytest.raises(UserError, match=r"methods\.proposed\+slip\.gains\.stop_sigma3"):
+        parse_methods_table(
+            {"proposed+slip": {"gains": {"stop_sigma3": 0.6}}}, "x.toml", dict(METHODS)
+        )
+    with pytest.raises(UserError, match="slip_full must be > slip_on"):
+        parse_methods_table(
+            {"proposed+slip": {"gains": {"slip_on": 0.35}}}, "x.toml", dict(METHODS)
+        )

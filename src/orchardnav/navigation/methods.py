@@ -293,6 +293,10 @@ SLIP_TUNABLE = (
     Tunable("gains.slip_on", 0.05, 0.25),  # [-] slow-down onset (below slip_full 0.3)
     Tunable("gains.traction_min_factor", 0.05, 1.0),  # [-] 1: no slow-down
     Tunable("gains.max_accel", 0.1, 2.0, log=True),  # [m/s^2] speed ramp
+    # the integrity monitor's 3-sigma lateral thresholds for this method [m] (reference:
+    # the scenario's 0.15 / 0.25); capped below the 0.5 m row clearance (docs/faults.md)
+    Tunable("gains.slow_sigma3", 0.15, 0.35),
+    Tunable("gains.stop_sigma3", 0.25, 0.45),
     *IMM_NOISE,
     Tunable("estimator.slip_noise", 0.1, 10.0, log=True),  # x the slip prior's stds
     Tunable("estimator.slip_tau", 2.0, 100.0, log=True),  # [s]
