@@ -31,7 +31,7 @@ def _variants(spec: str):
         gains: dict[str, float | bool] = {}
         for pair in filter(None, kv.split(";")):
             k, _, v = pair.partition(":")
-            gains[k] = bool(int(v)) if k == "traction" else float(v)
+            gains[k] = bool(int(v)) if k in ("traction", "sigma_speed") else float(v)
         m = apply_config(base, {"gains": gains}) if gains else base
         out.append(replace(m, name=f"proposed+slip[{name}]"))
     return out

@@ -115,3 +115,15 @@ def test_method_level_integrity_thresholds_override_the_scenario_and_are_capped(
         parse_methods_table(
             {"proposed+slip": {"gains": {"slip_on": 0.35}}}, "x.toml", dict(METHODS)
         )
+
+
+def test_sigma_speed_factor_is_continuous_between_the_thresholds() -> None:
+    from orchardnav.safety import integrity as ig
+
+    p = ig.IntegrityParams(slow_sigma3=0.15, stop_sigma3=0.25, slow_speed_factor=0.5)
+    sig = np.array([0.04, 0.06, 0.07, 0.08, 0.06, 0.06])
+    status = np.array([ig.GO, ig.SLOW, ig.SLOW, ig.STOP, ig.SLOW, ig.GO])
+    reason = np.array([0, ig.REASON_SIGMA, ig.REASON_SIGMA, ig.REASON_SIGMA, ig.REASON_FIX_AGE, 0])
+    f = ig.sigma_speed_factor(status, reason, sig, p)
+    # 3 sigma 0.18 -> 1 - 0.5 * 0.3 = 0.85; 0.21 -> 0.7; STOP 0; a fix-age SLOW keeps 0.5
+    np.testing.assert_allclose(f, [1.0, 0.85, 0.7, 0.0, 0.5, 1.0], atol=1e-12)

@@ -55,6 +55,8 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
         max_accel: speed ramp (increase limit) of the speed command [m/s^2].
         slip_comp_max: cap of the slip used by the slip compensation [-].
         yaw_tau: low-pass time constant of the estimated yaw rate (apparent slip) [s].
+        sigma_speed: a SLOW on the 3-sigma alone scales the speed continuously
+            (safety.integrity.sigma_speed_factor) instead of halving it.
         stop_sigma3, slow_sigma3: the integrity monitor's 3-sigma lateral thresholds for
             this method [m] (None: the scenario's); at most ``SIGMA3_CAP`` (the row
             clearance less a margin: docs/faults.md, "Method-level integrity thresholds").
@@ -74,6 +76,7 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
     max_accel: Pos = 0.2
     slip_comp_max: Annotated[float, Field(ge=0, le=0.9)] = 0.25
     yaw_tau: Pos = 0.5
+    sigma_speed: bool = False
     stop_sigma3: Annotated[float, Field(gt=0, le=0.45)] | None = None
     slow_sigma3: Annotated[float, Field(gt=0, le=0.45)] | None = None
 

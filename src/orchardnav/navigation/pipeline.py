@@ -618,7 +618,11 @@ class NavigationPipeline:
             self.fenced = self.fenced | (est & (margin < need))
             status = np.where(self.fenced & act, ig.STOP, status)
             reason = np.where(self.fenced & run, reason | ig.REASON_GEOFENCE, reason)
-        v = np.where(run, p.speed * ig.speed_factor(status, self.integrity), 0.0)
+        if getattr(self.method.gains, "sigma_speed", False):
+            f_int = ig.sigma_speed_factor(status, reason, sig, self.integrity)
+        else:
+            f_int = ig.speed_factor(status, self.integrity)
+        v = np.where(run, p.speed * f_int, 0.0)
         if self.method.curvature_speed:
             v = np.where(
                 v > 0, curvature_speed_limit(v, c_path, c_pr.s, self.limits.max_yaw_rate), 0.0

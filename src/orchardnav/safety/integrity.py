@@ -146,6 +146,21 @@ def _compiled_step(
     return IntegrityState(status, reason, t_fix)
 
 
+def sigma_speed_factor(
+    status: NDArray[np.int64], reason: NDArray[np.int64], sigma_lat: Array, p: IntegrityParams
+) -> Array:
+    """Speed scale with a continuous slow-down on the lateral uncertainty (``proposed+slip``
+    with ``gains.sigma_speed``): where the only reason of a SLOW is the 3-sigma, the scale
+    falls linearly from 1 at 3 sigma = slow_sigma3 to slow_speed_factor at stop_sigma3
+    instead of stepping; STOP stays 0 and every other SLOW keeps slow_speed_factor."""
+    sig3 = 3.0 * np.where(np.isfinite(sigma_lat), sigma_lat, np.inf)
+    span = max(p.stop_sigma3 - p.slow_sigma3, 1e-9)
+    x = np.clip((sig3 - p.slow_sigma3) / span, 0.0, 1.0)
+    cont = 1.0 - (1.0 - p.slow_speed_factor) * x
+    only_sigma = (status == SLOW) & (reason == REASON_SIGMA)
+    return np.where(only_sigma, cont, speed_factor(status, p))
+
+
 def speed_factor(status: NDArray[np.int64], p: IntegrityParams) -> Array:
     """Speed scale per vehicle: 1 (go), slow_speed_factor (slow), 0 (stop)."""
     if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
