@@ -19,7 +19,9 @@
               with the proposed estimator and slip compensation.
 ``proposed+slip``  issue 13: one EKF with the slip (i_l, i_r, alpha) and the GNSS bias as
               Gauss-Markov states + offset-free improved Stanley (slip-angle feed-forward,
-              integral action) + slip compensation (docs/estimation.md, docs/control.md).
+              integral action) + slip compensation + traction control (speed and yaw-rate
+              limit on the slip, a speed ramp; control/traction.py) (docs/estimation.md,
+              docs/control.md).
 ``ekf-robust``  a strong estimator baseline: a single EKF with chi-square (Mahalanobis)
               rejection and fix-type-aware noise, what a robot_localization user gets,
               + improved Stanley (docs/peers.md).
@@ -315,7 +317,8 @@ def _slip_methods() -> dict[str, Method]:
             slip_compensation_common=True,
             curvature_speed=True,
             description="EKF with slip (i_l, i_r, alpha) and GNSS bias as states + offset-free"
-            " improved Stanley (slip feed-forward, integral) + slip compensation",
+            " improved Stanley (slip feed-forward, integral) + slip compensation + traction"
+            " control",
             tunable=SLIP_TUNABLE,
         ),
     }
