@@ -31,6 +31,7 @@ from orchardnav._types import Array
 from orchardnav.control.stanley import GAINS_CONFIG, ImprovedStanleyGains, NonNeg, Pos
 
 MIN_SPEED = 0.1  # [m/s] no integration below this speed
+SIGMA3_CAP = 0.45  # [m] largest method-level 3-sigma threshold (row clearance 0.5 m less 0.05)
 
 
 @pdataclass(frozen=True, config=GAINS_CONFIG)
@@ -44,6 +45,21 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
         i_max: bound of the integral term |delta_I| [rad].
         int_band: integrate only while |e_y| is below this [m].
         int_kappa: integrate only while |kappa ahead| is below this [1/m].
+        traction: traction control in the pipeline (control/traction.py; off by default,
+            ``proposed+slip`` turns it on).
+        slip_on, slip_full: estimated track slip [-] where the slow-down starts / reaches
+            ``traction_min_factor``.
+        traction_min_factor: speed and yaw-rate-limit factor at large slip [-].
+        yaw_min_factor: the yaw-rate limit is scaled by max(f, yaw_min_factor) [-] (the
+            heading loop keeps this much authority at a crawl).
+        max_accel: speed ramp (increase limit) of the speed command [m/s^2].
+        slip_comp_max: cap of the slip used by the slip compensation [-].
+        yaw_tau: low-pass time constant of the estimated yaw rate (apparent slip) [s].
+        sigma_speed: a SLOW on the 3-sigma alone scales the speed continuously
+            (safety.integrity.sigma_speed_factor) instead of halving it.
+        stop_sigma3, slow_sigma3: the integrity monitor's 3-sigma lateral thresholds for
+            this method [m] (None: the scenario's); at most ``SIGMA3_CAP`` (the row
+            clearance less a margin: docs/faults.md, "Method-level integrity thresholds").
     """
 
     slip_feedforward: bool = True
@@ -52,6 +68,21 @@ class OffsetFreeStanleyGains(ImprovedStanleyGains):
     i_max: Pos = 0.1
     int_band: Pos = 0.2
     int_kappa: Pos = 0.05
+    traction: bool = False
+    slip_on: Annotated[float, Field(ge=0, le=0.9)] = 0.15
+    slip_full: Annotated[float, Field(gt=0, le=0.95)] = 0.3
+    traction_min_factor: Annotated[float, Field(gt=0, le=1)] = 0.1
+    yaw_min_factor: Annotated[float, Field(gt=0, le=1)] = 0.5
+    max_accel: Pos = 0.2
+    slip_comp_max: Annotated[float, Field(ge=0, le=0.9)] = 0.25
+    yaw_tau: Pos = 0.5
+    sigma_speed: bool = False
+    stop_sigma3: Annotated[float, Field(gt=0, le=0.45)] | None = None
+    slow_sigma3: Annotated[float, Field(gt=0, le=0.45)] | None = None
+
+    def __post_init__(self) -> None:
+        if not self.slip_full > self.slip_on:
+            raise ValueError("slip_full must be > slip_on")
 
 
 @dataclass

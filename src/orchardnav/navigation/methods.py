@@ -19,7 +19,9 @@
               with the proposed estimator and slip compensation.
 ``proposed+slip``  issue 13: one EKF with the slip (i_l, i_r, alpha) and the GNSS bias as
               Gauss-Markov states + offset-free improved Stanley (slip-angle feed-forward,
-              integral action) + slip compensation (docs/estimation.md, docs/control.md).
+              integral action) + slip compensation + traction control (speed and yaw-rate
+              limit on the slip, a speed ramp; control/traction.py) (docs/estimation.md,
+              docs/control.md).
 ``ekf-robust``  a strong estimator baseline: a single EKF with chi-square (Mahalanobis)
               rejection and fix-type-aware noise, what a robot_localization user gets,
               + improved Stanley (docs/peers.md).
@@ -285,10 +287,18 @@ def _peers() -> dict[str, Method]:
 # slip + curvature speed limit. Gains: proposed's reference values, untuned (the lead tunes
 # it with the same budget: docs/tuning.md).
 SLIP_BIAS_EKF = SlipBiasConfig()
-SLIP_STANLEY = OffsetFreeStanleyGains(k_e=5.0, k_theta=2.5)
+SLIP_STANLEY = OffsetFreeStanleyGains(k_e=5.0, k_theta=2.5, traction=True)
 SLIP_TUNABLE = (
     *IMPROVED_GAINS,
     Tunable("gains.k_i", 0.01, 3.0, log=True),  # [rad/(m s)]
+    # traction control (control/traction.py): the slow-down's onset and depth, the ramp
+    Tunable("gains.slip_on", 0.05, 0.25),  # [-] slow-down onset (below slip_full 0.3)
+    Tunable("gains.traction_min_factor", 0.05, 1.0),  # [-] 1: no slow-down
+    Tunable("gains.max_accel", 0.1, 2.0, log=True),  # [m/s^2] speed ramp
+    # the integrity monitor's 3-sigma lateral thresholds for this method [m] (reference:
+    # the scenario's 0.15 / 0.25); capped below the 0.5 m row clearance (docs/faults.md)
+    Tunable("gains.slow_sigma3", 0.15, 0.35),
+    Tunable("gains.stop_sigma3", 0.25, 0.45),
     *IMM_NOISE,
     Tunable("estimator.slip_noise", 0.1, 10.0, log=True),  # x the slip prior's stds
     Tunable("estimator.slip_tau", 2.0, 100.0, log=True),  # [s]
@@ -307,7 +317,8 @@ def _slip_methods() -> dict[str, Method]:
             slip_compensation_common=True,
             curvature_speed=True,
             description="EKF with slip (i_l, i_r, alpha) and GNSS bias as states + offset-free"
-            " improved Stanley (slip feed-forward, integral) + slip compensation",
+            " improved Stanley (slip feed-forward, integral) + slip compensation + traction"
+            " control",
             tunable=SLIP_TUNABLE,
         ),
     }

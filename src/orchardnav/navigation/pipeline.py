@@ -47,6 +47,7 @@ from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
 from orchardnav._types import Array, BoolArray
+from orchardnav.control import traction as tc
 from orchardnav.control.registry import (
     USES_SLIP,
     ControlInput,
@@ -206,6 +207,12 @@ class NavigationPipeline:
         self.integrity = integrity or ig.IntegrityParams()
         self.params = params or PipelineParams()
         self.drive_model = drive_model or DriveModel()
+        over = {
+            k: getattr(method.gains, k, None) for k in ("stop_sigma3", "slow_sigma3")
+        }  # method-level thresholds (proposed+slip's gains), never above SIGMA3_CAP
+        over = {k: float(v) for k, v in over.items() if v is not None}
+        if over:
+            self.integrity = dataclasses.replace(self.integrity, **over)
         if not method.integrity_speed:  # the monitor still stops; it does not slow down
             self.integrity = dataclasses.replace(self.integrity, slow_speed_factor=1.0)
         self.estimator = make_estimator(method.estimator, self.vehicle)
@@ -221,6 +228,9 @@ class NavigationPipeline:
         self.integ = ig.init_integrity(n)
         self.fix_used = np.zeros(n, dtype=bool)  # a fix was accepted since the last command
         self.omega_prev = np.zeros(n)
+        self.v_prev = np.zeros(n)  # last speed command magnitude [m/s] (traction control)
+        self.th_prev = np.full(n, np.nan)  # heading estimate at the last command [rad]
+        self.w_hat = np.zeros(n)  # low-passed estimated yaw rate [rad/s]
         self.drive = np.zeros((n, 2))  # drive model's sprocket speeds [rad/s]
         self.cmd_t = np.full((n, _CMD_HISTORY), np.nan)  # newest last
         self.cmd_u = np.zeros((n, _CMD_HISTORY, 2))
@@ -611,7 +621,11 @@ class NavigationPipeline:
             self.fenced = self.fenced | (est & (margin < need))
             status = np.where(self.fenced & act, ig.STOP, status)
             reason = np.where(self.fenced & run, reason | ig.REASON_GEOFENCE, reason)
-        v = np.where(run, p.speed * ig.speed_factor(status, self.integrity), 0.0)
+        if getattr(self.method.gains, "sigma_speed", False):
+            f_int = ig.sigma_speed_factor(status, reason, sig, self.integrity)
+        else:
+            f_int = ig.speed_factor(status, self.integrity)
+        v = np.where(run, p.speed * f_int, 0.0)
         if self.method.curvature_speed:
             v = np.where(
                 v > 0, curvature_speed_limit(v, c_path, c_pr.s, self.limits.max_yaw_rate), 0.0
@@ -635,6 +649,24 @@ class NavigationPipeline:
         slip_est = self.estimator.slip(self.state, self.u) if (
             (m.slip_compensation or m.controller in USES_SLIP) and self.state is not None
         ) else None  # fmt: skip
+        traction = bool(getattr(m.gains, "traction", False))
+        f_slip: Array | float = 1.0
+        if traction:  # less speed while a track slips, a speed ramp (control/traction.py)
+            g = m.gains
+            w_raw = np.where(
+                np.isfinite(self.th_prev), wrap_angle(x[:, 2] - self.th_prev) / dt_cmd, 0.0
+            )
+            self.w_hat = np.where(
+                est, tc.yaw_rate_lowpass(self.w_hat, w_raw, dt_cmd, g.yaw_tau), 0.0
+            )
+            self.th_prev = np.where(est, x[:, 2], np.nan)
+            i_app = tc.apparent_slip(
+                self.omega_prev, self.w_hat, self.v_prev, self.vehicle.track_gauge
+            )
+            f_slip = tc.slip_factor(slip_est, g, np.where(est, i_app, 0.0))
+            v_tc = tc.ramp_speed(v * f_slip, self.v_prev, dt_cmd, m.gains.max_accel)
+            v = np.where(v > 0, v_tc, v)
+            self.v_prev = np.where(act, v, self.v_prev)
         inp = ControlInput(
             c_x, c_pr, c_path, v, sig, self.omega_prev, dt_cmd, self.vehicle, self.limits,
             self.memory, slip_est,
@@ -649,6 +681,11 @@ class NavigationPipeline:
         if slip is not None and m.slip_compensation_common:  # the mean on both tracks
             slip = slip.copy()
             slip[:, :2] = np.mean(slip[:, :2], axis=1, keepdims=True)
+        if traction:  # the same factor on the yaw-rate limit; do not feed a spin
+            w = tc.limit_yaw(
+                w, np.maximum(f_slip, m.gains.yaw_min_factor), self.limits.max_yaw_rate
+            )
+            slip = tc.cap_compensation(slip, m.gains)
         u, v, w = self._track_command(w, v, pivot_go, dirn, slip, act, t, dt_cmd)
         if est.all():  # every vehicle has an estimate: the projection as it is
             proj = pr
