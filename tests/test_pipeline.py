@@ -212,7 +212,11 @@ def test_a_mismatched_antenna_is_what_the_navigator_must_be_told():
         base, gnss=dataclasses.replace(base.gnss, lever_arm=(0.4, 0.1), heading_offset=off)
     )
     told = dataclasses.replace(world, antenna=AntennaSpec(0.4, 0.1, off))
-    m = get_methods(["proposed"])
+    # the reference definition: the magnitudes below are for its gains (k_e 5, k_theta 2.5;
+    # a tuned k_theta/k_e near 1 lets the heading offset cancel part of the lever arm)
+    from orchardnav.navigation.methods import REFERENCE
+
+    m = [REFERENCE["proposed"]]
     rmse = {}
     for name, sc in (("centred", base), ("told", told), ("not told", world)):
         tr = run_closed_loop(sc, m, [100000, 100001]).runs["proposed"].trials
