@@ -79,7 +79,7 @@ def test_traction_control_lowers_the_peak_slip_in_the_closed_loop() -> None:
     from orchardnav.sim.loop import run_closed_loop
     from orchardnav.sim.scenario import load_scenario
 
-    base = METHODS["proposed+slip"]
+    base = REFERENCE["proposed+slip"]  # the measured values are for its reference gains
     on = replace(base, name="on")
     off = replace(apply_config(base, {"gains": {"traction": False}}), name="off")
     res = run_closed_loop(load_scenario("vineyard"), [on, off], [100000], record={0})
@@ -99,7 +99,7 @@ def test_method_level_integrity_thresholds_override_the_scenario_and_are_capped(
     from orchardnav.navigation.pipeline import NavigationPipeline
     from orchardnav.safety.integrity import IntegrityParams
 
-    ref = METHODS["proposed+slip"]
+    ref = REFERENCE["proposed+slip"]  # no method-level thresholds: the scenario's
     scen = IntegrityParams(slow_sigma3=0.15, stop_sigma3=0.25)
     assert NavigationPipeline(ref, None, integrity=scen).integrity == scen  # None: the scenario's
     m = apply_config(ref, {"gains": {"stop_sigma3": 0.4, "slow_sigma3": 0.3}})
