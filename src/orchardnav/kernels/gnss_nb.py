@@ -10,17 +10,9 @@ import math
 import numpy as np
 from numba import njit
 
+from orchardnav.kernels.imm_nb import wrap
+
 NONE, DGPS, RTK_FLOAT, RTK_FIXED = 0, 2, 3, 4
-
-
-@njit(cache=True, error_model="numpy")
-def _wrap(a):
-    """(-pi, pi], as ``geometry.angles.wrap_angle`` (same operations)."""
-    two_pi = 2.0 * math.pi
-    w = a - two_pi * math.floor((a + math.pi) / two_pi)
-    if w <= -math.pi:
-        w += two_pi
-    return w
 
 
 @njit(cache=True, error_model="numpy")
@@ -102,7 +94,7 @@ def gnss_epoch(
             z[b, 1] = ay + by + sig * normals[b, 5] + jy
             h_acc[b] = nominal[f] * math.exp(spread * normals[b, 7])
         if has_head:
-            z[b, 2] = _wrap(th - heading_offset + hs * normals[b, 6])
+            z[b, 2] = wrap(th - heading_offset + hs * normals[b, 6])
             head_acc[b] = hs * math.exp(spread * normals[b, 8])
         else:
             z[b, 2], head_acc[b] = np.nan, np.nan

@@ -12,6 +12,8 @@ import math
 import numpy as np
 from numba import njit
 
+from orchardnav.kernels.imm_nb import wrap
+
 G = 9.81
 MAX_SLIP = 0.95
 MIN_SLIP = -0.5
@@ -129,16 +131,6 @@ def slip_from_physics(
 
 
 @njit(cache=True, error_model="numpy")
-def _wrap(a):
-    """(-pi, pi], as ``geometry.angles.wrap_angle`` (same operations)."""
-    two_pi = 2.0 * math.pi
-    w = a - two_pi * math.floor((a + math.pi) / two_pi)
-    if w <= -math.pi:
-        w += two_pi
-    return w
-
-
-@njit(cache=True, error_model="numpy")
 def advance(
     pose, omega, phi, ou, soil, target, normals, ou_a, ou_c, patch_box, downhill, sin_slope,
     cos_slope, dt, decay, lag, a_max, w_max, r, gauge, mass, contact_length, track_width,
@@ -220,7 +212,7 @@ def advance(
             sy += v * (s + c * ta)
         pose_o[b, 0] = x + dt * sx
         pose_o[b, 1] = y + dt * sy
-        pose_o[b, 2] = _wrap(th + cum)
+        pose_o[b, 2] = wrap(th + cum)
         p0, p1 = 0.0, 0.0
         for j in range(n_sub):
             p0 += seq[j, 0]
