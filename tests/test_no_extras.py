@@ -87,11 +87,11 @@ def test_simulation_and_field_commands_work_without_extras(work):
         _ok(_cli(*cmd, cwd=work))
 
 
-def test_benchmark_paper_small_without_extras(work):
-    r = _cli("benchmark", "paper", "--trials-scale", "0.001", "--methods", "proposed",
+def test_benchmark_small_without_extras(work):
+    r = _cli("benchmark", "ablation", "--scenario", "short.toml", "--trials-scale", "0.1",
              "--jobs", "1", "--no-report", "--out", "bench", cwd=work)  # fmt: skip
     _ok(r)
-    assert "Proposed method against the paper" in r.stdout
+    assert "ablation" in r.stdout.lower()
     assert (work / "bench" / "benchmark.json").is_file()
 
 

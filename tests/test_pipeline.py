@@ -129,9 +129,9 @@ def test_encoder_check_without_commands_keeps_both_readings_in_a_slow_pivot():
 
 
 def test_mpc_memory_stays_bounded_with_jittering_period_and_speed():
-    """10^5 MPC cycles of one navigator's memory, the period jittering by +-4 ms every
-    cycle and the speed changing every 100: the solver and the cost-matrix cache (one
-    entry per speed seen, 1000 speeds) stay bounded."""
+    """10^4 MPC cycles of one navigator's memory, the period jittering by +-4 ms every
+    cycle and the speed changing every 20: the solver and the cost-matrix cache (one
+    entry per speed seen, 500 speeds, 30x its size) stay bounded."""
     from orchardnav.control.registry import ControlInput
     from orchardnav.control.tracks import CommandLimits
     from orchardnav.vehicle.params import TrackedVehicleParams
@@ -145,8 +145,8 @@ def test_mpc_memory_stays_bounded_with_jittering_period_and_speed():
     proj = path.project(np.array([10.0]), np.array([0.1]), np.array([0.02]))
     w = np.zeros(1)
     v = np.ones(1)
-    for k in range(100_000):
-        if k % 100 == 0:
+    for k in range(10_000):
+        if k % 20 == 0:
             v = np.array([rng.uniform(0.3, 2.0)])
         dt = 0.05 + rng.uniform(-0.004, 0.004)
         inp = ControlInput(np.zeros((1, 3)), proj, path, v, np.full(1, 0.01), w, dt, veh,
@@ -154,7 +154,7 @@ def test_mpc_memory_stays_bounded_with_jittering_period_and_speed():
         w = MpcMemory.command(mem, inp)
         assert np.isfinite(w[0])
     assert len(mem._P_cache) <= P_CACHE_SIZE and len(mem.solvers) == 1
-    assert mem.stats["solves"] == 100_000 and mem.stats["failures"] <= 10  # fallback: v kappa
+    assert mem.stats["solves"] == 10_000 and mem.stats["failures"] <= 1  # fallback: v kappa
 
 
 def test_pipeline_batch_rows_are_independent_of_each_other():

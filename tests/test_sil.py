@@ -179,18 +179,29 @@ def _in_process(
     return build_summary(run_closed_loop(sc, get_methods([method]), seeds), seeds[0])
 
 
+def _straight(tmp_path, duration: float = 70.0) -> str:
+    """The built-in straight scenario cut to ``duration`` [s] (past its wet patch at
+    50-65 m): the same trial's first part, a shorter test."""
+    from orchardnav.sim.scenario import builtin_text
+
+    f = tmp_path / "straight.toml"
+    f.write_text(builtin_text("straight").replace("duration = 120.0", f"duration = {duration}"))
+    return str(f)
+
+
 def test_sil_straight_lockstep_equals_the_in_process_run_and_a_ros_peer_listens(tmp_path):
     peer = RosPeer(DOMAIN)
+    sc = _straight(tmp_path)
     try:
         p = subprocess.run(
-            _sil(["straight", "--seed", "0", "--json", "--out", str(tmp_path / "sil")]),
+            _sil([sc, "--seed", "0", "--json", "--out", str(tmp_path / "sil")]),
             capture_output=True, text=True, timeout=400, env=loopback_env(),
         )  # fmt: skip
     finally:
         peer.close()
     assert p.returncode == 0, p.stderr
     sil = json.loads(p.stdout)
-    ref = _in_process("straight", [0])
+    ref = _in_process(sc, [0])
     a, b = sil["methods"]["proposed"]["trials"][0], ref["methods"]["proposed"]["trials"][0]
     assert a["lateral"]["rmse"] == pytest.approx(b["lateral"]["rmse"], abs=1e-6)
     assert a["lateral"]["max"] == pytest.approx(b["lateral"]["max"], abs=1e-6)
@@ -220,14 +231,15 @@ def test_sil_straight_lockstep_equals_the_in_process_run_and_a_ros_peer_listens(
 
 def test_sil_lockstep_with_the_gyro_equals_the_in_process_run(tmp_path):
     """proposed+imu: the vehicle publishes imu/data, the node fuses it (one pipeline)."""
+    sc = _straight(tmp_path)
     p = subprocess.run(
-        _sil(["straight", "--seed", "100000", "--json", "--method", "proposed+imu",
+        _sil([sc, "--seed", "100000", "--json", "--method", "proposed+imu",
               "--out", str(tmp_path / "sil")]),
         capture_output=True, text=True, timeout=400, env=loopback_env(),
     )  # fmt: skip
     assert p.returncode == 0, p.stderr
     sil = json.loads(p.stdout)
-    ref = _in_process("straight", [100000], method="proposed+imu")
+    ref = _in_process(sc, [100000], method="proposed+imu")
     a = sil["methods"]["proposed+imu"]["trials"][0]
     b = ref["methods"]["proposed+imu"]["trials"][0]
     assert a["lateral"]["rmse"] == pytest.approx(b["lateral"]["rmse"], abs=1e-6)

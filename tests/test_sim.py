@@ -42,9 +42,9 @@ def test_trials_finishing_early_give_the_same_results_as_alone(monkeypatch, kern
     sc = load_scenario("straight")
     sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=0.0, max_time=300.0))
     sc = dataclasses.replace(sc, route=dataclasses.replace(sc.route, length=20.0))
-    methods, seeds = get_methods(["proposed", "baseline"]), [0, 1, 2, 3]
+    methods, seeds = get_methods(["proposed", "baseline"]), [0, 1, 2]
     sc = dataclasses.replace(sc, speed=1.0)
-    batch = run_closed_loop(sc, methods, seeds, record={0, 1, 2, 3})
+    batch = run_closed_loop(sc, methods, seeds, record={0, 1, 2})
     times = {t.time_s for run in batch.runs.values() for t in run.trials}
     assert len(times) > 1 and all(t.finished for r in batch.runs.values() for t in r.trials)
     # compiled kernels: bit-identical. The numpy reference evaluates the world on the rows

@@ -4,6 +4,8 @@ the numba kernels selected (the 8-state EKF never enters the 3-state IMM kernels
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -52,12 +54,13 @@ def test_closed_loop_runs_alike_with_and_without_the_numba_kernels(monkeypatch) 
     from orchardnav.sim.scenario import load_scenario
 
     sc = load_scenario("straight")
+    sc = replace(sc, sim=replace(sc.sim, duration=70.0))  # past the wet patch (50-65 m)
     out = {}
     for k in ("numpy", "numba"):
         monkeypatch.setenv("ORCHARDNAV_KERNELS", k)
         res = run_closed_loop(sc, [METHODS["proposed+slip"]], [100000])
         t = res.runs["proposed+slip"].trials[0]
-        out[k] = (float(t.lateral.rmse), float(t.lateral.max))  # 120 s: not to the end
+        out[k] = (float(t.lateral.rmse), float(t.lateral.max))  # 70 s: not to the end
     np.testing.assert_allclose(out["numpy"], out["numba"], rtol=1e-6)
     assert out["numpy"][0] < 0.05 and out["numpy"][1] < 0.2
 

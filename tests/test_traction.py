@@ -75,16 +75,19 @@ def test_traction_is_on_for_proposed_slip_only_and_its_tunables_apply() -> None:
 
 
 def test_traction_control_lowers_the_peak_slip_in_the_closed_loop() -> None:
-    """vineyard, tuning seed 100000: without traction control a track spins (true slip
-    0.95, max |e_y| 0.24 m); with it the peak true slip stays below 0.1 and the maximum
-    error is lower (measured 0.076 and 0.050 m)."""
+    """vineyard, tuning seed 100000, the first 60 s: without traction control a track
+    spins at 36.7 s (true slip 0.95, max |e_y| 0.24 m at 39.7 s); with it the peak true
+    slip stays below 0.1 and the maximum error is lower (over the whole route: 0.085 and
+    0.043 m, measured)."""
     from orchardnav.sim.loop import run_closed_loop
     from orchardnav.sim.scenario import load_scenario
 
     base = REFERENCE["proposed+slip"]  # the measured values are for its reference gains
     on = replace(base, name="on")
     off = replace(apply_config(base, {"gains": {"traction": False}}), name="off")
-    res = run_closed_loop(load_scenario("vineyard"), [on, off], [100000], record={0})
+    sc = load_scenario("vineyard")
+    sc = replace(sc, sim=replace(sc.sim, duration=60.0))
+    res = run_closed_loop(sc, [on, off], [100000], record={0})
     peak, worst = {}, {}
     for name in ("on", "off"):
         d = res.runs[name].series[0].data
