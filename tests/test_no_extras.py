@@ -91,7 +91,7 @@ def test_benchmark_small_without_extras(work):
     r = _cli("benchmark", "ablation", "--scenario", "short.toml", "--trials-scale", "0.1",
              "--jobs", "1", "--no-report", "--out", "bench", cwd=work)  # fmt: skip
     _ok(r)
-    assert "ablation" in r.stdout.lower()
+    assert "Ablation (no-X" in r.stdout and "no-imm" in r.stdout and "no-slipcomp" in r.stdout
     assert (work / "bench" / "benchmark.json").is_file()
 
 

@@ -184,8 +184,10 @@ def _straight(tmp_path, duration: float = 70.0) -> str:
     50-65 m): the same trial's first part, a shorter test."""
     from orchardnav.sim.scenario import builtin_text
 
+    text = builtin_text("straight")
+    assert "duration = 120.0" in text
     f = tmp_path / "straight.toml"
-    f.write_text(builtin_text("straight").replace("duration = 120.0", f"duration = {duration}"))
+    f.write_text(text.replace("duration = 120.0", f"duration = {duration}"))
     return str(f)
 
 
