@@ -399,3 +399,64 @@ def test_scenario_rows_file_runs_in_the_simulator(
     (tmp_path / "bad.toml").write_text('[route]\nkind = "rows_file"\n')
     with pytest.raises(UserError):
         load_scenario(str(tmp_path / "bad.toml"))
+
+
+def test_a_new_path_with_stops_starts_on_its_first_leg() -> None:
+    """``Navigator.set_path`` after a route with a pivot, to a second such route that
+    starts where the vehicle stands: the second is driven from its first leg (its own
+    pivot, to its end), not from the leg the first route ended on."""
+    rows = [
+        Row("1", np.array([[0.0, 0.0], [12.0, 0.0]])),
+        Row("2", np.array([[0.0, 3.5], [12.0, 3.6]])),
+    ]
+    first = block_route(rows, turn="pivot", r_min=2.5, lead_in=1.0, lead_out=2.0).path
+    nav = Navigator(first, METHODS["proposed"])
+    x0, y0, h0, _ = (float(v) for v in first.sample(0.0))
+    sim = Kinematic(nav, (x0, y0, h0))
+    t1 = sim.run(120.0)
+    assert t1 < 119.0, "did not reach the end of the first route"
+    # the same block turned and moved so that its path starts at the vehicle's pose
+    xe, ye, he = sim.pose
+    a = he - h0
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+
+    def moved(p: np.ndarray) -> np.ndarray:
+        return (p - [x0, y0]) @ rot.T + [xe, ye]
+
+    second = block_route(
+        [Row(r.id + "b", moved(r.xy)) for r in rows], turn="pivot", r_min=2.5,
+        lead_in=1.0, lead_out=2.0,
+    ).path  # fmt: skip
+    assert second.stops.s.size > 0
+    n1 = len(sim.log)
+    nav.set_path(second)
+    t2 = sim.run(t1 + 120.0, t0=t1 + 0.05)
+    assert t2 < t1 + 119.0, "did not reach the end of the second route"
+    log = sim.log[n1:]
+    assert np.max(np.abs(_true_errors(second, log))) < 0.25
+    v, w = np.array(log)[:, 4], np.array(log)[:, 5]
+    assert np.sum((v == 0) & (np.abs(w) > 0.1)) > 20  # its pivot: turned in place
+    assert abs(wrap_angle(sim.pose[2] - second.heading[-1])) < 0.1
+
+
+def test_set_path_swaps_a_geofence_from_the_path_and_keeps_one_given() -> None:
+    from dataclasses import replace
+
+    from orchardnav.navigation.pipeline import NavigationPipeline
+    from orchardnav.paths.routes import straight_route
+
+    def square(c: float, h: float) -> np.ndarray:
+        return np.array([[c - h, -h], [c + h, -h], [c + h, h], [c - h, h]])
+
+    a = replace(straight_route(10.0), geofence=square(5.0, 20.0))
+    b = replace(straight_route(10.0), geofence=square(5.0, 30.0))
+    p = NavigationPipeline(METHODS["proposed"], a, 1)
+    np.testing.assert_array_equal(p.boundary, check_polygon(a.geofence, "geofence"))
+    p.set_path(b)
+    np.testing.assert_array_equal(p.boundary, check_polygon(b.geofence, "geofence"))
+    p.set_path(straight_route(10.0))  # no geofence
+    assert p.boundary is None
+    given = square(0.0, 50.0)
+    q = NavigationPipeline(METHODS["proposed"], a, 1, boundary=given)
+    q.set_path(b)
+    np.testing.assert_array_equal(q.boundary, check_polygon(given, "geofence"))

@@ -247,6 +247,7 @@ class NavigationPipeline:
         self.counters = {k: np.zeros(n, dtype=np.int64) for k in COUNTER_NAMES}
         self.default_heading = np.zeros(n)  # [rad] start heading without receiver or path
         self.resume = bool(resume)
+        self._fence_from_path = boundary is None  # the path's geofence (set_path swaps it)
         if boundary is None and path is not None:
             boundary = path.geofence
         self.boundary = None if boundary is None else check_polygon(boundary, "geofence")
@@ -574,9 +575,19 @@ class NavigationPipeline:
 
     def set_path(self, path: Path | None) -> None:
         """Follow a new path (e.g. a ``plan`` message) from the next command on: the
-        projection restarts with a global search; the estimate is kept."""
+        projection restarts with a global search, on the path's first leg (not turning),
+        with no progress yet; a geofence taken from the old path is the new path's. The
+        estimate, the integrity state and a latched geofence stop are kept."""
+        if self._fence_from_path:
+            fence = None if path is None else path.geofence
+            self.boundary = None if fence is None else check_polygon(fence, "geofence")
         self.path = path
-        self.s_hint = np.full(self.n, np.nan)
+        n = self.n
+        self.s_hint = np.full(n, np.nan)
+        self.s_last = np.full(n, np.nan)
+        self.leg = np.zeros(n, dtype=np.intp)
+        self.pivoting = np.zeros(n, dtype=bool)
+        self._ctrl = None
         self._compiled_command = None
 
     def _to_reference_point(self, batch: GnssBatch) -> GnssBatch:
