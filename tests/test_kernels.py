@@ -195,6 +195,42 @@ def test_path_kernels_equal_the_numpy_reference(monkeypatch, route):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("shape", ["rows", "along-y", "circle", "reverse"])
+def test_global_sweep_finds_the_kd_trees_nearest_sample(shape):
+    """``path_nb.nearest_sweep`` (the compiled global search) returns the KD tree's sample
+    and distance, exactly, near the path, far from it and outside its extent; where two
+    samples are equally near (the reverse route's samples lie on each other) it says so
+    (the callers then take the KD tree's choice)."""
+    pytest.importorskip("numba")
+    from orchardnav.kernels import path_nb
+    from orchardnav.kernels.paths import sweep
+    from orchardnav.paths.path import Path
+    from orchardnav.paths.routes import circle_route
+
+    if shape == "rows":
+        path = row_route()
+    elif shape == "circle":
+        path = circle_route(8.0)
+    elif shape == "reverse":
+        path = _reverse_route()
+    else:  # a row along y: sorted by y
+        y = np.arange(0.0, 60.0 + 1e-9, 0.05)
+        path = Path.from_waypoints(np.column_stack([np.full(2, 3.0), y[[0, -1]]]), ds=0.05)
+    rng = np.random.default_rng(3)
+    s = rng.uniform(0.0, path.length, 3000)
+    x, y, _, _ = path.sample(s)
+    scale = np.repeat([0.01, 0.5, 3.0, 40.0], 750)  # on the path ... far outside it
+    qx, qy = x + rng.normal(0, 1, 3000) * scale, y + rng.normal(0, 1, 3000) * scale
+    gd, gi = path._tree.query(np.column_stack([qx, qy]))
+    ties = 0
+    for k in range(qx.size):
+        i, d, tie = path_nb.nearest_sweep(*sweep(path), float(qx[k]), float(qy[k]))
+        assert d == gd[k] and (i == gi[k] or tie), k
+        ties += tie
+    assert (ties > 1000) if shape == "reverse" else (ties < 5)
+    assert path_nb.nearest_sweep(*sweep(path), np.nan, 0.0)[0] == -1
+
+
 def _reverse_route():
     """A row driven forwards, then back in reverse (a path with a cusp)."""
     from orchardnav.paths.path import Path
@@ -540,9 +576,13 @@ def test_pipeline_events_and_command_kernels_equal_the_numpy_reference(monkeypat
     the reference's commands, projections, estimates, state and counters."""
     ref, c_ref, calls_ref = _pipeline_events(monkeypatch, "numpy", method)
     fast, c_fast, calls = _pipeline_events(monkeypatch, "numba", method)
-    assert calls_ref["compiled"] == 0 and calls_ref["searched"] > 10
+    # the reference's global searches are the KD tree's (287 queries with proposed); the
+    # kernels' the sweep (the same samples: test_global_sweep_finds_the_kd_trees_nearest_
+    # sample), the KD tree only for a start without a hint (its heading from the path: 4)
+    assert calls_ref["compiled"] == 0 and calls_ref["searched"] > 100
+    assert calls["searched"] < 10
     if method != "baseline-centre":  # every command compiled, global searches included
-        assert calls["compiled"] == 400 and calls["searched"] == calls_ref["searched"]
+        assert calls["compiled"] == 400
     else:  # plain Stanley: the general path
         assert calls["compiled"] == 0
     assert c_ref.keys() == c_fast.keys()
@@ -559,3 +599,54 @@ def test_pipeline_events_and_command_kernels_equal_the_numpy_reference(monkeypat
                 np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9, err_msg=f"{k}, {i}")
             else:
                 np.testing.assert_array_equal(a, b, err_msg=f"{k}, {i}")
+
+
+@pytest.mark.parametrize("method", ["proposed", "baseline"])
+def test_compiled_command_takes_the_kd_trees_choice_between_equally_near_samples(
+    monkeypatch, method
+):
+    """A closed loop starts and ends on one point: a vehicle outside that corner is
+    equally near to the first and the last sample. After ``set_path`` (no hint: the global
+    search) the compiled command asks the KD tree there (a second kernel call), so it
+    projects where the reference does (s = 0 or s = the loop's length: 65 m apart)."""
+    pytest.importorskip("numba")
+    from orchardnav.kernels import command as kc
+    from orchardnav.navigation.pipeline import NavigationPipeline
+    from orchardnav.paths.path import Path
+
+    corners = [[0.0, 0.0], [20.0, 0.0], [20.0, 10.0], [0.0, 10.0], [0.0, 0.0]]
+    loop = Path.from_waypoints(np.array(corners), ds=0.05)
+    xy = np.array([[-0.3, -0.2], [-0.6, -0.6], [-0.1, -0.4], [5.0, 0.3], [0.2, 0.2]])
+    n = len(xy)
+    head = np.array([0.0, 0.3, -1.2, 0.1, 2.0])
+    searched = {"n": 0}
+    orig = kc.CompiledCommand._search
+
+    def counted(self, fo, bo):
+        searched["n"] += 1
+        return orig(self, fo, bo)
+
+    monkeypatch.setattr(kc.CompiledCommand, "_search", counted)
+    out = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        pipe = NavigationPipeline(get_methods([method])[0], loop, n)
+        rows = []
+        for k in range(6):
+            t = 0.05 * k
+            pipe.encoders(t, np.full((n, 2), 1.0))
+            if k % 2 == 0:
+                z = np.column_stack([xy, head])
+                pipe.gnss(t, GnssBatch(z, np.full(n, 4), np.full(n, 0.01), np.full(n, 0.004),
+                                       np.ones(n, bool)))  # fmt: skip
+            if k == 3:
+                pipe.set_path(loop)
+            c = pipe.command(t)
+            rows.append((c.u, c.proj.s, c.proj.index, c.proj.e_y, pipe.s_hint.copy()))
+        out[kind] = rows
+    assert searched["n"] == 1  # the tie after set_path went to the KD tree
+    for a_row, b_row in zip(out["numpy"], out["numba"], strict=True):
+        for a, b in zip(a_row, b_row, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+    at_corner = np.array([r[2][:2] for r in out["numpy"][3:]])  # outside the corner
+    assert np.all((at_corner == 0) | (at_corner == len(loop) - 1))  # one of the two ends

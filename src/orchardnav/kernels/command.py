@@ -1,11 +1,12 @@
 """The compiled twin of ``NavigationPipeline.command`` for its common case: the improved
 Stanley or the front-axle Stanley controller on a path without stops or geofence, no
 traction control, an estimator with compiled kernels (``PoseEstimator``). Everything
-after the prediction to t is one kernel call (``pipeline_nb.command_compiled``); another
-one follows the KD-tree query of the vehicles that need a projection's global search (no
-hint, or farther than the fallback distance from their window: the call returns before
-changing anything). The numpy code of ``NavigationPipeline.command`` stays the reference
-and runs for every other case; tests/test_kernels.py compares both to 1e-9.
+after the prediction to t is one kernel call (``pipeline_nb.command_compiled``), the
+projections' global search included (an exact sweep over the sorted samples in place of
+the KD tree: ``path_nb.nearest_sweep``; where two samples are equally near, the KD tree
+decides, in a second call). The numpy code of ``NavigationPipeline.command``
+stays the reference and runs for every other case; tests/test_kernels.py compares both
+to 1e-9.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ class CompiledCommand:
 
     def __init__(self, pipe: NavigationPipeline) -> None:
         from orchardnav.kernels import pipeline_nb
-        from orchardnav.kernels.paths import _padded
+        from orchardnav.kernels.paths import _padded, sweep
 
         self._nb = pipeline_nb
         path = pipe.path
@@ -103,23 +104,24 @@ class CompiledCommand:
         self.ip = np.array([int(ints[k]) for k in pipeline_nb.I_PARAMS], dtype=np.int64)
         b = pipe.estimator._compiled._bank
         self.bank = (b[0], b[1], b[2], b[3])
-        self._empty = np.full(pipe.n, -1, dtype=np.intp)
+        self.sweep = sweep(path)
+        self._empty = np.full(pipe.n, -2, dtype=np.intp)
 
     def _search(self, fo: np.ndarray, bo: np.ndarray) -> np.ndarray:
-        """``Path.project``'s global fallback for the queries a kernel call returned: the
-        nearest sample where the hint is not finite or it is less than half as far as
-        the window's nearest (else -1: the window's)."""
+        """The KD tree's sample for the queries a kernel call returned (a tie in the
+        sweep: equally near samples, the tree's choice is the reference's); -2 for the
+        other vehicles (the kernel's own search)."""
         need = np.flatnonzero(bo[0])
         gd, gi = self.path._tree.query(np.column_stack([fo[4][need], fo[5][need]]))
         use = ~np.isfinite(fo[3][need]) | (gd < 0.5 * fo[7][need])
-        g_idx = np.full(bo.shape[1], -1, dtype=np.intp)
-        g_idx[need[use]] = np.asarray(gi, dtype=np.intp)[use]
+        g_idx = np.full(bo.shape[1], -2, dtype=np.intp)
+        g_idx[need] = np.where(use, np.asarray(gi, dtype=np.intp), -1)
         return g_idx
 
     def _no_idx(self, n: int) -> np.ndarray:
         """An (n,) index array for the first call (not read)."""
         if self._empty.size != n:
-            self._empty = np.full(n, -1, dtype=np.intp)
+            self._empty = np.full(n, -2, dtype=np.intp)
         return self._empty
 
     def __call__(self, pipe: NavigationPipeline, t: np.ndarray, act: np.ndarray) -> dict:
@@ -137,13 +139,13 @@ class CompiledCommand:
             pipe.cmd_u, self.fp, self.ip,
         )  # fmt: skip
         g_idx = gf_idx = self._no_idx(t.size)
-        code, fo, io, bo, u = self._nb.command_compiled(*args, 0, g_idx, gf_idx)
-        if code == 1:  # the global search of the estimate's projection
+        code, fo, io, bo, u = self._nb.command_compiled(*args, *self.sweep, 0, g_idx, gf_idx)
+        if code == 1:  # a tie in the global search of the estimate's projection
             g_idx = self._search(fo, bo)
-            code, fo, io, bo, u = self._nb.command_compiled(*args, 1, g_idx, gf_idx)
-        if code == 2:  # the global search of the front point's projection
+            code, fo, io, bo, u = self._nb.command_compiled(*args, *self.sweep, 1, g_idx, gf_idx)
+        if code == 2:  # a tie in the global search of the front point's projection
             gf_idx = self._search(fo, bo)
-            code, fo, io, bo, u = self._nb.command_compiled(*args, 2, g_idx, gf_idx)
+            code, fo, io, bo, u = self._nb.command_compiled(*args, *self.sweep, 2, g_idx, gf_idx)
         pipe.s_hint, pipe.s_last, pipe.omega_prev, pipe.t_cmd = fo[11], fo[12], fo[13], fo[14]
         pipe.integ = IntegrityState(io[3], io[4], fo[15])
         pipe.fix_used = bo[2]

@@ -46,6 +46,78 @@ def window_one(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, khi, 
 
 
 @njit(cache=True, error_model="numpy")
+def nearest_sweep(axis, key, xs, ys, order, qx, qy):
+    """The path sample nearest to (qx, qy) over all samples, exactly (the KD-tree query of
+    ``Path.project``'s global search): a sweep outwards from the query along the samples
+    sorted by one coordinate (``axis`` 0: x, 1: y; ``key``: that coordinate, sorted;
+    ``xs``, ``ys``: the samples in that order; ``order``: their indices), nearest key
+    first, until the key
+    distance alone exceeds the best. Distances as ``cKDTree`` (sum of the squared
+    differences, x first, then the square root). Returns (index, distance, tie): ``tie``
+    when another sample is exactly as near (a path over itself: a cusp, a closed loop),
+    where the KD tree's choice is its own (the caller asks it); (-1, inf, False) for a
+    non-finite query."""
+    if not (math.isfinite(qx) and math.isfinite(qy)):
+        return -1, math.inf, False
+    m = key.size
+    q = qx if axis == 0 else qy
+    lo, hi = 0, m
+    while lo < hi:  # the first sorted position with key >= q
+        mid = (lo + hi) // 2
+        if key[mid] < q:
+            lo = mid + 1
+        else:
+            hi = mid
+    i, j = lo - 1, lo
+    best, bi, tie = math.inf, -1, False
+    while i >= 0 or j < m:
+        di = q - key[i] if i >= 0 else math.inf
+        dj = key[j] - q if j < m else math.inf
+        if di <= dj:
+            dk, k = di, i
+            i -= 1
+        else:
+            dk, k = dj, j
+            j += 1
+        if dk * dk > best:  # every sample left is at least this far along the key
+            break
+        dx = xs[k] - qx
+        dy = ys[k] - qy
+        d2 = dx * dx + dy * dy
+        if d2 < best:
+            best, bi, tie = d2, order[k], False
+        elif d2 == best:
+            tie = True
+    return bi, math.sqrt(best), tie
+
+
+@njit(cache=True, error_model="numpy")
+def global_fallback(X, Y, axis, key, xs, ys, order, idx, qx, qy, sg, fallback_distance, klo,
+                    khi, bounded):  # fmt: skip
+    """``Path.project``'s global fallback after the window search, in place on ``idx``:
+    where ``sg`` is not finite, the nearest sample; where the window's nearest sample is
+    farther than ``fallback_distance``, the nearest sample if it is less than half as far
+    (and, ``bounded``, inside the query's leg). Returns the queries whose nearest sample
+    is a tie (``nearest_sweep``; ``idx`` unchanged there: the caller asks the KD tree)."""
+    ties = np.zeros(qx.size, dtype=np.bool_)
+    for k in range(qx.size):
+        finite = math.isfinite(sg[k])
+        wd = math.hypot(X[idx[k]] - qx[k], Y[idx[k]] - qy[k])
+        if finite and not wd > fallback_distance:
+            continue
+        g, gd, tie = nearest_sweep(axis, key, xs, ys, order, qx[k], qy[k])
+        use = g >= 0 and (not finite or gd < 0.5 * wd)
+        if use and tie:
+            ties[k] = True
+            continue
+        if bounded:
+            use = use and g >= klo[k] and g <= khi[k]
+        if use:
+            idx[k] = g
+    return ties
+
+
+@njit(cache=True, error_model="numpy")
 def window_nearest(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, khi, bounded):
     """Nearest sample (float32 distances) in the window of ``w`` samples starting
     ``window_back`` [m] before ``sg`` (0 where ``sg`` is not finite) in the end-padded
@@ -59,20 +131,6 @@ def window_nearest(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, k
             xs32, ys32, x0, y0, qx[k], qy[k], sg[k], window_back, ds, w, m, lo_k, hi_k, bounded
         )
     return idx
-
-
-@njit(cache=True, error_model="numpy")
-def far_from_window(X, Y, idx, qx, qy, sg, fallback_distance):
-    """Distance [m] from each query to its window's nearest sample, and how many queries
-    need the global search (no finite ``sg``, or farther than ``fallback_distance``)."""
-    n = qx.size
-    wd = np.empty(n)
-    count = 0
-    for k in range(n):
-        wd[k] = math.hypot(X[idx[k]] - qx[k], Y[idx[k]] - qy[k])
-        if not math.isfinite(sg[k]) or wd[k] > fallback_distance:
-            count += 1
-    return wd, count
 
 
 @njit(cache=True, error_model="numpy")

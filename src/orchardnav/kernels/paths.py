@@ -56,17 +56,17 @@ def project(
         idx = path_nb.window_nearest(
             xs32, ys32, x0, y0, qx, qy, sg, float(window_back), ds, w, m, klo, khi, bounded
         )
-        wd, n_far = path_nb.far_from_window(path.x, path.y, idx, qx, qy, sg, fallback_distance)
-        if n_far:
-            finite = np.isfinite(sg)
-            check = ~finite | (wd > fallback_distance)
-            gd, gi = path._tree.query(np.column_stack([qx[check], qy[check]]))
-            use = ~finite[check] | (gd < 0.5 * wd[check])
+        ties = path_nb.global_fallback(
+            path.x, path.y, *sweep(path), idx, qx, qy, sg, float(fallback_distance), klo, khi,
+            bounded,
+        )  # fmt: skip
+        if ties.any():  # the KD tree's choice among equally near samples
+            check = np.flatnonzero(ties)
+            gi = np.asarray(path._tree.query(np.column_stack([qx[check], qy[check]]))[1])
             if bounded:
-                gi_a = np.asarray(gi, dtype=np.intp)
-                use &= (gi_a >= klo[check]) & (gi_a <= khi[check])
-            sel = np.flatnonzero(check)[use]
-            idx[sel] = np.asarray(gi, dtype=np.intp)[use]
+                inside = (gi >= klo[check]) & (gi <= khi[check])
+                check, gi = check[inside], gi[inside]
+            idx[check] = gi
     cx, cy = path._tangent
     out, index = path_nb.refine(
         path.x, path.y, path.heading, path.curvature, path.s, path.direction, cx, cy,
@@ -77,6 +77,19 @@ def project(
         s=r[0], e_y=r[1], e_theta=r[2], curvature=r[3], x_p=r[4], y_p=r[5], heading_p=r[6],
         index=index.reshape(shape), distance=r[7],
     )  # fmt: skip
+
+
+def sweep(path: Path) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The samples sorted along the coordinate with the larger extent, for
+    ``path_nb.nearest_sweep``: (axis, key, x, y, sample indices), cached on the path."""
+    c = path.__dict__.get("_kernel_sweep")
+    if c is None:
+        axis = 0 if np.ptp(path.x) >= np.ptp(path.y) else 1
+        order = np.argsort(path.x if axis == 0 else path.y, kind="stable").astype(np.intp)
+        xs, ys = np.ascontiguousarray(path.x[order]), np.ascontiguousarray(path.y[order])
+        c = (axis, xs if axis == 0 else ys, xs, ys, order)
+        path.__dict__["_kernel_sweep"] = c
+    return c
 
 
 def _padded(path: Path, w: int) -> tuple[np.ndarray, np.ndarray, float, float]:

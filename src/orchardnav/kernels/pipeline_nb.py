@@ -15,7 +15,13 @@ from numba import njit
 
 from orchardnav.kernels.control_nb import improved_one
 from orchardnav.kernels.imm_nb import combine_row, mixed_slip_row
-from orchardnav.kernels.path_nb import curv_at, curvature_limit_one, refine_one, window_one
+from orchardnav.kernels.path_nb import (
+    curv_at,
+    curvature_limit_one,
+    nearest_sweep,
+    refine_one,
+    window_one,
+)
 
 GO, SLOW, STOP = 0, 1, 2
 REASON_SIGMA, REASON_FIX_AGE, REASON_OFF_PATH, REASON_HEADING = 1, 2, 4, 8
@@ -414,10 +420,26 @@ B_OUT = ("est", "at_end", "fix_used")
 
 
 @njit(cache=True, error_model="numpy")
+def _fallback(X, Y, sw_axis, sw_key, sw_x, sw_y, sw_order, k, qx, qy, hint, fallback):
+    """The sample of one projection: the window's ``k``, or the global search's nearest
+    where ``hint`` is not finite or the window's is farther than ``fallback`` [m] and the
+    nearest is less than half as far (``Path.project``'s rule). Returns (sample, tie):
+    ``tie`` when that nearest is taken but another sample is as near (``k`` returned)."""
+    finite = math.isfinite(hint)
+    wd = math.hypot(X[k] - qx, Y[k] - qy)
+    if finite and not wd > fallback:
+        return k, False
+    g, gd, tie = nearest_sweep(sw_axis, sw_key, sw_x, sw_y, sw_order, qx, qy)
+    if g >= 0 and (not finite or gd < 0.5 * wd):
+        return (k, True) if tie else (g, False)
+    return k, False
+
+
+@njit(cache=True, error_model="numpy")
 def command_compiled(
     x, P, mu, u_held, slip, skid, turn, turn_a, path_f, pad32, pad32_f, t, act, has_est,
     s_hint, s_last, t_cmd, omega_prev, fix_used, i_status, i_reason, i_tfix, cmd_t, cmd_u,
-    fp, ip, searched, g_idx, gf_idx,
+    fp, ip, sw_axis, sw_key, sw_x, sw_y, sw_order, searched, g_idx, gf_idx,
 ):  # fmt: skip
     """``NavigationPipeline.command`` after the prediction to t, for a path without stops
     or geofence and the improved Stanley (``ip`` "controller" 0) or the front-axle Stanley
@@ -432,15 +454,18 @@ def command_compiled(
     the two windows; ``fp`` and ``ip`` the parameters named by ``F_PARAMS`` and
     ``I_PARAMS``.
 
+    The global search of ``Path.project`` (no finite hint, or farther than the fallback
+    distance from the window's nearest sample) is ``path_nb.nearest_sweep`` over the
+    samples sorted by ``sw_axis`` (``kernels.paths.sweep``: the KD tree's nearest sample).
+
     Returns (code, float outputs (len(F_OUT), N), integer outputs (len(I_OUT), N),
-    boolean outputs (len(B_OUT), N), u (N, 2)). Code 1 or 2 (nothing changed): vehicles
-    need the global search of ``Path.project`` (no finite hint, or farther than the
-    fallback distance from the window's nearest sample) for the projection of the
-    estimate (1) or of the front point (2): ``bo[0]`` marks them, ``fo[4]``, ``fo[5]``
-    hold the query positions, ``fo[7]`` the distance to the window's nearest sample and
-    ``fo[3]`` the hint; the caller calls again with ``searched`` = the code and the
-    global search's sample in ``g_idx`` (1) or ``gf_idx`` (2) (N,) for the vehicles that
-    take it (-1: the window's)."""
+    boolean outputs (len(B_OUT), N), u (N, 2)). Code 1 or 2 (nothing changed): for some
+    vehicles the nearest sample is a tie (a path over itself), where the KD tree's choice
+    is the reference's, for the projection of the estimate (1) or of the front point
+    (2): ``bo[0]`` marks them, ``fo[4]``, ``fo[5]`` hold the query positions, ``fo[7]``
+    the distance to the window's nearest sample and ``fo[3]`` the hint; the caller calls
+    again with ``searched`` = the code and, in ``g_idx`` (1) or ``gf_idx`` (2) (N,), the
+    KD tree's sample for those vehicles (-1: the window's; -2 elsewhere: the sweep's)."""
     n = t.size
     r_m = x.shape[1]
     X, Y, H, C, S, D, CX, CY = (
@@ -458,8 +483,8 @@ def command_compiled(
     d_s = np.empty((r_m, 3))
     M_s = np.empty((3, 3))
     idx = np.empty(n, dtype=np.intp)
-    # the fused estimate and the window search; the vehicles that need the global search
-    # are returned to the caller (a KD-tree query), which calls again with its results
+    # the fused estimate and the window search, with the global fallback (ties: the
+    # caller's KD tree)
     need = False
     for i in range(n):
         combine_row(x, P, mu, i, xc, Pc, d_s, M_s)
@@ -467,14 +492,17 @@ def command_compiled(
             pad32[0], pad32[1], x0, y0, xc[i, 0], xc[i, 1], s_hint[i], fp[4], ds, w, m, 0, 0,
             False,
         )  # fmt: skip
-        if searched >= 1:
+        if searched >= 1 and g_idx[i] != -2:
             idx[i] = g_idx[i] if g_idx[i] >= 0 else k
             continue
-        idx[i] = k
-        wd = math.hypot(X[k] - xc[i, 0], Y[k] - xc[i, 1])
-        bo[0, i] = not math.isfinite(s_hint[i]) or wd > fp[5]
-        need = need or bo[0, i]
-        fo[3, i], fo[4, i], fo[5, i], fo[7, i] = s_hint[i], xc[i, 0], xc[i, 1], wd
+        idx[i], tie = _fallback(
+            X, Y, sw_axis, sw_key, sw_x, sw_y, sw_order, k, xc[i, 0], xc[i, 1], s_hint[i],
+            fp[5],
+        )  # fmt: skip
+        if tie:
+            bo[0, i] = need = True
+            wd = math.hypot(X[k] - xc[i, 0], Y[k] - xc[i, 1])
+            fo[3, i], fo[4, i], fo[5, i], fo[7, i] = s_hint[i], xc[i, 0], xc[i, 1], wd
     if need:
         return 1, fo, io, bo, u
     pr = np.empty((8, n))  # the projection: s, e_y, e_theta, curvature, x_p, y_p, h_p, dist
@@ -497,14 +525,16 @@ def command_compiled(
             k = window_one(
                 pad32_f[0], pad32_f[1], x0, y0, qx, qy, guess, fp[37], ds, w_f, m, 0, 0, False
             )  # fmt: skip
-            if searched >= 2:
+            if searched >= 2 and gf_idx[i] != -2:
                 idx[i] = gf_idx[i] if gf_idx[i] >= 0 else k
                 continue
-            idx[i] = k
-            wd = math.hypot(X[k] - qx, Y[k] - qy)
-            bo[0, i] = not math.isfinite(guess) or wd > fp[5]
-            need = need or bo[0, i]
-            fo[3, i], fo[4, i], fo[5, i], fo[7, i] = guess, qx, qy, wd
+            idx[i], tie = _fallback(
+                X, Y, sw_axis, sw_key, sw_x, sw_y, sw_order, k, qx, qy, guess, fp[5]
+            )  # fmt: skip
+            if tie:
+                bo[0, i] = need = True
+                wd = math.hypot(X[k] - qx, Y[k] - qy)
+                fo[3, i], fo[4, i], fo[5, i], fo[7, i] = guess, qx, qy, wd
         if need:
             return 2, fo, io, bo, u
     # the time since the last command (rate limits), shared by the batch
