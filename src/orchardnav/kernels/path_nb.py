@@ -51,12 +51,12 @@ def nearest_sweep(axis, key, xs, ys, order, qx, qy):
     ``Path.project``'s global search): a sweep outwards from the query along the samples
     sorted by one coordinate (``axis`` 0: x, 1: y; ``key``: that coordinate, sorted;
     ``xs``, ``ys``: the samples in that order; ``order``: their indices), nearest key
-    first, until the key
-    distance alone exceeds the best. Distances as ``cKDTree`` (sum of the squared
-    differences, x first, then the square root). Returns (index, distance, tie): ``tie``
-    when another sample is exactly as near (a path over itself: a cusp, a closed loop),
-    where the KD tree's choice is its own (the caller asks it); (-1, inf, False) for a
-    non-finite query."""
+    first, until the key distance alone exceeds the best. Distances as ``cKDTree`` (sum
+    of the squared differences, x first, then the square root). Returns (index,
+    distance, tie): ``tie`` when another sample is exactly as near (a path over itself: a
+    cusp, a closed loop), where the KD tree's choice is its own (the caller asks it);
+    (-1, inf, False) for a non-finite query. At most all samples are visited (a query far
+    from a path along the sorted axis' normal); near a path, a few."""
     if not (math.isfinite(qx) and math.isfinite(qy)):
         return -1, math.inf, False
     m = key.size
