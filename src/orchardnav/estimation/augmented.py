@@ -15,7 +15,7 @@ it never dispatches into the numba kernels of the 3-state IMM (docs/speed.md).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +30,8 @@ from orchardnav.geometry.angles import wrap_angle
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.vehicle.params import TrackedVehicleParams
+
+S = TypeVar("S", bound=tuple[Any, ...])  # a named tuple of per-vehicle arrays
 
 N_STATE = ss.N_STATE + gb.N_BIAS  # 8
 I_BIAS = ss.N_STATE  # first bias column
@@ -132,6 +134,22 @@ class SlipBiasState(NamedTuple):
     regime: NDArray[np.int64]  # (N,) fix type whose solution the bias belongs to
 
 
+def take_rows(state: S, idx: NDArray[np.intp]) -> S:
+    """The rows ``idx`` of every array of a named tuple of per-vehicle arrays."""
+    return type(state)(*(a[idx] for a in state))
+
+
+def put_rows(state: S, idx: NDArray[np.intp], part: S) -> S:
+    """A copy of ``state`` (a named tuple of per-vehicle arrays) with rows ``idx`` from
+    ``part``."""
+    out = []
+    for a, b in zip(state, part, strict=True):
+        c = a.copy()
+        c[idx] = b
+        out.append(c)
+    return type(state)(*out)
+
+
 class SlipBiasEstimator:
     """Batched EKF on the augmented state; pure in use (every method returns a new state)."""
 
@@ -157,17 +175,12 @@ class SlipBiasEstimator:
         return np.ones((state.x.shape[0], 1))
 
     def take(self, state: SlipBiasState, idx: NDArray[np.intp]) -> SlipBiasState:
-        return SlipBiasState(*(a[idx] for a in state))
+        return take_rows(state, idx)
 
     def put(
         self, state: SlipBiasState, idx: NDArray[np.intp], part: SlipBiasState
     ) -> SlipBiasState:
-        out = []
-        for a, b in zip(state, part, strict=True):
-            c = a.copy()
-            c[idx] = b
-            out.append(c)
-        return SlipBiasState(*out)
+        return put_rows(state, idx, part)
 
     def init(
         self, x0: Array, fix: Array | None = None, h_acc: Array | None = None

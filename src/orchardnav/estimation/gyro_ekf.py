@@ -132,15 +132,10 @@ class SlipBiasGyroEstimator:
         return np.ones((state.x.shape[0], 1))
 
     def take(self, state: GyroState, idx: NDArray[np.intp]) -> GyroState:
-        return GyroState(*(a[idx] for a in state))
+        return aug.take_rows(state, idx)
 
     def put(self, state: GyroState, idx: NDArray[np.intp], part: GyroState) -> GyroState:
-        out = []
-        for a, b in zip(state, part, strict=True):
-            c = a.copy()
-            c[idx] = b
-            out.append(c)
-        return GyroState(*out)
+        return aug.put_rows(state, idx, part)
 
     def init(self, x0: Array, fix: Array | None = None, h_acc: Array | None = None) -> GyroState:
         """The slip-bias EKF's start; b_g at 0 with the turn-on bias's variance, d at 0
