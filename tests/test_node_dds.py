@@ -186,7 +186,10 @@ def test_peer_receives_odometry_and_commands_decoded_with_rosbags(live) -> None:
     assert cmd[0] - t0 < 1.0
 
 
-def _diag(peer, key: str, timeout: float = 4.0) -> int:
+def _diag(peer, key: str, at_least: int, timeout: float = 4.0) -> int:
+    """The newest published value of the diagnostics ``key``, once it reaches
+    ``at_least`` or after ``timeout`` [s] (a count is published as it grows)."""
+
     def value() -> int:
         for _, m in reversed(peer.msgs("diagnostics")):
             v = diag_values(m)
@@ -194,21 +197,21 @@ def _diag(peer, key: str, timeout: float = 4.0) -> int:
                 return int(v[key])
         return 0
 
-    wait_for(lambda: value() > 0, timeout)
+    wait_for(lambda: value() >= at_least, timeout)
     return value()
 
 
 def test_nan_fix_is_counted_no_crash(live) -> None:
     peer, node, _ = live
     peer.nan_fix = 2
-    assert _diag(peer, "bad.dds.gnss_non_finite") >= 2
+    assert _diag(peer, "bad.dds.gnss_non_finite", 2) >= 2
     assert node.poll() is None
 
 
 def test_joint_state_without_the_sprocket_joints_is_counted(live) -> None:
     peer, node, _ = live
     peer.bad_joints = 3
-    assert _diag(peer, "bad.dds.joint_states.missing_joint") >= 3
+    assert _diag(peer, "bad.dds.joint_states.missing_joint", 3) >= 3
     assert node.poll() is None
 
 
@@ -223,7 +226,7 @@ def test_enable_from_a_foreign_writer_is_ignored_and_counted(live) -> None:
             time.sleep(0.05)
     finally:
         rogue.close()
-    assert _diag(peer, "bad.enable.foreign_writer") >= 5
+    assert _diag(peer, "bad.enable.foreign_writer", 5) >= 5
     assert node.poll() is None
 
 
