@@ -512,8 +512,9 @@ def _pipeline_events(monkeypatch, kind: str, method: str, n: int = 48):
     orig = kc.CompiledCommand.__call__
 
     def counted(self, *a):
-        calls["compiled"] += 1
-        return orig(self, *a)
+        res = orig(self, *a)
+        calls["compiled"] += res is not None  # None: predict first, then called again
+        return res
 
     class Tree:  # the path's KD tree, counting the global searches
         def __init__(self, tree):
@@ -558,11 +559,12 @@ def _pipeline_events(monkeypatch, kind: str, method: str, n: int = 48):
             pipe.gnss(tg, b)
         c = pipe.command(t, active=~gap & (rng.random(n) < 0.95))
         xf, Pf = pipe.fused()
-        out.append(
-            (*c[:3], *c.proj, *c[4:], xf, Pf, pipe.t_filter, pipe.t_enc, pipe.t_gnss, pipe.u,
-             pipe.s_hint, pipe.s_last, pipe.drive, pipe.cmd_t, pipe.cmd_u, *pipe.integ,
-             pipe.fix_used, pipe.has_estimate, pipe.last_nis, pipe.last_dof)
-        )  # fmt: skip
+        # copies: the compiled events update the pipeline's arrays in place
+        out.append(tuple(np.array(a) for a in (
+            *c[:3], *c.proj, *c[4:], xf, Pf, pipe.t_filter, pipe.t_enc, pipe.t_gnss, pipe.u,
+            pipe.s_hint, pipe.s_last, pipe.drive, pipe.cmd_t, pipe.cmd_u, *pipe.integ,
+            pipe.fix_used, pipe.has_estimate, pipe.last_nis, pipe.last_dof,
+        )))  # fmt: skip
     monkeypatch.setattr(kc.CompiledCommand, "__call__", orig)
     return out, {k: v.copy() for k, v in pipe.counters.items()}, calls
 

@@ -134,6 +134,7 @@ class Navigator:
         self.integrity = self.pipeline.integrity
         self.params = params
         self.estimator = self.pipeline.estimator
+        self._arrived = np.ones(1, dtype=bool)  # a GNSS epoch's "arrived" (never written)
 
     @property
     def speed(self) -> float:
@@ -182,7 +183,7 @@ class Navigator:
             np.array([int(fix)]),
             np.array([h_acc], dtype=float),
             np.array([heading_acc], dtype=float),
-            np.ones(1, dtype=bool),
+            self._arrived,
         )
         return bool(self.pipeline.gnss(float(t), batch)[0])
 
@@ -211,20 +212,15 @@ class Navigator:
         if self.path is None:
             return Command(t, 0.0, 0.0, 0.0, 0.0, nan, nan, nan, "stop", "no path")
         pr = c.proj
-        if c.at_end[0]:
+        bits = c.reason.item()
+        if c.at_end.item():
             reason = "end of path"
-        else:
-            bits = int(c.reason[0])
+        elif bits:
             reason = ", ".join(n for bit, n in ig.REASON_NAMES.items() if bits & bit)
+        else:
+            reason = ""
+        left, right = c.u[0].tolist()
         return Command(
-            t,
-            float(c.u[0, 0]),
-            float(c.u[0, 1]),
-            float(c.v[0]),
-            float(c.omega[0]),
-            float(pr.e_y[0]),
-            float(pr.e_theta[0]),
-            float(pr.s[0]),
-            ig.STATUS_NAMES[int(c.status[0])],
-            reason,
-        )
+            t, left, right, c.v.item(), c.omega.item(), pr.e_y.item(), pr.e_theta.item(),
+            pr.s.item(), ig.STATUS_NAMES[c.status.item()], reason,
+        )  # fmt: skip

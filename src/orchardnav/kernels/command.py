@@ -45,8 +45,11 @@ class CompiledCommand:
     def __init__(self, pipe: NavigationPipeline) -> None:
         from orchardnav.kernels import pipeline_nb
         from orchardnav.kernels.paths import _padded, sweep
+        from orchardnav.paths.path import Projection
+        from orchardnav.safety.integrity import IntegrityState
 
         self._nb = pipeline_nb
+        self._projection, self._integrity = Projection, IntegrityState
         path = pipe.path
         assert path is not None
         self.path: Path = path
@@ -124,36 +127,31 @@ class CompiledCommand:
             self._empty = np.full(n, -2, dtype=np.intp)
         return self._empty
 
-    def __call__(self, pipe: NavigationPipeline, t: np.ndarray, act: np.ndarray) -> dict:
-        """The command at t for the vehicles ``act`` (finite t): the fields of the
-        pipeline's ``CommandBatch`` (the pipeline builds it: kernels sit below navigation)."""
-        from orchardnav.paths.path import Projection
-        from orchardnav.safety.integrity import IntegrityState
-
+    def __call__(self, pipe: NavigationPipeline, t: np.ndarray, act: np.ndarray) -> tuple | None:
+        """The command at t for the vehicles ``act`` with a finite t: the fields of the
+        pipeline's ``CommandBatch`` in its order (the pipeline builds it: kernels sit below
+        navigation), or None (nothing changed) when an estimate is to be predicted to t
+        first."""
         imm = pipe.state.imm
         integ = pipe.integ
         args = (
             imm.x, imm.P, imm.mu, pipe.u, *self.bank, self.path_f, self.pad32, self.pad32_f, t,
-            act, pipe.has_estimate, pipe.s_hint, pipe.s_last, pipe.t_cmd, pipe.omega_prev,
-            pipe.fix_used, integ.status, integ.reason, integ.t_last_fix, pipe.cmd_t,
-            pipe.cmd_u, self.fp, self.ip,
+            act, pipe.has_estimate, pipe.t_filter, pipe.s_hint, pipe.s_last, pipe.t_cmd,
+            pipe.omega_prev, pipe.fix_used, integ.status, integ.reason, integ.t_last_fix,
+            pipe.cmd_t, pipe.cmd_u, self.fp, self.ip, *self.sweep,
         )  # fmt: skip
         g_idx = gf_idx = self._no_idx(t.size)
-        code, fo, io, bo, u = self._nb.command_compiled(*args, *self.sweep, 0, g_idx, gf_idx)
+        code, fo, io, bo, u = self._nb.command_compiled(*args, 0, g_idx, gf_idx)
+        if code == 3:
+            return None
         if code == 1:  # a tie in the global search of the estimate's projection
             g_idx = self._search(fo, bo)
-            code, fo, io, bo, u = self._nb.command_compiled(*args, *self.sweep, 1, g_idx, gf_idx)
+            code, fo, io, bo, u = self._nb.command_compiled(*args, 1, g_idx, gf_idx)
         if code == 2:  # a tie in the global search of the front point's projection
             gf_idx = self._search(fo, bo)
-            code, fo, io, bo, u = self._nb.command_compiled(*args, *self.sweep, 2, g_idx, gf_idx)
+            code, fo, io, bo, u = self._nb.command_compiled(*args, 2, g_idx, gf_idx)
         pipe.s_hint, pipe.s_last, pipe.omega_prev, pipe.t_cmd = fo[11], fo[12], fo[13], fo[14]
-        pipe.integ = IntegrityState(io[3], io[4], fo[15])
+        pipe.integ = self._integrity(io[3], io[4], fo[15])
         pipe.fix_used = bo[2]
-        proj = Projection(
-            s=fo[0], e_y=fo[1], e_theta=fo[2], curvature=fo[3], x_p=fo[4], y_p=fo[5],
-            heading_p=fo[6], index=io[0].astype(np.intp, copy=False), distance=fo[7],
-        )  # fmt: skip
-        return dict(
-            u=u, v=fo[9], omega=fo[10], proj=proj, sigma_lat=fo[8], status=io[1],
-            reason=io[2], has_estimate=bo[0], at_end=bo[1],
-        )  # fmt: skip
+        proj = self._projection(fo[0], fo[1], fo[2], fo[3], fo[4], fo[5], fo[6], io[0], fo[7])
+        return u, fo[9], fo[10], proj, fo[8], io[1], io[2], bo[0], bo[1]

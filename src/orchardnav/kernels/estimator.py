@@ -8,7 +8,7 @@ numpy methods stay the reference (tests/test_kernels.py compares both to 1e-9).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,6 +28,7 @@ class CompiledEstimator:
         self._nb = imm_nb
         bank, cfg = est.bank, est.config
         self._rates = est.imm.transition
+        self._markov = est.rates  # estimation.imm.MarkovRates (its eigen-decomposition)
         self._bank = (
             bank._slip, bank._skid, bank._turn, bank._turn_a, bank._sigma_u**2, bank._q_add,
             float(bank.vehicle.sprocket_radius), float(bank.vehicle.track_gauge),
@@ -81,3 +82,46 @@ class CompiledEstimator:
 def compiled_estimator(est: PoseEstimator) -> CompiledEstimator | None:
     """The compiled twin of ``est`` when the numba kernels are selected, else None."""
     return CompiledEstimator(est) if use_numba() else None
+
+
+class FusedEvents:
+    """The constants of ``NavigationPipeline``'s whole compiled events
+    (``pipeline_nb.encoder_step``, ``gnss_step``) for a ``PoseEstimator``'s twin, packed
+    in float arrays in the kernels' order: ``pred`` the prediction's
+    (``pipeline_nb.bank_views``), ``upd`` and ``tab`` the update's, ``enc`` the encoder
+    event's and ``gnss`` the GNSS event's (``params``: ``PipelineParams``, ``config``: the
+    method's estimator configuration, ``drive``: the encoder check's ``DriveModel`` with
+    its step ``drive_step`` [s])."""
+
+    @staticmethod
+    def estimator_type() -> type:
+        return CompiledEstimator
+
+    def __init__(
+        self, comp: CompiledEstimator, params: Any, config: Any, drive: Any, drive_step: float
+    ) -> None:
+        from orchardnav.kernels import pipeline_nb
+
+        self.nb = pipeline_nb
+        b = comp._bank
+        r = b[0].size
+        rates = comp._markov
+        lam = np.zeros(0) if r == 1 else np.asarray(rates._lam, float)
+        left = np.ones((1, 1)) if r == 1 else np.asarray(rates._left, float)
+        right = np.ones((1, 1)) if r == 1 else np.asarray(rates._right, float)
+        head = [b[6], b[7], comp._mu_floor, r, lam.size]
+        parts = [np.asarray(head, float), lam, left, right, *b[:6]]
+        self.pred = np.ascontiguousarray(np.concatenate([np.ravel(a) for a in parts]))
+        fa, sp, sh, fpos, infl, fhead, inflate, gate_on, thr_p, thr_h, reacq, _ = comp._upd
+        self.upd = np.array([fa, sp, sh, inflate, gate_on, thr_p, thr_h, reacq], dtype=float)
+        self.tab = np.ascontiguousarray(np.stack([fpos, infl, fhead]).astype(float))
+        tol = config.encoder_tolerance
+        self.enc = np.array([
+            tol is not None, 0.0 if tol is None else tol, params.drive_latency,
+            drive.max_accel, drive.max_speed, drive_step, params.max_gap, params.max_step,
+        ], dtype=float)  # fmt: skip
+        lf, ll = params.lever_arm
+        self.gnss = np.array([
+            params.late_tolerance, params.max_gap, params.max_step, lf, ll,
+            params.heading_offset,
+        ], dtype=float)  # fmt: skip

@@ -14,7 +14,13 @@ import numpy as np
 from numba import njit
 
 from orchardnav.kernels.control_nb import improved_one
-from orchardnav.kernels.imm_nb import combine_row, mixed_slip_row
+from orchardnav.kernels.imm_nb import (
+    combine_row,
+    mixed_slip_row,
+    predict_steps_into,
+    update_into,
+    wrap,
+)
 from orchardnav.kernels.path_nb import (
     curv_at,
     curvature_limit_one,
@@ -326,6 +332,165 @@ def gnss_masks(ok, has_est, z, fix, arrived):
     return pos, inv, start, upd, a_inv, a_start, a_upd
 
 
+C_GATED_POSITION, C_GATED_HEADING = 3, 4
+
+
+@njit(cache=True, error_model="numpy")
+def _add_counts(counts, cnt, counted):
+    """counts[:7] += cnt (the events' counters, in place) when anything was counted."""
+    if counted:
+        for r in range(cnt.shape[0]):
+            for i in range(cnt.shape[1]):
+                counts[r, i] += cnt[r, i]
+
+
+@njit(cache=True, error_model="numpy")
+def bank_views(cf):
+    """The prediction's constants packed by ``kernels.estimator.FusedEvents`` (``pred``):
+    (sprocket radius, track gauge, mode floor, transition rates' eigen-decomposition lam,
+    left, right, the model bank's slip, skid, turn, turn_a, sigma_u^2, q_add) as views."""
+    r = int(cf[3])
+    nl = int(cf[4])
+    o = 5
+    lam = cf[o : o + nl]
+    o += nl
+    left = cf[o : o + r * r].reshape((r, r))
+    o += r * r
+    right = cf[o : o + r * r].reshape((r, r))
+    o += r * r
+    slip = cf[o : o + r]
+    skid = cf[o + r : o + 2 * r]
+    turn = cf[o + 2 * r : o + 3 * r]
+    turn_a = cf[o + 3 * r : o + 4 * r]
+    o += 4 * r
+    sigu2 = cf[o : o + 2 * r].reshape((r, 2))
+    o += 2 * r
+    q_add = cf[o : o + 3 * r].reshape((r, 3))
+    return cf[0], cf[1], cf[2], lam, left, right, slip, skid, turn, turn_a, sigu2, q_add
+
+
+@njit(cache=True, error_model="numpy")
+def _predict_into(x, P, mu, u, dt, go, max_step, cf):
+    """``imm_nb.predict_steps_into`` with the constants packed in cf (:func:`bank_views`)."""
+    rs, B, floor, lam, left, right, slip, skid, turn, turn_a, sigu2, q_add = bank_views(cf)
+    predict_steps_into(
+        x, P, mu, u, dt, go, max_step, lam, left, right, slip, skid, turn, turn_a, sigu2,
+        q_add, rs, B, floor,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def encoder_step(
+    t, u, m, t_enc, cmd_t, cmd_u, drive, t_filter, has_est, u_held, s_hint, counts, x, P, mu,
+    ce, cf,
+):  # fmt: skip
+    """``NavigationPipeline.encoders`` whole, for an estimate held (``PoseEstimator``'s
+    IMM state x, P, mu): :func:`encoder_event` and the prediction of the vehicles that go
+    (``imm_nb.predict_steps_into``). ``ce`` holds encoder_event's constants (check, tol,
+    latency, max_accel, max_speed, drive_step, max_gap, max_step), ``cf`` the
+    prediction's (:func:`bank_views`).
+
+    In place: the pipeline's arrays t_enc, drive, t_filter, has_est, u_held, s_hint (NaN
+    where the estimate is dropped), counts (8, N) and x, P, mu. Returns ok (N,), the
+    readings taken."""
+    uo, ok, go, dt, _, cnt, counted, hes, jump, tf, uh, te = encoder_event(
+        t, u, m, t_enc, cmd_t, cmd_u, drive, t_filter, has_est, u_held, ce[0] != 0.0, ce[1],
+        ce[2], ce[3], ce[4], ce[5], ce[6], ce[7],
+    )  # fmt: skip
+    _add_counts(counts, cnt, counted)
+    for i in range(t.size):
+        t_filter[i], has_est[i], t_enc[i] = tf[i], hes[i], te[i]
+        u_held[i, 0], u_held[i, 1] = uh[i, 0], uh[i, 1]
+        if jump[i]:
+            s_hint[i] = math.nan
+    _predict_into(x, P, mu, uo, dt, go, ce[7], cf)
+    return ok
+
+
+@njit(cache=True, error_model="numpy")
+def reference_point(z, hes, x, P, mu, lf, ll, off):
+    """``NavigationPipeline._to_reference_point``: the receiver heading + the mounting
+    offset ``off`` [rad], the antenna position moved by the lever arm (lf, ll) [m] to the
+    reference point along the corrected heading, else the estimate's (``hes``)."""
+    zo = z.copy()
+    n = z.shape[0]
+    if lf == 0.0 and ll == 0.0 and off == 0.0:
+        return zo
+    r = x.shape[1]
+    xc = np.empty((n, 3))
+    Pc = np.empty((n, 3, 3))
+    d = np.empty((r, 3))
+    M = np.empty((3, 3))
+    for i in range(n):
+        zo[i, 2] = wrap(z[i, 2] + off) if math.isfinite(z[i, 2]) else math.nan
+        if lf != 0.0 or ll != 0.0:
+            th = zo[i, 2]
+            if not (math.isfinite(th) or not hes[i]):
+                combine_row(x, P, mu, i, xc, Pc, d, M)
+                th = xc[i, 2]
+            th = th if math.isfinite(th) else 0.0
+            c, s = math.cos(th), math.sin(th)
+            zo[i, 0] = z[i, 0] - lf * c + ll * s
+            zo[i, 1] = z[i, 1] - lf * s - ll * c
+    return zo
+
+
+@njit(cache=True, error_model="numpy")
+def gnss_step(
+    t, z, fix, h_acc, heading_acc, arrived, t_gnss, t_filter, has_est, u_held, s_hint,
+    counts, x, P, mu, run, last_fix, last_nis, last_dof, cg, cf, cu, tab,
+):  # fmt: skip
+    """``NavigationPipeline.gnss`` for an estimate held (``PoseEstimator``'s state x, P,
+    mu, run, last_fix) but for the filters it starts: :func:`gnss_event`, the prediction
+    of the vehicles that go (as in :func:`encoder_step`), :func:`reference_point`,
+    :func:`gnss_masks` and the update of the estimates (``imm_nb.update_into``). ``cg``
+    holds the event's constants (late tolerance, max_gap, max_step, lever arm forward,
+    left [m], heading offset [rad]), ``cf`` the prediction's (:func:`bank_views`), ``cu``
+    and ``tab`` (3, 5) the update's (``FusedEvents``).
+
+    In place: the pipeline's arrays t_gnss, t_filter, has_est, s_hint, counts and the
+    state, last_nis, last_dof. Returns (used (N,) positions used by an update, start (N,)
+    filters to start, any start, z at the reference point (N, 3))."""
+    n = t.size
+    _, ok, go, dt, _, cnt, counted, hes, jump, tf, tg = gnss_event(
+        t, arrived, t_gnss, t_filter, has_est, cg[0], cg[1], cg[2]
+    )  # fmt: skip
+    _add_counts(counts, cnt, counted)
+    for i in range(n):
+        t_filter[i], t_gnss[i], has_est[i] = tf[i], tg[i], hes[i]
+        if jump[i]:
+            s_hint[i] = math.nan
+        last_nis[i], last_dof[i] = math.nan, 0.0
+    _predict_into(x, P, mu, u_held, dt, go, cg[2], cf)
+    zr = reference_point(z, has_est, x, P, mu, cg[3], cg[4], cg[5])
+    pos, inv, start, upd, a_inv, a_start, a_upd = gnss_masks(ok, has_est, zr, fix, arrived)
+    used = np.zeros(n, dtype=np.bool_)
+    if a_inv:
+        for i in range(n):
+            counts[C_NON_FINITE, i] += inv[i]
+    if not a_upd:
+        return used, start, a_start, zr
+    arr_u = arrived & upd
+    rp = np.zeros(n, dtype=np.bool_)
+    rh = np.zeros(n, dtype=np.bool_)
+    invu = np.zeros(n, dtype=np.bool_)
+    nis_u = np.full(n, math.nan)
+    dof_u = np.zeros(n)
+    update_into(
+        x, P, mu, run, last_fix, zr, fix, h_acc, heading_acc, arr_u, cu[0] != 0.0, cu[1],
+        cu[2], tab[0], tab[1], tab[2], cu[3] != 0.0, cu[4] != 0.0, cu[5], cu[6], int(cu[7]),
+        cf[2], x, P, mu, run, last_fix, rp, rh, invu, nis_u, dof_u,
+    )  # fmt: skip
+    for i in range(n):
+        if upd[i]:
+            counts[C_GATED_POSITION, i] += rp[i]
+            counts[C_GATED_HEADING, i] += rh[i]
+            used[i] = pos[i] and not rp[i] and not invu[i]
+            last_nis[i] = nis_u[i]
+            last_dof[i] = dof_u[i]
+    return used, start, a_start, zr
+
+
 @njit(cache=True, error_model="numpy")
 def speed_factor(status, slow):
     """``safety.integrity.speed_factor``: 1 (go), ``slow`` (slow), 0 (stop)."""
@@ -437,8 +602,8 @@ def _fallback(X, Y, sw_axis, sw_key, sw_x, sw_y, sw_order, k, qx, qy, hint, fall
 
 @njit(cache=True, error_model="numpy")
 def command_compiled(
-    x, P, mu, u_held, slip, skid, turn, turn_a, path_f, pad32, pad32_f, t, act, has_est,
-    s_hint, s_last, t_cmd, omega_prev, fix_used, i_status, i_reason, i_tfix, cmd_t, cmd_u,
+    x, P, mu, u_held, slip, skid, turn, turn_a, path_f, pad32, pad32_f, t, active, has_est,
+    t_filter, s_hint, s_last, t_cmd, omega_prev, fix_used, i_status, i_reason, i_tfix, cmd_t, cmd_u,
     fp, ip, sw_axis, sw_key, sw_x, sw_y, sw_order, searched, g_idx, gf_idx,
 ):  # fmt: skip
     """``NavigationPipeline.command`` after the prediction to t, for a path without stops
@@ -457,6 +622,10 @@ def command_compiled(
     The global search of ``Path.project`` (no finite hint, or farther than the fallback
     distance from the window's nearest sample) is ``path_nb.nearest_sweep`` over the
     samples sorted by ``sw_axis`` (``kernels.paths.sweep``: the KD tree's nearest sample).
+
+    ``active`` are the vehicles commanded (those with a finite t); code 3 (nothing
+    changed, nothing else returned) when one of them has an estimate older than t
+    (``t_filter``): the caller predicts to t first.
 
     Returns (code, float outputs (len(F_OUT), N), integer outputs (len(I_OUT), N),
     boolean outputs (len(B_OUT), N), u (N, 2)). Code 1 or 2 (nothing changed): for some
@@ -483,6 +652,11 @@ def command_compiled(
     d_s = np.empty((r_m, 3))
     M_s = np.empty((3, 3))
     idx = np.empty(n, dtype=np.intp)
+    act = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        act[i] = active[i] and math.isfinite(t[i])
+        if act[i] and has_est[i] and t[i] > t_filter[i]:
+            return 3, fo, io, bo, u
     # the fused estimate and the window search, with the global fallback (ties: the
     # caller's KD tree)
     need = False

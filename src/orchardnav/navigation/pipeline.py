@@ -244,7 +244,10 @@ class NavigationPipeline:
         self.cmd_u = np.zeros((n, _CMD_HISTORY, 2))
         self.last_nis = np.full(n, np.nan)
         self.last_dof = np.zeros(n)
-        self.counters = {k: np.zeros(n, dtype=np.int64) for k in COUNTER_NAMES}
+        # the counters, one row per name; ``counters`` holds views of the rows (added to in
+        # place, here and by the compiled events)
+        self._counts = np.zeros((len(COUNTER_NAMES), n), dtype=np.int64)
+        self.counters = {k: self._counts[i] for i, k in enumerate(COUNTER_NAMES)}
         self.default_heading = np.zeros(n)  # [rad] start heading without receiver or path
         self.resume = bool(resume)
         self._fence_from_path = boundary is None  # the path's geofence (set_path swaps it)
@@ -258,6 +261,8 @@ class NavigationPipeline:
         self._ctrl: tuple[Path, Array] | None = None  # the controller's view of the legs
         self._compiled_command: Any = None  # kernels.command.CompiledCommand, False: none
         self._compiled_events: bool | None = None  # events by kernels (None: not decided)
+        self._fused: Any = None  # the constants of the whole compiled events (_decide_events)
+        self._all = np.ones(n, dtype=bool)  # every vehicle (compiled paths; never written)
         self.memory = make_memory(
             method.controller, method.gains, n, self.params.control_period, self.vehicle,
             self.limits,
@@ -390,13 +395,12 @@ class NavigationPipeline:
         n = self.n
         t = _times(t, n)
         u = np.asarray(u, dtype=float).reshape(n, 2)
-        m = np.ones(n, dtype=bool) if arrived is None else np.asarray(arrived, dtype=bool)
         if self._compiled_events is None:
-            self._compiled_events = use_numba() and getattr(
-                self.estimator, "_compiled", None
-            ) is not None  # fmt: skip
+            self._decide_events()
         if self._compiled_events:  # the compiled twin (kernels.pipeline_nb); below: reference
+            m = self._all if arrived is None else _kernel_array(arrived, np.bool_)
             return self._encoders_compiled(t, u, m)
+        m = np.ones(n, dtype=bool) if arrived is None else np.asarray(arrived, dtype=bool)
         bad_t = m & ~np.isfinite(t)
         bad_u = m & np.isfinite(t) & ~np.all(np.isfinite(u), axis=1)
         self._count("non_finite", bad_t | bad_u)
@@ -473,6 +477,14 @@ class NavigationPipeline:
         and the prediction by the estimator's."""
         from orchardnav.kernels import pipeline_nb
 
+        if self._fused is not None and self.state is not None:  # the whole event, one call
+            imm = self.state.imm
+            f = self._fused
+            return f.nb.encoder_step(
+                t, _kernel_array(u, float), m, self.t_enc, self.cmd_t, self.cmd_u, self.drive,
+                self.t_filter, self.has_estimate, self.u, self.s_hint, self._counts, imm.x,
+                imm.P, imm.mu, f.enc, f.pred,
+            )  # fmt: skip
         tol = self.method.estimator.encoder_tolerance
         dm, p = self.drive_model, self.params
         uo, ok, go, dt, k_all, cnt, counted, hes, jump, tf, uh, te = pipeline_nb.encoder_event(
@@ -491,9 +503,7 @@ class NavigationPipeline:
         vehicles whose position was used (not gated, valid)."""
         n = self.n
         if self._compiled_events is None:
-            self._compiled_events = use_numba() and getattr(
-                self.estimator, "_compiled", None
-            ) is not None  # fmt: skip
+            self._decide_events()
         if self._compiled_events:  # the compiled twin (kernels.pipeline_nb); below: reference
             return self._gnss_compiled(_times(t, n), batch)
         t = _times(t, n).copy()
@@ -529,7 +539,7 @@ class NavigationPipeline:
             used |= good
             self.last_nis = np.where(upd, cnt.nis, np.nan)
             self.last_dof = np.where(upd, cnt.dof, 0.0)
-        self.fix_used |= used
+        self.fix_used = self.fix_used | used  # a new array: results handed out stay
         return used
 
     def _gnss_compiled(self, t: Array, batch: GnssBatch) -> BoolArray:
@@ -537,6 +547,8 @@ class NavigationPipeline:
         ``gnss_masks``), the prediction and update by the estimator's."""
         from orchardnav.kernels import pipeline_nb
 
+        if self._fused is not None and self.state is not None:  # one call but for starts
+            return self._gnss_fused(t, batch)
         p = self.params
         _, ok, go, dt, k_all, cnt, counted, hes, jump, tf, tg = pipeline_nb.gnss_event(
             _kernel_array(t, float), _kernel_array(batch.arrived, np.bool_), self.t_gnss,
@@ -570,7 +582,41 @@ class NavigationPipeline:
             used |= good
             self.last_nis = np.where(upd, cnt_u.nis, np.nan)
             self.last_dof = np.where(upd, cnt_u.dof, 0.0)
-        self.fix_used |= used
+        self.fix_used = self.fix_used | used  # a new array: results handed out stay
+        return used
+
+    def _decide_events(self) -> None:
+        """Whether the events run compiled (numba and an estimator with kernels), and the
+        constants of the whole compiled events (``PoseEstimator``'s kernels)."""
+        comp = getattr(self.estimator, "_compiled", None)
+        self._compiled_events = use_numba() and comp is not None
+        if not self._compiled_events:
+            return
+        from orchardnav.kernels.estimator import FusedEvents
+
+        if isinstance(comp, FusedEvents.estimator_type()):
+            self._fused = FusedEvents(
+                comp, self.params, self.method.estimator, self.drive_model, _DRIVE_STEP
+            )
+
+    def _gnss_fused(self, t: Array, batch: GnssBatch) -> BoolArray:
+        """:meth:`gnss` by one kernel (``pipeline_nb.gnss_step``) but for the filters it
+        starts (:meth:`_start`, afterwards: other vehicles)."""
+        st = self.state
+        imm = st.imm
+        f = self._fused
+        ka = _kernel_array
+        used, start, a_start, zr = f.nb.gnss_step(
+            ka(t, float), ka(batch.z, float), ka(batch.fix, np.int64), ka(batch.h_acc, float),
+            ka(batch.heading_acc, float), ka(batch.arrived, np.bool_), self.t_gnss,
+            self.t_filter, self.has_estimate, self.u, self.s_hint, self._counts, imm.x, imm.P,
+            imm.mu, st.reject_run, st.last_fix, self.last_nis, self.last_dof, f.gnss, f.pred,
+            f.upd, f.tab,
+        )  # fmt: skip
+        if a_start:
+            self._start(start, batch._replace(z=zr))
+            used = used | start
+        self.fix_used = self.fix_used | used  # a new array: results handed out stay
         return used
 
     def set_path(self, path: Path | None) -> None:
@@ -636,6 +682,10 @@ class NavigationPipeline:
                 x0[:, 0], x0[:, 1], x0[:, 2], s_guess=np.zeros(idx.size),
                 window_back=0.0, window_ahead=self.params.window_ahead,
             )  # fmt: skip
+            # new arrays (not written in place): arrays handed out before stay as they were
+            self.s_hint, self.leg, self.pivoting = (
+                self.s_hint.copy(), self.leg.copy(), self.pivoting.copy()
+            )  # fmt: skip
             self.s_hint[idx] = pr0.s
             if self.resume:
                 self.s_hint[idx] = self._resume_s(x0, self.s_last[idx])
@@ -699,14 +749,24 @@ class NavigationPipeline:
         zero and keep their state)."""
         n = self.n
         t = _times(t, n)
+        if self.state is not None and self._command_kernel() is not None:
+            # the compiled twin (orchardnav.kernels.command); the code below: reference.
+            # None: some vehicles are to be predicted to t first (below)
+            act = self._all if active is None else _kernel_array(active, np.bool_)
+            out = self._compiled_command(self, _kernel_array(t, float), act)
+            if out is not None:
+                return CommandBatch(*out)
         act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
         act = act & np.isfinite(t)
         ahead = act & self.has_estimate & (t > self.t_filter)
         if ahead.any():
             self._advance(t, ahead, self.u)
         if self.state is not None and self._command_kernel() is not None:
-            # the compiled twin (orchardnav.kernels.command); the code below: reference
-            return CommandBatch(**self._compiled_command(self, _kernel_array(t, float), act))
+            out = self._compiled_command(
+                self, _kernel_array(t, float), _kernel_array(act, np.bool_)
+            )
+            assert out is not None  # every vehicle's estimate is at t now
+            return CommandBatch(*out)
         est = act & self.has_estimate
         nan = np.full(n, np.nan)
         if self.state is not None:
@@ -971,6 +1031,10 @@ def _kernel_array(a: Any, dtype: Any) -> NDArray[Any]:
 def _times(t: float | Array, n: int) -> Array:
     """The time stamps t [s] (a scalar or (n,)) as an (n,) float array (read-only when
     ``t`` is an array; a scalar gives a fresh array without a broadcast view)."""
+    if isinstance(t, (float, int)):  # the runtime's case: no asarray, no np.full
+        out = np.empty(n)
+        out.fill(t)
+        return out
     a = np.asarray(t, dtype=float)
     if a.ndim == 0:
         return np.full(n, float(a))
