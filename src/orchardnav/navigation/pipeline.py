@@ -592,9 +592,11 @@ class NavigationPipeline:
         self._compiled_events = use_numba() and comp is not None
         if not self._compiled_events:
             return
+        from orchardnav.estimation.tracked import PoseEstimator
         from orchardnav.kernels.estimator import FusedEvents
 
-        if isinstance(comp, FusedEvents.estimator_type()):
+        # the tracked IMM itself (not a plug-in that wraps one: its methods are called)
+        if type(self.estimator) is PoseEstimator and isinstance(comp, FusedEvents.estimator_type()):
             self._fused = FusedEvents(
                 comp, self.params, self.method.estimator, self.drive_model, _DRIVE_STEP
             )
