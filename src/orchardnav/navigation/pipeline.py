@@ -473,18 +473,19 @@ class NavigationPipeline:
         self._predict_compiled(go, dt, u, k_all)
 
     def _encoders_compiled(self, t: Array, u: Array, m: BoolArray) -> BoolArray:
-        """:meth:`encoders` with the checks by one kernel (``pipeline_nb.encoder_event``)
-        and the prediction by the estimator's."""
+        """:meth:`encoders` by one kernel (``pipeline_nb.encoder_step``) for the tracked
+        IMM with an estimate, else the checks by one kernel (``encoder_event``) and the
+        prediction by the estimator's."""
+        f = self._fused
+        if f is not None and self.state is not None:  # the whole event, one call
+            imm = self.state.imm
+            return f.nb.encoder_step(
+                _kernel_array(t, float), _kernel_array(u, float), m, self.t_enc, self.cmd_t,
+                self.cmd_u, self.drive, self.t_filter, self.has_estimate, self.u, self.s_hint,
+                self._counts, imm.x, imm.P, imm.mu, f.enc, f.pred,
+            )  # fmt: skip
         from orchardnav.kernels import pipeline_nb
 
-        if self._fused is not None and self.state is not None:  # the whole event, one call
-            imm = self.state.imm
-            f = self._fused
-            return f.nb.encoder_step(
-                t, _kernel_array(u, float), m, self.t_enc, self.cmd_t, self.cmd_u, self.drive,
-                self.t_filter, self.has_estimate, self.u, self.s_hint, self._counts, imm.x,
-                imm.P, imm.mu, f.enc, f.pred,
-            )  # fmt: skip
         tol = self.method.estimator.encoder_tolerance
         dm, p = self.drive_model, self.params
         uo, ok, go, dt, k_all, cnt, counted, hes, jump, tf, uh, te = pipeline_nb.encoder_event(
@@ -543,12 +544,14 @@ class NavigationPipeline:
         return used
 
     def _gnss_compiled(self, t: Array, batch: GnssBatch) -> BoolArray:
-        """:meth:`gnss` with the checks and masks by kernels (``pipeline_nb.gnss_event``,
-        ``gnss_masks``), the prediction and update by the estimator's."""
-        from orchardnav.kernels import pipeline_nb
-
+        """:meth:`gnss` by one kernel for the tracked IMM with an estimate
+        (:meth:`_gnss_fused`), else with the checks and masks by kernels
+        (``pipeline_nb.gnss_event``, ``gnss_masks``), the prediction and update by the
+        estimator's."""
         if self._fused is not None and self.state is not None:  # one call but for starts
             return self._gnss_fused(t, batch)
+        from orchardnav.kernels import pipeline_nb
+
         p = self.params
         _, ok, go, dt, k_all, cnt, counted, hes, jump, tf, tg = pipeline_nb.gnss_event(
             _kernel_array(t, float), _kernel_array(batch.arrived, np.bool_), self.t_gnss,
