@@ -174,12 +174,17 @@ def bench_cycle(n: int) -> dict:
         nav.command(t)
         lat.append(time.perf_counter() - t0)
     lat = np.array(lat[10:]) * 1e6
+    gnss = (np.arange(10, n) % 2) == 0  # the cycles with a GNSS epoch (every second one)
     return {
         "cycle_latency_us": {
             "median": float(np.median(lat)),
             "p99": float(np.percentile(lat, 99)),
             "max": float(lat.max()),
             "cycles": int(lat.size),
+            # half the cycles carry a GNSS epoch, so the median lies between the two kinds:
+            # both medians, to read it
+            "median_gnss_cycles": float(np.median(lat[gnss])),
+            "median_encoder_only_cycles": float(np.median(lat[~gnss])),
         }
     }
 

@@ -138,9 +138,12 @@ def print_tables(summary: dict[str, Any]) -> None:
 
 
 def write_outputs(
-    res: Any, summary: dict[str, Any], out: FsPath, plots: bool = True
+    res: Any, summary: dict[str, Any], out: FsPath, plots: bool = True, report: Any = None
 ) -> list[FsPath]:
-    """summary.json, per-trial CSV series and PNG plots into ``out``."""
+    """summary.json, per-trial CSV series and PNG plots into ``out``, then ``report()``
+    (the HTML report) if given. The CSV files are written by one worker process meanwhile
+    when there are several (``io.series_csv``); they are complete when this returns."""
+    from orchardnav.io.series_csv import start
     from orchardnav.report import plots as pl
 
     try:
@@ -152,11 +155,13 @@ def write_outputs(
     (out / "summary.json").write_text(
         json.dumps(summary, indent=2, allow_nan=True), encoding="utf-8"
     )
+    jobs = []
     for name, run in res.runs.items():
         for n, ser in run.series.items():
             p = out / "series" / f"{name.replace('+', '_')}_trial{n}.csv"
-            ser.to_csv(str(p))
+            jobs.append((str(p), *ser.csv_table()))
             written.append(p)
+    pending = start(jobs, background=plots or report is not None)  # else: nothing to overlap
     if plots:
         trials = sorted({n for run in res.runs.values() for n in run.series})
         if trials:
@@ -168,6 +173,9 @@ def write_outputs(
                     p = pl.plot_modes(run.series[t0], out)
                     if p is not None:
                         written.append(p)
+    if report is not None:
+        report()
+    pending.wait()
     return written
 
 
@@ -284,12 +292,17 @@ def run(
     summary = build_summary(res, seed)
     summary["wall_time_s"] = wall
     summary["outputs"] = str(out)
-    write_outputs(res, summary, out, plots=plots)
+    report = None
     if plots:
         from orchardnav.report.html import write_report
 
         src = FsPath(scenario)
-        write_report(res, summary, out, scenario_text=src.read_text() if src.is_file() else None)
+        text = src.read_text() if src.is_file() else None
+
+        def report() -> None:
+            write_report(res, summary, out, scenario_text=text)
+
+    write_outputs(res, summary, out, plots=plots, report=report)
     if bag:
         from orchardnav.sim.record import write_run_bags
 

@@ -123,11 +123,18 @@ class TrialSeries:
     mode_names: list[str]
     mode_probs: Array  # (K, r)
 
-    def to_csv(self, path: str) -> None:
-        """Write every channel and the mode probabilities as one CSV file (full precision)."""
+    def csv_table(self) -> tuple[str, Array]:
+        """The CSV header line and the (K, C) values: every channel, then the mode
+        probabilities."""
         cols = list(self.data) + [f"mu_{n}" for n in self.mode_names]
         mat = np.column_stack([self.data[c] for c in self.data] + [self.mode_probs])
-        np.savetxt(path, mat, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+        return ",".join(cols), mat
+
+    def to_csv(self, path: str) -> None:
+        """Write every channel and the mode probabilities as one CSV file (full precision)."""
+        from orchardnav.io.series_csv import write_csv
+
+        write_csv(path, *self.csv_table())
 
 
 @dataclass
