@@ -56,107 +56,112 @@ def eta(u0: float, u1: float, slip, skid, turn, turn_a, rs: float, B: float, out
 
 
 @njit(cache=True, error_model="numpy")
-def predict_one(
-    k, x, P, mu, u0, u1, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, mu_floor,
+def predict_range(
+    k0, k1, x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, mu_floor,
     xo, Po, muo, x0, P0, w, c, d, e, A, G, FP, Q, M,
 ):  # fmt: skip
-    """:func:`predict` of vehicle k with finite sprocket speeds u0, u1 [rad/s] into
-    xo[k], Po[k], muo[k] (which may be x, P, mu: vehicle k is read before it is written;
-    x0 ... M: scratch, ``A`` zero off its diagonal and its third column)."""
+    """:func:`predict` of vehicles k0 .. k1 - 1 (non-finite sprocket speeds: 0) into
+    xo, Po, muo (which may be x, P, mu: each vehicle is read before it is written;
+    x0 ... M: scratch, ``A`` zero off its diagonal and its third column). One call per
+    run of vehicles, not per vehicle: a call passes 30 arrays, with their reference
+    counts."""
     r = x.shape[1]
-    if r == 1:
-        for a in range(3):
-            x0[0, a] = x[k, 0, a]
-            for b in range(3):
-                P0[0, a, b] = P[k, 0, a, b]
-        c[0] = mu[k, 0]
-    else:
-        for j in range(r):
-            s = 0.0
-            for i in range(r):
-                s += mu[k, i] * Pi[i, j]
-            c[j] = s
-        for i in range(r):
-            for j in range(r):
-                w[i, j] = mu[k, i] * Pi[i, j] / c[j]
-        for i in range(r):
-            d[i, 0] = x[k, i, 0] - x[k, 0, 0]
-            d[i, 1] = x[k, i, 1] - x[k, 0, 1]
-            d[i, 2] = wrap(x[k, i, 2] - x[k, 0, 2])
-        for j in range(r):
+    for k in range(k0, k1):
+        u0 = u[k, 0] if math.isfinite(u[k, 0]) else 0.0
+        u1 = u[k, 1] if math.isfinite(u[k, 1]) else 0.0
+        if r == 1:
             for a in range(3):
+                x0[0, a] = x[k, 0, a]
+                for b in range(3):
+                    P0[0, a, b] = P[k, 0, a, b]
+            c[0] = mu[k, 0]
+        else:
+            for j in range(r):
                 s = 0.0
                 for i in range(r):
-                    s += w[i, j] * d[i, a]
-                x0[j, a] = x[k, 0, a] + s
-            x0[j, 2] = wrap(x0[j, 2])
-        for j in range(r):
+                    s += mu[k, i] * Pi[i, j]
+                c[j] = s
             for i in range(r):
-                e[i, 0] = x[k, i, 0] - x0[j, 0]
-                e[i, 1] = x[k, i, 1] - x0[j, 1]
-                e[i, 2] = wrap(x[k, i, 2] - x0[j, 2])
-            for a in range(3):
-                for b in range(3):
-                    s1 = 0.0
-                    s2 = 0.0
+                for j in range(r):
+                    w[i, j] = mu[k, i] * Pi[i, j] / c[j]
+            for i in range(r):
+                d[i, 0] = x[k, i, 0] - x[k, 0, 0]
+                d[i, 1] = x[k, i, 1] - x[k, 0, 1]
+                d[i, 2] = wrap(x[k, i, 2] - x[k, 0, 2])
+            for j in range(r):
+                for a in range(3):
+                    s = 0.0
                     for i in range(r):
-                        s1 += w[i, j] * P[k, i, a, b]
-                        s2 += w[i, j] * e[i, a] * e[i, b]
-                    M[a, b] = s1 + s2
+                        s += w[i, j] * d[i, a]
+                    x0[j, a] = x[k, 0, a] + s
+                x0[j, 2] = wrap(x0[j, 2])
+            for j in range(r):
+                for i in range(r):
+                    e[i, 0] = x[k, i, 0] - x0[j, 0]
+                    e[i, 1] = x[k, i, 1] - x0[j, 1]
+                    e[i, 2] = wrap(x[k, i, 2] - x0[j, 2])
+                for a in range(3):
+                    for b in range(3):
+                        s1 = 0.0
+                        s2 = 0.0
+                        for i in range(r):
+                            s1 += w[i, j] * P[k, i, a, b]
+                            s2 += w[i, j] * e[i, a] * e[i, b]
+                        M[a, b] = s1 + s2
+                for a in range(3):
+                    for b in range(3):
+                        P0[j, a, b] = 0.5 * (M[a, b] + M[b, a])
+        # model-conditioned prediction
+        wn = rs * (u1 - u0) / B
+        vn = 0.5 * rs * (u0 + u1)
+        half = 0.5 * B * wn / max(abs(vn), 0.1)
+        half = min(max(half, -1.0), 1.0)
+        for j in range(r):
+            diff = skid[j] * half + turn[j] * wn
+            kl = rs * (1.0 - (slip[j] - diff))
+            kr = rs * (1.0 - (slip[j] + diff))
+            alpha = -turn_a[j] * (vn * wn)
+            vl = kl * u0
+            vr = kr * u1
+            v = 0.5 * (vl + vr)
+            om = (vr - vl) / B
+            th = x0[j, 2]
+            ta = math.tan(alpha)
+            ct, st = math.cos(th), math.sin(th)
+            cx = ct - st * ta
+            cy = st + ct * ta
+            xo[k, j, 0] = x0[j, 0] + dt * v * cx
+            xo[k, j, 1] = x0[j, 1] + dt * v * cy
+            xo[k, j, 2] = wrap(wrap(th + dt * om))
+            A[0, 0] = A[1, 1] = A[2, 2] = 1.0
+            A[0, 2] = -dt * v * cy
+            A[1, 2] = dt * v * cx
+            G[0, 0] = 0.5 * dt * kl * cx
+            G[0, 1] = 0.5 * dt * kr * cx
+            G[1, 0] = 0.5 * dt * kl * cy
+            G[1, 1] = 0.5 * dt * kr * cy
+            G[2, 0] = -dt * kl / B
+            G[2, 1] = dt * kr / B
             for a in range(3):
                 for b in range(3):
-                    P0[j, a, b] = 0.5 * (M[a, b] + M[b, a])
-    # model-conditioned prediction
-    wn = rs * (u1 - u0) / B
-    vn = 0.5 * rs * (u0 + u1)
-    half = 0.5 * B * wn / max(abs(vn), 0.1)
-    half = min(max(half, -1.0), 1.0)
-    for j in range(r):
-        diff = skid[j] * half + turn[j] * wn
-        kl = rs * (1.0 - (slip[j] - diff))
-        kr = rs * (1.0 - (slip[j] + diff))
-        alpha = -turn_a[j] * (vn * wn)
-        vl = kl * u0
-        vr = kr * u1
-        v = 0.5 * (vl + vr)
-        om = (vr - vl) / B
-        th = x0[j, 2]
-        ta = math.tan(alpha)
-        ct, st = math.cos(th), math.sin(th)
-        cx = ct - st * ta
-        cy = st + ct * ta
-        xo[k, j, 0] = x0[j, 0] + dt * v * cx
-        xo[k, j, 1] = x0[j, 1] + dt * v * cy
-        xo[k, j, 2] = wrap(wrap(th + dt * om))
-        A[0, 0] = A[1, 1] = A[2, 2] = 1.0
-        A[0, 2] = -dt * v * cy
-        A[1, 2] = dt * v * cx
-        G[0, 0] = 0.5 * dt * kl * cx
-        G[0, 1] = 0.5 * dt * kr * cx
-        G[1, 0] = 0.5 * dt * kl * cy
-        G[1, 1] = 0.5 * dt * kr * cy
-        G[2, 0] = -dt * kl / B
-        G[2, 1] = dt * kr / B
-        for a in range(3):
-            for b in range(3):
-                Q[a, b] = G[a, 0] * sigu2[j, 0] * G[b, 0] + G[a, 1] * sigu2[j, 1] * G[b, 1]
-            Q[a, a] += q_add[j, a] * dt
-        for a in range(3):
-            for b in range(3):
-                FP[a, b] = A[a, 0] * P0[j, 0, b] + A[a, 1] * P0[j, 1, b] + A[a, 2] * P0[j, 2, b]
-        for a in range(3):
-            for b in range(3):
-                M[a, b] = FP[a, 0] * A[b, 0] + FP[a, 1] * A[b, 1] + FP[a, 2] * A[b, 2] + Q[a, b]
-        for a in range(3):
-            for b in range(3):
-                Po[k, j, a, b] = 0.5 * (M[a, b] + M[b, a])
-        muo[k, j] = c[j]
-    _floor_probs(muo[k], mu_floor)
+                    Q[a, b] = G[a, 0] * sigu2[j, 0] * G[b, 0] + G[a, 1] * sigu2[j, 1] * G[b, 1]
+                Q[a, a] += q_add[j, a] * dt
+            for a in range(3):
+                for b in range(3):
+                    FP[a, b] = A[a, 0] * P0[j, 0, b] + A[a, 1] * P0[j, 1, b] + A[a, 2] * P0[j, 2, b]
+            for a in range(3):
+                for b in range(3):
+                    M[a, b] = FP[a, 0] * A[b, 0] + FP[a, 1] * A[b, 1] + FP[a, 2] * A[b, 2] + Q[a, b]
+            for a in range(3):
+                for b in range(3):
+                    Po[k, j, a, b] = 0.5 * (M[a, b] + M[b, a])
+            muo[k, j] = c[j]
+        _floor_probs(muo[k], mu_floor)
 
 
 @njit(cache=True, error_model="numpy")
 def _scratch(r):
-    """The scratch arrays of :func:`predict_one` for r models."""
+    """The scratch arrays of :func:`predict_range` for r models."""
     return (
         np.empty((r, 3)), np.empty((r, 3, 3)), np.empty((r, r)), np.empty(r), np.empty((r, 3)),
         np.empty((r, 3)), np.zeros((3, 3)), np.empty((3, 2)), np.empty((3, 3)),
@@ -174,13 +179,10 @@ def predict(x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, 
     Po = np.empty_like(P)
     muo = np.empty_like(mu)
     x0, P0, w, c, d, e, A, G, FP, Q, M = _scratch(r)
-    for k in range(N):
-        u0 = u[k, 0] if math.isfinite(u[k, 0]) else 0.0
-        u1 = u[k, 1] if math.isfinite(u[k, 1]) else 0.0
-        predict_one(
-            k, x, P, mu, u0, u1, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B,
-            mu_floor, xo, Po, muo, x0, P0, w, c, d, e, A, G, FP, Q, M,
-        )  # fmt: skip
+    predict_range(
+        0, N, x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, mu_floor,
+        xo, Po, muo, x0, P0, w, c, d, e, A, G, FP, Q, M,
+    )  # fmt: skip
     return xo, Po, muo
 
 
@@ -236,21 +238,25 @@ def predict_steps_into(
     x0, P0, w, c, d, e, A, G, FP, Q, M = _scratch(r)
     Pi = np.empty((r, r))
     h_last = math.nan
-    for k in range(N):
+    k = 0
+    while k < N:
         if not go[k]:
+            k += 1
             continue
+        j = k + 1  # a run of vehicles with the same interval: one call per step
+        while j < N and go[j] and dt[j] == dt[k]:
+            j += 1
         steps = math.ceil(dt[k] / max_step - 1e-9)
         h = dt[k] / steps
         if h != h_last:
             transition(lam, left, right, h, Pi)
             h_last = h
-        u0 = u[k, 0] if math.isfinite(u[k, 0]) else 0.0
-        u1 = u[k, 1] if math.isfinite(u[k, 1]) else 0.0
         for _ in range(steps):
-            predict_one(
-                k, x, P, mu, u0, u1, h, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B,
+            predict_range(
+                k, j, x, P, mu, u, h, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B,
                 mu_floor, x, P, mu, x0, P0, w, c, d, e, A, G, FP, Q, M,
             )  # fmt: skip
+        k = j
 
 
 @njit(cache=True, error_model="numpy")
