@@ -23,9 +23,11 @@ class CompiledEstimator:
     """The estimator's constants as arrays, and the kernel calls on its states."""
 
     def __init__(self, est: PoseEstimator) -> None:
+        from orchardnav.estimation.tracked import UpdateCounts
         from orchardnav.kernels import imm_nb
 
         self._nb = imm_nb
+        self._counts = UpdateCounts
         bank, cfg = est.bank, est.config
         self._rates = est.imm.transition
         self._markov = est.rates  # estimation.imm.MarkovRates (its eigen-decomposition)
@@ -50,13 +52,12 @@ class CompiledEstimator:
             imm.x, imm.P, imm.mu, np.asarray(u, float), float(dt), self._rates(dt),
             *self._bank, self._mu_floor,
         )  # fmt: skip
-        return state._replace(imm=imm._replace(x=x, P=P, mu=mu))
+        # EstimatorState(IMMState(...), ...) by position: _replace costs more than the kernel's math
+        return type(state)(type(imm)(x, P, mu), state.reject_run, state.last_fix)
 
     def update(
         self, state: EstimatorState, batch: GnssBatch
     ) -> tuple[EstimatorState, UpdateCounts]:
-        from orchardnav.estimation.tracked import EstimatorState, UpdateCounts
-
         imm = state.imm
         x, P, mu, run, last, rp, rh, inv, nis, dof = self._nb.update(
             imm.x, imm.P, imm.mu, np.asarray(state.reject_run, np.int64),
@@ -65,8 +66,8 @@ class CompiledEstimator:
             np.asarray(batch.h_acc, float), np.asarray(batch.heading_acc, float),
             np.asarray(batch.arrived, np.bool_), *self._upd,
         )  # fmt: skip
-        new = EstimatorState(imm._replace(x=x, P=P, mu=mu), run, last)
-        return new, UpdateCounts(rp, rh, inv, nis, dof)
+        new = type(state)(type(imm)(x, P, mu), run, last)
+        return new, self._counts(rp, rh, inv, nis, dof)
 
     def slip(self, state: EstimatorState, u: np.ndarray) -> np.ndarray:
         b = self._bank
