@@ -297,42 +297,50 @@ def _put(full: Array, idx: Array, part: Array) -> Array:
 
 
 class _Recorder:
-    """Series of the trials asked for (all methods), one row per control period."""
+    """Series of the trials asked for (all methods), one row per control period, written
+    into buffers of ``capacity`` periods (grown by doubling past it): the channels
+    (periods, channels, recorded vehicles) and each method's mode probabilities (periods,
+    recorded trials, models). ``np.empty``: pages are used only as periods are written."""
 
-    def __init__(self, record: set[int], M: int, N: int, pipes: list[NavigationPipeline]):
+    def __init__(
+        self, record: set[int], M: int, N: int, pipes: list[NavigationPipeline], capacity: int
+    ) -> None:
         self.idx = sorted(record)
         self.b = np.array([m * N + i for m in range(M) for i in self.idx], dtype=int)
-        self.rows: dict[str, list[Array]] = {c: [] for c in SERIES_CHANNELS}
-        self.mu: list[list[Array]] = [[] for _ in range(M)]
         self.pipes, self.N = pipes, N
+        self.k = 0  # periods recorded
+        cap = max(int(capacity), 1) if self.b.size else 0
+        self.buf = np.empty((cap, len(SERIES_CHANNELS), self.b.size))
+        self.mu = [np.empty((cap, len(self.idx), len(p.model_names))) for p in pipes]
+        self._slip = [SERIES_CHANNELS.index(c) for c in ("slip_left", "slip_right", "slip_angle")]
 
     def __bool__(self) -> bool:
         return bool(self.b.size)
 
+    def _grow(self) -> None:
+        cap = 2 * self.buf.shape[0]
+        self.buf = np.concatenate([self.buf, np.empty_like(self.buf)])[:cap]
+        self.mu = [np.concatenate([m, np.empty_like(m)])[:cap] for m in self.mu]
+
     def add(self, row: dict[str, Array]) -> None:
-        mat = np.stack([row[c] for c in SERIES_CHANNELS])[:, self.b]  # (channels, recorded)
-        for c, r in zip(SERIES_CHANNELS, mat, strict=True):
-            self.rows[c].append(r)
+        if self.k == self.buf.shape[0]:
+            self._grow()
+        self.buf[self.k] = np.stack([row[c] for c in SERIES_CHANNELS])[:, self.b]
         for i, p in enumerate(self.pipes):
-            self.mu[i].append(p.mode_probabilities()[self.idx].copy())
+            self.mu[i][self.k] = p.mode_probabilities()[self.idx]
+        self.k += 1
 
     def set_slip(self, slip: Array) -> None:
-        for j, c in enumerate(("slip_left", "slip_right", "slip_angle")):
-            self.rows[c][-1] = slip[self.b, j]
+        for j, ch in enumerate(self._slip):
+            self.buf[self.k - 1, ch] = slip[self.b, j]
 
     def series(self, i: int, m: Method, seeds: list[int]) -> dict[int, TrialSeries]:
         out = {}
-        k, nb, r = len(self.rows["t"]), self.b.size, len(self.pipes[i].model_names)
-        cols = [i * len(self.idx) + j for j in range(len(self.idx))]
-        per_trial: list[dict[str, Array]] = [{} for _ in self.idx]
-        for c in SERIES_CHANNELS:  # one channel at a time: bounded extra memory
-            v = np.array(self.rows[c]).reshape(k, nb)
-            for j, col in enumerate(cols):
-                per_trial[j][c] = v[:, col].copy()
-        mus = np.array(self.mu[i]).reshape(k, len(self.idx), r)
+        k = self.k
         for j, n in enumerate(self.idx):
-            data = per_trial[j]
-            mu = mus[:, j].copy()
+            col = i * len(self.idx) + j
+            data = {c: self.buf[:k, ch, col].copy() for ch, c in enumerate(SERIES_CHANNELS)}
+            mu = self.mu[i][:k, j].copy()
             # up to the trial's own end, so that a series does not depend on its batch
             act = np.flatnonzero(data["active"] > 0)
             stop = act[-1] + 1 if act.size else 0
@@ -455,16 +463,17 @@ def _setup(
     M, N = len(methods), len(seeds)
     veh = _Vehicles(scenario, path, list(seeds), M, gyro=any(uses_gyro(m) for m in methods))
     pipes = [(pipelines or make_pipeline)(scenario, m, path, N) for m in methods]
+    n_steps = _n_steps(scenario, path)
     return _Run(
         scenario=scenario,
         methods=list(methods),
         seeds=list(seeds),
         path=path,
-        n_steps=_n_steps(scenario, path),
+        n_steps=n_steps,
         veh=veh,
         pipes=pipes,
         slices=[slice(i * N, (i + 1) * N) for i in range(M)],
-        rec=_Recorder({i for i in (record or set()) if 0 <= i < N}, M, N, pipes),
+        rec=_Recorder({i for i in (record or set()) if 0 <= i < N}, M, N, pipes, n_steps),
         stats=_Stats(veh.B),
         active=np.ones(veh.B, dtype=bool),
         s_true=np.zeros(veh.B),
