@@ -162,20 +162,22 @@ def write_outputs(
             jobs.append((str(p), *ser.csv_table()))
             written.append(p)
     pending = start(jobs, background=plots or report is not None)  # else: nothing to overlap
-    if plots:
-        trials = sorted({n for run in res.runs.values() for n in run.series})
-        if trials:
-            t0 = trials[0]
-            written.append(pl.plot_path(res, t0, out))
-            written.append(pl.plot_errors(res, t0, out))
-            for run in res.runs.values():
-                if t0 in run.series:
-                    p = pl.plot_modes(run.series[t0], out)
-                    if p is not None:
-                        written.append(p)
-    if report is not None:
-        report()
-    pending.wait()
+    try:  # the CSV worker is waited for also when a plot or the report fails
+        if plots:
+            trials = sorted({n for run in res.runs.values() for n in run.series})
+            if trials:
+                t0 = trials[0]
+                written.append(pl.plot_path(res, t0, out))
+                written.append(pl.plot_errors(res, t0, out))
+                for run in res.runs.values():
+                    if t0 in run.series:
+                        p = pl.plot_modes(run.series[t0], out)
+                        if p is not None:
+                            written.append(p)
+        if report is not None:
+            report()
+    finally:
+        pending.wait()
     return written
 
 

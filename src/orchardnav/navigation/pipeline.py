@@ -590,7 +590,8 @@ class NavigationPipeline:
 
     def _decide_events(self) -> None:
         """Whether the events run compiled (numba and an estimator with kernels), and the
-        constants of the whole compiled events (``PoseEstimator``'s kernels)."""
+        constants of the whole compiled events (``PoseEstimator``'s kernels), taken from
+        ``params``, the method and the drive model at the first event."""
         comp = getattr(self.estimator, "_compiled", None)
         self._compiled_events = use_numba() and comp is not None
         if not self._compiled_events:

@@ -1,0 +1,54 @@
+"""io.series_csv: the series CSV files written by a worker process are the files written
+here, values round-trip exactly, and a worker's error reaches the caller."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from orchardnav.io import series_csv as sc
+
+
+def _jobs(directory, k: int) -> list[sc.Job]:
+    rng = np.random.default_rng(5)
+    out = []
+    for i in range(k):
+        v = rng.normal(size=(200, 7))
+        v[::9, 3] = np.nan
+        v[:, 0] = np.arange(200) * 0.05  # time stamps with binary-inexact values
+        out.append((str(directory / f"s{i}.csv"), "t,a,b,c,d,e,f", v))
+    return out
+
+
+def test_a_worker_writes_the_files_written_here_and_they_round_trip(tmp_path):
+    here, there = tmp_path / "here", tmp_path / "worker"
+    here.mkdir()
+    there.mkdir()
+    sc.start(_jobs(here, 6), background=False).wait()
+    pending = sc.start(_jobs(there, 6), background=True)
+    if (os.cpu_count() or 1) > 1:  # handed to the worker, a task per file
+        assert len(pending._tasks) == 6
+    pending.wait()
+    for path, header, values in _jobs(here, 6):
+        name = path.rsplit("/", 1)[-1]
+        assert (there / name).read_bytes() == (here / name).read_bytes()
+        lines = (here / name).read_text().splitlines()
+        assert lines[0] == header and len(lines) == 201
+        back = np.loadtxt(here / name, delimiter=",", skiprows=1)
+        np.testing.assert_array_equal(back, values)  # %.17g: exact, NaN where NaN
+
+
+def test_few_files_are_written_at_once(tmp_path):
+    jobs = _jobs(tmp_path, sc.MIN_BACKGROUND - 1)
+    sc.start(jobs, background=True)  # not waited for: below the worker's threshold
+    assert all((tmp_path / f"s{i}.csv").is_file() for i in range(len(jobs)))
+
+
+def test_a_worker_error_is_raised_by_wait(tmp_path):
+    jobs = _jobs(tmp_path / "missing", 6)  # the directory does not exist
+    pending = sc.start(jobs, background=True)
+    with pytest.raises(OSError):
+        pending.wait()
+    pending.wait()  # once raised, nothing is left to wait for
