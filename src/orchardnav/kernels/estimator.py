@@ -94,10 +94,6 @@ class FusedEvents:
     method's estimator configuration, ``drive``: the encoder check's ``DriveModel`` with
     its step ``drive_step`` [s])."""
 
-    @staticmethod
-    def estimator_type() -> type:
-        return CompiledEstimator
-
     def __init__(
         self, comp: CompiledEstimator, params: Any, config: Any, drive: Any, drive_step: float
     ) -> None:

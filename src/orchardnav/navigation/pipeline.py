@@ -597,10 +597,10 @@ class NavigationPipeline:
         if not self._compiled_events:
             return
         from orchardnav.estimation.tracked import PoseEstimator
-        from orchardnav.kernels.estimator import FusedEvents
+        from orchardnav.kernels.estimator import CompiledEstimator, FusedEvents
 
         # the tracked IMM itself (not a plug-in that wraps one: its methods are called)
-        if type(self.estimator) is PoseEstimator and isinstance(comp, FusedEvents.estimator_type()):
+        if type(self.estimator) is PoseEstimator and isinstance(comp, CompiledEstimator):
             self._fused = FusedEvents(
                 comp, self.params, self.method.estimator, self.drive_model, _DRIVE_STEP
             )
