@@ -296,11 +296,7 @@ def update(
     muo = mu.copy()
     runo = run.copy()
     lfo = last_fix.copy()
-    rej_p = np.zeros(N, dtype=np.bool_)
-    rej_h = np.zeros(N, dtype=np.bool_)
-    invalid = np.zeros(N, dtype=np.bool_)
-    nis_out = np.full(N, np.nan)
-    dof_out = np.zeros(N)
+    rej_p, rej_h, invalid, nis_out, dof_out = update_flags(N)
     update_into(
         x, P, mu, run, last_fix, z, fix, h_acc, heading_acc, arrived, fix_aware, sigma_pos,
         sigma_heading, floor_pos, inflation, floor_heading, inflate_upgrade, gate_on, thr_pos,
@@ -308,6 +304,14 @@ def update(
         nis_out, dof_out,
     )  # fmt: skip
     return xo, Po, muo, runo, lfo, rej_p, rej_h, invalid, nis_out, dof_out
+
+
+@njit(cache=True, error_model="numpy")
+def update_flags(N):
+    """The per-vehicle outputs :func:`update_into` starts from: rejected position, rejected
+    heading, invalid (N,) False, NIS (N,) NaN, its degrees of freedom (N,) 0."""
+    no = np.zeros(N, dtype=np.bool_)
+    return no, no.copy(), no.copy(), np.full(N, np.nan), np.zeros(N)
 
 
 @njit(cache=True, error_model="numpy")

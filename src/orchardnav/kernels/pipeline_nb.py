@@ -18,6 +18,7 @@ from orchardnav.kernels.imm_nb import (
     combine_row,
     mixed_slip_row,
     predict_steps_into,
+    update_flags,
     update_into,
     wrap,
 )
@@ -471,11 +472,7 @@ def gnss_step(
     if not a_upd:
         return used, start, a_start, zr
     arr_u = arrived & upd
-    rp = np.zeros(n, dtype=np.bool_)
-    rh = np.zeros(n, dtype=np.bool_)
-    invu = np.zeros(n, dtype=np.bool_)
-    nis_u = np.full(n, math.nan)
-    dof_u = np.zeros(n)
+    rp, rh, invu, nis_u, dof_u = update_flags(n)
     update_into(
         x, P, mu, run, last_fix, zr, fix, h_acc, heading_acc, arr_u, cu[0] != 0.0, cu[1],
         cu[2], tab[0], tab[1], tab[2], cu[3] != 0.0, cu[4] != 0.0, cu[5], cu[6], int(cu[7]),
