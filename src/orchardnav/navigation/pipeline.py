@@ -190,6 +190,11 @@ class NavigationPipeline:
     sees the mirrored problem (the vehicle's heading + pi, errors in the direction of
     travel, a positive speed) and the speed command is negated, so every registered
     controller drives reverse segments unchanged.
+
+    With the compiled kernels the events update the pipeline's own arrays in place
+    (``t_filter``, ``has_estimate``, ``s_hint``, ``u``, the estimator state, the
+    counters): copy what you keep across events. What the methods return (commands,
+    projections, ``fused()``) is always new.
     """
 
     def __init__(
