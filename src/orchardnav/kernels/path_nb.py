@@ -92,27 +92,36 @@ def nearest_sweep(axis, key, xs, ys, order, qx, qy):
 
 
 @njit(cache=True, error_model="numpy")
+def fallback_one(X, Y, axis, key, xs, ys, order, k, qx, qy, sg, fallback_distance):
+    """``Path.project``'s global fallback for one query whose window's nearest sample is
+    ``k``: where ``sg`` is not finite, or ``k`` is farther than ``fallback_distance``, the
+    nearest sample if it is less than half as far (``nearest_sweep``). Returns (g, tie):
+    g that sample (-1: keep ``k``); ``tie`` when it would be taken but another sample is
+    as near (g -1: the caller asks the KD tree)."""
+    finite = math.isfinite(sg)
+    wd = math.hypot(X[k] - qx, Y[k] - qy)
+    if finite and not wd > fallback_distance:
+        return -1, False
+    g, gd, tie = nearest_sweep(axis, key, xs, ys, order, qx, qy)
+    if g >= 0 and (not finite or gd < 0.5 * wd):
+        return (-1, True) if tie else (g, False)
+    return -1, False
+
+
+@njit(cache=True, error_model="numpy")
 def global_fallback(X, Y, axis, key, xs, ys, order, idx, qx, qy, sg, fallback_distance, klo,
                     khi, bounded):  # fmt: skip
-    """``Path.project``'s global fallback after the window search, in place on ``idx``:
-    where ``sg`` is not finite, the nearest sample; where the window's nearest sample is
-    farther than ``fallback_distance``, the nearest sample if it is less than half as far
-    (and, ``bounded``, inside the query's leg). Returns the queries whose nearest sample
-    is a tie (``nearest_sweep``; ``idx`` unchanged there: the caller asks the KD tree)."""
+    """:func:`fallback_one` for every query, in place on ``idx`` (``bounded``: only a
+    sample inside the query's leg is taken). Returns the queries whose nearest sample is
+    a tie (``idx`` unchanged there: the caller asks the KD tree)."""
     ties = np.zeros(qx.size, dtype=np.bool_)
     for k in range(qx.size):
-        finite = math.isfinite(sg[k])
-        wd = math.hypot(X[idx[k]] - qx[k], Y[idx[k]] - qy[k])
-        if finite and not wd > fallback_distance:
-            continue
-        g, gd, tie = nearest_sweep(axis, key, xs, ys, order, qx[k], qy[k])
-        use = g >= 0 and (not finite or gd < 0.5 * wd)
-        if use and tie:
+        g, tie = fallback_one(
+            X, Y, axis, key, xs, ys, order, idx[k], qx[k], qy[k], sg[k], fallback_distance
+        )  # fmt: skip
+        if tie:
             ties[k] = True
-            continue
-        if bounded:
-            use = use and g >= klo[k] and g <= khi[k]
-        if use:
+        elif g >= 0 and (not bounded or (g >= klo[k] and g <= khi[k])):
             idx[k] = g
     return ties
 

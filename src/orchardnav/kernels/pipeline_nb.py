@@ -25,7 +25,7 @@ from orchardnav.kernels.imm_nb import (
 from orchardnav.kernels.path_nb import (
     curv_at,
     curvature_limit_one,
-    nearest_sweep,
+    fallback_one,
     refine_one,
     window_one,
 )
@@ -582,22 +582,6 @@ B_OUT = ("est", "at_end", "fix_used")
 
 
 @njit(cache=True, error_model="numpy")
-def _fallback(X, Y, sw_axis, sw_key, sw_x, sw_y, sw_order, k, qx, qy, hint, fallback):
-    """The sample of one projection: the window's ``k``, or the global search's nearest
-    where ``hint`` is not finite or the window's is farther than ``fallback`` [m] and the
-    nearest is less than half as far (``Path.project``'s rule). Returns (sample, tie):
-    ``tie`` when that nearest is taken but another sample is as near (``k`` returned)."""
-    finite = math.isfinite(hint)
-    wd = math.hypot(X[k] - qx, Y[k] - qy)
-    if finite and not wd > fallback:
-        return k, False
-    g, gd, tie = nearest_sweep(sw_axis, sw_key, sw_x, sw_y, sw_order, qx, qy)
-    if g >= 0 and (not finite or gd < 0.5 * wd):
-        return (k, True) if tie else (g, False)
-    return k, False
-
-
-@njit(cache=True, error_model="numpy")
 def command_compiled(
     x, P, mu, u_held, slip, skid, turn, turn_a, path_f, pad32, pad32_f, t, active, has_est,
     t_filter, s_hint, s_last, t_cmd, omega_prev, fix_used, i_status, i_reason, i_tfix, cmd_t, cmd_u,
@@ -617,7 +601,7 @@ def command_compiled(
     ``I_PARAMS``.
 
     The global search of ``Path.project`` (no finite hint, or farther than the fallback
-    distance from the window's nearest sample) is ``path_nb.nearest_sweep`` over the
+    distance from the window's nearest sample) is ``path_nb.fallback_one`` over the
     samples sorted by ``sw_axis`` (``kernels.paths.sweep``: the KD tree's nearest sample).
 
     ``active`` are the vehicles commanded (those with a finite t); code 3 (nothing
@@ -666,10 +650,11 @@ def command_compiled(
         if searched >= 1 and g_idx[i] != -2:
             idx[i] = g_idx[i] if g_idx[i] >= 0 else k
             continue
-        idx[i], tie = _fallback(
+        g, tie = fallback_one(
             X, Y, sw_axis, sw_key, sw_x, sw_y, sw_order, k, xc[i, 0], xc[i, 1], s_hint[i],
             fp[5],
         )  # fmt: skip
+        idx[i] = g if g >= 0 else k
         if tie:
             bo[0, i] = need = True
             wd = math.hypot(X[k] - xc[i, 0], Y[k] - xc[i, 1])
@@ -699,9 +684,10 @@ def command_compiled(
             if searched >= 2 and gf_idx[i] != -2:
                 idx[i] = gf_idx[i] if gf_idx[i] >= 0 else k
                 continue
-            idx[i], tie = _fallback(
+            g, tie = fallback_one(
                 X, Y, sw_axis, sw_key, sw_x, sw_y, sw_order, k, qx, qy, guess, fp[5]
             )  # fmt: skip
+            idx[i] = g if g >= 0 else k
             if tie:
                 bo[0, i] = need = True
                 wd = math.hypot(X[k] - qx, Y[k] - qy)
