@@ -422,6 +422,49 @@ def test_gnss_receiver_kernel_equals_the_numpy_reference(monkeypatch, start_fix)
     assert fixes == {0, 2, 3, 4} and jumps > 0
 
 
+def test_kernel_constants_follow_the_parameter_objects(monkeypatch):
+    """The world and receiver kernels keep their constant arguments per parameter object
+    (found by identity): two vehicles, terrains and receivers used in turn each give the
+    numpy reference's step, and equal parameters in a new object give the same numbers."""
+    from orchardnav.sensors import gnss as gn
+    from orchardnav.world import truth
+
+    sc = load_scenario("vineyard")
+    terrains = [
+        truth.Terrain(sc.terrain, sc.canopy),
+        truth.Terrain(dataclasses.replace(sc.terrain, side_slope_deg=8.0), sc.canopy),
+    ]
+    vehicles = [TrackedVehicleParams(), TrackedVehicleParams(actuator_tau=0.3, mass=2400.0)]
+    receivers = [gn.GnssParams(), gn.GnssParams(lever_arm=(0.5, 0.1), sigma_fixed=0.03)]
+    rng = np.random.default_rng(12)
+    b = 40
+    pose = np.column_stack([rng.uniform(10, 120, b), rng.uniform(-2, 13, b), rng.normal(0, 1, b)])
+    world = truth.init_world(pose, terrains[0].draw_trial(rng.random((b, terrains[0].n_uniform))))
+    gstate = gn.init_state(receivers[0], rng.normal(size=(b, gn.N_INITIAL)))
+    target = rng.normal(6.7, 1.0, (b, 2))
+    seen = {}
+    for k in range(8):
+        i = k % 2
+        if k >= 4:  # equal parameters, new objects
+            vehicles[i] = dataclasses.replace(vehicles[i])
+            receivers[i] = dataclasses.replace(receivers[i])
+        normals = rng.normal(size=(b, truth.N_NORMAL))
+        nrm, uni = rng.normal(size=(b, gn.N_NORMAL)), rng.random((b, gn.N_UNIFORM))
+        dens = rng.uniform(0, 1, b)
+        out = {}
+        for kind in ("numpy", "numba"):
+            monkeypatch.setenv(ENV, kind)
+            w, slip = truth.advance(world, target, 0.05, 5, normals, terrains[i], vehicles[i])
+            _, batch = gn.gnss_epoch(gstate, pose, dens, 0.1 * k, nrm, uni, receivers[i])
+            out[kind] = (w.pose, w.omega, slip, batch.z, batch.h_acc)
+        for u, v in zip(out["numpy"], out["numba"], strict=True):
+            np.testing.assert_allclose(u, v, rtol=0, atol=1e-9, equal_nan=True)
+        seen.setdefault(i, []).append(out["numba"])
+    # the two parameter sets give different steps: a mixed-up cache entry would show above
+    assert not np.array_equal(seen[0][0][0], seen[1][0][0])
+    assert not np.array_equal(seen[0][0][3], seen[1][0][3], equal_nan=True)
+
+
 def test_track_command_kernel_equals_the_numpy_reference(monkeypatch):
     """The end of a command: yaw-rate limits, stopped vehicles, reverse legs, pivots, slip
     compensation (NaN and beyond the cap), saturation, the command history of the active

@@ -52,3 +52,19 @@ def test_a_worker_error_is_raised_by_wait(tmp_path):
     with pytest.raises(OSError):
         pending.wait()
     pending.wait()  # once raised, nothing is left to wait for
+
+
+@pytest.mark.parametrize("shape", [(0, 4), (1, 1), (300, 47), (513, 3)])
+def test_the_files_are_the_bytes_of_numpy_savetxt(tmp_path, shape):
+    """write_csv's blocks of rows give np.savetxt's file byte for byte: NaN, infinities,
+    -0.0, integers, tiny and huge values, any number of rows around the block size."""
+    rng = np.random.default_rng(6)
+    v = rng.normal(size=shape) * 10.0 ** rng.integers(-300, 300, size=shape)
+    flat = v.reshape(-1)
+    for i, special in enumerate([np.nan, np.inf, -np.inf, -0.0, 4.0, -1.0, 0.1, 1e-320]):
+        if i < flat.size:
+            flat[i * 7 % flat.size] = special
+    header = ",".join(f"c{j}" for j in range(shape[1]))
+    sc.write_csv(str(tmp_path / "a.csv"), header, v)
+    np.savetxt(tmp_path / "b.csv", v, delimiter=",", header=header, comments="", fmt="%.17g")
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()

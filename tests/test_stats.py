@@ -44,6 +44,26 @@ def test_streaming_equals_batch():
             assert got[k] == pytest.approx(ref[k], rel=1e-12)
 
 
+def test_channels_accumulate_like_separate_accumulators():
+    """A (K, B) accumulator (the simulator's four error channels in one update) gives each
+    channel's statistics exactly as its own (B,) accumulator, masks and NaN included."""
+    rng = np.random.default_rng(1)
+    k, b = 4, 5
+    both = AbsErrorAccumulator((k, b))
+    alone = [AbsErrorAccumulator(b) for _ in range(k)]
+    for _ in range(300):
+        e = rng.normal(0, 0.1, (k, b))
+        e[rng.random((k, b)) < 0.1] = np.nan
+        mask = rng.random((k, b)) < 0.8
+        both.add(e, mask)
+        for j in range(k):
+            alone[j].add(e[j], mask[j])
+    for j in range(k):
+        for i in range(b):
+            assert both.result((j, i)) == alone[j].result(i)
+    assert both.result((0, 0))["n"] < 300  # masked and NaN samples were left out
+
+
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=1, max_size=50))
 def test_min_mean_rmse_max_ordering_always_holds(vals):

@@ -232,3 +232,29 @@ def test_the_tuning_scripts_use_the_seed_rule():
     for name in ("tune_gains.py", "tune_peers.py", "tune_bracket.py"):
         text = (root / name).read_text(encoding="utf-8")
         assert "require_tuning_seeds(" in text, name
+
+
+def test_canopy_density_is_the_largest_of_open_sky_and_the_zones_containing_the_point():
+    """Terrain.density against a point-by-point reading of CanopyParams: overlapping
+    zones (the largest wins), zone edges (inside), points outside every zone (open)."""
+    from orchardnav.world.params import CanopyZone
+
+    zones = (
+        CanopyZone(x=(0.0, 10.0), y=(0.0, 4.0), density=0.3),
+        CanopyZone(x=(5.0, 20.0), y=(2.0, 6.0), density=0.8),
+        CanopyZone(x=(8.0, 9.0), y=(-1.0, 3.0), density=0.1),
+    )
+    for open_density in (0.0, 0.5):
+        ter = truth.Terrain(TerrainParams(), CanopyParams(open_density=open_density, zones=zones))
+        rng = np.random.default_rng(4)
+        x = np.concatenate([rng.uniform(-5, 25, 300), [0.0, 10.0, 5.0, 20.0]])
+        y = np.concatenate([rng.uniform(-3, 9, 300), [0.0, 4.0, 2.0, 6.0]])
+        want = np.array([
+            max([open_density] + [z.density for z in zones
+                                  if z.x[0] <= xi <= z.x[1] and z.y[0] <= yi <= z.y[1]])
+            for xi, yi in zip(x, y, strict=True)
+        ])  # fmt: skip
+        np.testing.assert_array_equal(ter.density(x, y), want)
+        assert {0.8, open_density} <= set(want.tolist())  # open sky and a winning zone seen
+    bare = truth.Terrain(TerrainParams(), CanopyParams(open_density=0.2))
+    np.testing.assert_array_equal(bare.density(np.zeros(3), np.ones(3)), np.full(3, 0.2))

@@ -17,18 +17,20 @@ from orchardnav._types import Array
 
 
 class AbsErrorAccumulator:
-    """Streaming statistics of |e| (and the signed mean of e) for B trials at once."""
+    """Streaming statistics of |e| (and the signed mean of e) for a batch of trials at
+    once: ``shape`` B, or (K, B) for K error channels of B trials updated together."""
 
-    def __init__(self, batch: int):
-        self.n = np.zeros(batch)
-        self.s1 = np.zeros(batch)  # sum |e|
-        self.s2 = np.zeros(batch)  # sum e^2
-        self.ss = np.zeros(batch)  # sum e (signed)
-        self.mx = np.full(batch, -np.inf)
-        self.mn = np.full(batch, np.inf)
+    def __init__(self, shape: int | tuple[int, ...]):
+        self.n = np.zeros(shape)
+        self.s1 = np.zeros(shape)  # sum |e|
+        self.s2 = np.zeros(shape)  # sum e^2
+        self.ss = np.zeros(shape)  # sum e (signed)
+        self.mx = np.full(shape, -np.inf)
+        self.mn = np.full(shape, np.inf)
 
     def add(self, e: Array, mask: Array) -> None:
-        """Add samples e (B,) where mask (B,) is True and e is finite."""
+        """Add samples e (of the accumulator's shape) where ``mask`` (broadcast to it) is
+        True and e is finite."""
         m = mask & np.isfinite(e)
         a = np.where(m, np.abs(e), 0.0)
         self.n += m
@@ -38,8 +40,9 @@ class AbsErrorAccumulator:
         self.mx = np.where(m, np.maximum(self.mx, a), self.mx)
         self.mn = np.where(m, np.minimum(self.mn, a), self.mn)
 
-    def result(self, b: int) -> dict[str, float]:
-        """Statistics of trial b: max, min, mean, std, rmse, signed_mean, n."""
+    def result(self, b: int | tuple[int, ...]) -> dict[str, float]:
+        """Statistics of trial b (of channel k: ``(k, b)``): max, min, mean, std, rmse,
+        signed_mean, n."""
         return _finalize(self.n[b], self.s1[b], self.s2[b], self.ss[b], self.mx[b], self.mn[b])
 
 

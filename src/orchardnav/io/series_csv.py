@@ -22,9 +22,23 @@ MIN_BACKGROUND = 4
 Job = tuple[str, str, np.ndarray]  # (path, header line, (K, C) values)
 
 
+#: rows formatted per ``%`` operation (one format string for the block: no per-row call)
+_BLOCK_ROWS = 256
+
+
 def write_csv(path: str, header: str, values: np.ndarray) -> None:
-    """One CSV file: the header line, then the rows of ``values`` at full precision."""
-    np.savetxt(path, values, delimiter=",", header=header, comments="", fmt="%.17g")
+    """One CSV file: the header line, then the rows of the (K, C) ``values`` at full
+    precision (``%.17g``). The bytes of ``np.savetxt(path, values, fmt="%.17g",
+    delimiter=",", header=header, comments="")``, in about two thirds of its time: the
+    values go to Python floats at once and a block of rows is one formatting operation."""
+    k, c = values.shape
+    line = ",".join(["%.17g"] * c) + "\n"
+    flat = values.ravel().tolist()
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(header + "\n")
+        for r0 in range(0, k, _BLOCK_ROWS):
+            r1 = min(k, r0 + _BLOCK_ROWS)
+            fh.write((line * (r1 - r0)) % tuple(flat[r0 * c : r1 * c]))
 
 
 def write_all(jobs: Sequence[Job]) -> None:

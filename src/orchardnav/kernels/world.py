@@ -63,14 +63,78 @@ def advance(
     from orchardnav.kernels import world_nb
     from orchardnav.world.truth import WorldState
 
-    h = dt_control / n_sub
-    lag = 1.0 - np.exp(-h / vehicle.actuator_tau)  # as world.actuator.actuator_response
-    ou_a = np.exp(-dt_control / ou_tau)  # as world.noise.ou_step
+    const = (terrain, vehicle, ou_sigma, ou_tau, tab_f, tab_x)
+    key = (*map(id, const), dt_control, n_sub)
+    hit = _WORLD_CONSTANTS.get(key)
+    if hit is None:
+        if len(_WORLD_CONSTANTS) >= 16:
+            _WORLD_CONSTANTS.clear()
+        args = _world_constants(dt_control, n_sub, terrain, vehicle, ou_sigma, ou_tau, tab_f, tab_x)
+        hit = _WORLD_CONSTANTS[key] = (const, args)
     c = np.ascontiguousarray
     pose, omega, phi, ou, slip = world_nb.advance(
         c(world.pose, float), c(world.omega, float), c(world.phi, float), c(world.ou, float),
-        c(world.soil, float), c(target, float), c(normals, float), ou_a,
-        ou_sigma * np.sqrt(1.0 - ou_a * ou_a), c(terrain._patch_box, float),
+        c(world.soil, float), c(target, float), c(normals, float), *hit[1],
+    )  # fmt: skip
+    return WorldState(pose, omega, phi, ou, world.soil), slip
+
+
+_GNSS_CONSTANTS: dict[int, tuple[GnssParams, tuple]] = {}
+
+
+def _gnss_constants(p: GnssParams, forced_all: bool, forced_head: bool) -> tuple:
+    """The arguments of ``gnss_nb.gnss_epoch`` after the state and the draws: fixed by the
+    receiver's parameters ``p`` (computed once per parameter object, found by identity:
+    this runs at every epoch) and the outage flags."""
+    hit = _GNSS_CONSTANTS.get(id(p))  # the entry holds p: its id is not reused meanwhile
+    if hit is None:
+        dt = 1.0 / p.rate_hz
+        ou = []
+        biases = ((p.float_bias_sigma, p.float_bias_tau), (p.dgps_bias_sigma, p.dgps_bias_tau))
+        for sigma, tau in biases:
+            a = np.exp(-dt / np.asarray(tau, dtype=float))  # as world.noise.ou_step
+            ou += [float(a), float(np.asarray(sigma, dtype=float) * np.sqrt(1.0 - a * a))]
+        nan = np.nan
+        sig = np.array([1.0, 1.0, p.sigma_dgps, p.sigma_float, p.sigma_fixed])
+        hsig = np.array(
+            [nan, nan, p.sigma_heading_dgps, p.sigma_heading_float, p.sigma_heading_fixed]
+        )
+        nominal = np.array(
+            [nan, nan, np.hypot(p.sigma_dgps, p.dgps_bias_sigma),
+             np.hypot(p.sigma_float, p.float_bias_sigma), p.sigma_fixed]
+        )  # fmt: skip
+        head = (*_fix_chain_table(p), float(p.min_rate), dt)
+        tail = (
+            np.array(ou), sig, hsig, nominal, np.array(p.heading_drop_rate, float),
+            float(1.0 - np.exp(-p.heading_recover_rate * dt)),
+            np.array(p.multipath_prob, float), np.array(p.multipath_jump, float),
+            np.array(p.lever_arm, float), float(p.heading_offset),
+            float(p.reported_accuracy_spread),
+        )  # fmt: skip
+        if len(_GNSS_CONSTANTS) >= 16:
+            _GNSS_CONSTANTS.clear()
+        hit = _GNSS_CONSTANTS[id(p)] = (p, (head, tail))
+    head, tail = hit[1]
+    return (*head, forced_all, forced_head, *tail)
+
+
+#: the constant arguments of ``world_nb.advance`` by the identity of what they come from
+#: (this runs every control period; identity, not equality: no hashing of parameters).
+#: An entry holds those objects, so their ids are not reused while it exists.
+_WORLD_CONSTANTS: dict[tuple, tuple[tuple, tuple]] = {}
+
+
+def _world_constants(
+    dt_control: float, n_sub: int, terrain: Terrain, vehicle: TrackedVehicleParams,
+    ou_sigma: np.ndarray, ou_tau: np.ndarray, tab_f: np.ndarray, tab_x: np.ndarray,
+) -> tuple:  # fmt: skip
+    """The arguments of ``world_nb.advance`` after the state, the targets and the normals."""
+    h = dt_control / n_sub
+    lag = 1.0 - np.exp(-h / vehicle.actuator_tau)  # as world.actuator.actuator_response
+    ou_a = np.exp(-dt_control / ou_tau)  # as world.noise.ou_step
+    return (
+        ou_a, ou_sigma * np.sqrt(1.0 - ou_a * ou_a),
+        np.ascontiguousarray(terrain._patch_box, float),
         float(terrain.downhill), float(np.sin(terrain.slope)), float(np.cos(terrain.slope)),
         h, (1.0 - lag) ** np.arange(1, n_sub + 1), float(lag),
         float(vehicle.max_sprocket_accel * h), float(vehicle.max_sprocket_speed),
@@ -78,7 +142,6 @@ def advance(
         float(vehicle.contact_length), float(vehicle.track_width), float(vehicle.cg_height),
         tab_f, tab_x,
     )  # fmt: skip
-    return WorldState(pose, omega, phi, ou, world.soil), slip
 
 
 @functools.lru_cache(maxsize=16)
@@ -112,29 +175,11 @@ def gnss_epoch(
     from orchardnav.sensors.gnss import GnssState
     from orchardnav.sensors.measurements import GnssBatch
 
-    dt = 1.0 / p.rate_hz
-    ou = []
-    biases = ((p.float_bias_sigma, p.float_bias_tau), (p.dgps_bias_sigma, p.dgps_bias_tau))
-    for sigma, tau in biases:
-        a = np.exp(-dt / np.asarray(tau, dtype=float))  # as world.noise.ou_step
-        ou += [float(a), float(np.asarray(sigma, dtype=float) * np.sqrt(1.0 - a * a))]
-    nan = np.nan
-    sigma = np.array([1.0, 1.0, p.sigma_dgps, p.sigma_float, p.sigma_fixed])
-    hsig = np.array([nan, nan, p.sigma_heading_dgps, p.sigma_heading_float, p.sigma_heading_fixed])
-    nominal = np.array(
-        [nan, nan, np.hypot(p.sigma_dgps, p.dgps_bias_sigma),
-         np.hypot(p.sigma_float, p.float_bias_sigma), p.sigma_fixed]
-    )  # fmt: skip
     c = np.ascontiguousarray
     fix, bf, bd, h_ok, z, h_acc, head_acc = gnss_nb.gnss_epoch(
         c(state.fix, np.int64), c(state.bias_float, float), c(state.bias_dgps, float),
         c(state.heading_ok, np.bool_), c(pose, float), c(density, float), c(normals, float),
-        c(uniforms, float), *_fix_chain_table(p), float(p.min_rate), dt, bool(forced_all),
-        bool(forced_head), np.array(ou), sigma, hsig, nominal,
-        np.array(p.heading_drop_rate, float), float(1.0 - np.exp(-p.heading_recover_rate * dt)),
-        np.array(p.multipath_prob, float), np.array(p.multipath_jump, float),
-        np.array(p.lever_arm, float), float(p.heading_offset),
-        float(p.reported_accuracy_spread),
+        c(uniforms, float), *_gnss_constants(p, bool(forced_all), bool(forced_head)),
     )  # fmt: skip
     batch = GnssBatch(z, fix, h_acc, head_acc, np.ones(fix.shape, bool))
     return GnssState(fix, bf, bd, h_ok), batch

@@ -28,7 +28,8 @@ class GnssBatch(NamedTuple):
     arrived: NDArray[np.bool_]
 
     def position_present(self) -> NDArray[np.bool_]:
-        return self.arrived & (self.fix > 0) & np.all(np.isfinite(self.z[:, :2]), axis=-1)
+        z = self.z
+        return self.arrived & (self.fix > 0) & np.isfinite(z[:, 0]) & np.isfinite(z[:, 1])
 
     def heading_present(self) -> NDArray[np.bool_]:
         return self.arrived & np.isfinite(self.z[:, 2])

@@ -296,11 +296,47 @@ def _put(full: Array, idx: Array, part: Array) -> Array:
     return out
 
 
+def _span(*names: str) -> slice:
+    """The rows of consecutive ``SERIES_CHANNELS`` ``names`` (checked: a reordering of the
+    channels fails here, at import, not as silently shifted columns)."""
+    i = SERIES_CHANNELS.index(names[0])
+    assert SERIES_CHANNELS[i : i + len(names)] == names, names
+    return slice(i, i + len(names))
+
+
+_C_T, _C_ACTIVE = SERIES_CHANNELS.index("t"), SERIES_CHANNELS.index("active")
+_C_POSE = _span("x", "y", "theta")
+_C_PROJ = _span("s", "e_y", "e_theta")
+_C_SLIP = _span("slip_left", "slip_right", "slip_angle")
+_C_ENC = _span("enc_left", "enc_right")
+_C_FIX = SERIES_CHANNELS.index("fix")
+_C_Z = _span("z_x", "z_y", "z_theta")
+_C_ACC = _span("h_acc", "heading_acc")
+_C_XEST = _span("x_est", "y_est", "theta_est")
+_C_COV = _span("cov_xx", "cov_xy", "cov_yy", "cov_xth", "cov_yth", "cov_thth")
+_COV_I, _COV_J = np.array([0, 0, 1, 0, 1, 2]), np.array([0, 1, 1, 2, 2, 2])
+_C_CMD = _span("sigma_lat", "e_y_est", "e_theta_est", "s_est", "omega_cmd", "v_cmd")
+_C_U = _span("u_left", "u_right")
+_C_SLIP_EST = _span("slip_left_est", "slip_right_est", "slip_angle_est")
+_C_STATUS = _span("status", "reason")
+_C_NIS = _span("nis", "nis_dof")
+_C_EY_M = SERIES_CHANNELS.index("e_y_measured")
+
+
+def _as_slice(idx: Array) -> slice | Array:
+    """The increasing indices ``idx`` as a slice when they are consecutive (indexing with
+    it gives views, not copies), else ``idx``."""
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
+
+
 class _Recorder:
     """Series of the trials asked for (all methods), one row per control period, written
     into buffers of ``capacity`` periods (grown by doubling past it): the channels
     (periods, channels, recorded vehicles) and each method's mode probabilities (periods,
-    recorded trials, models). ``np.empty``: pages are used only as periods are written."""
+    recorded trials, models). ``np.empty``: pages are used only as periods are written.
+    Column ``i * len(idx) + j`` of a row is method i's recorded trial ``idx[j]``."""
 
     def __init__(
         self, record: set[int], M: int, N: int, pipes: list[NavigationPipeline], capacity: int
@@ -308,11 +344,14 @@ class _Recorder:
         self.idx = sorted(record)
         self.b = np.array([m * N + i for m in range(M) for i in self.idx], dtype=int)
         self.pipes, self.N = pipes, N
+        r = len(self.idx)
+        self._cols = [slice(i * r, (i + 1) * r) for i in range(M)]
+        self._j = _as_slice(np.array(self.idx, dtype=int))  # views where they can be
+        self._b = _as_slice(self.b)
         self.k = 0  # periods recorded
         cap = max(int(capacity), 1) if self.b.size else 0
         self.buf = np.empty((cap, len(SERIES_CHANNELS), self.b.size))
-        self.mu = [np.empty((cap, len(self.idx), len(p.model_names))) for p in pipes]
-        self._slip = [SERIES_CHANNELS.index(c) for c in ("slip_left", "slip_right", "slip_angle")]
+        self.mu = [np.empty((cap, r, len(p.model_names))) for p in pipes]
 
     def __bool__(self) -> bool:
         return bool(self.b.size)
@@ -322,17 +361,59 @@ class _Recorder:
         self.buf = np.concatenate([self.buf, np.empty_like(self.buf)])[:cap]
         self.mu = [np.concatenate([m, np.empty_like(m)])[:cap] for m in self.mu]
 
-    def add(self, row: dict[str, Array]) -> None:
+    def add(
+        self,
+        t: float,
+        pose: Array,
+        u_enc: Array,
+        batch: gn.GnssBatch | None,
+        outs: list[CommandBatch],
+        pt: Projection,
+        ey_m: Array,
+        active: Array,
+    ) -> None:
+        """Write control period t's row: the true pose (B, 3) and its projection ``pt``,
+        the encoder readings (B, 2), the GNSS epoch (None: none this period), each
+        method's command batch and estimate, the fix's lateral error ``ey_m`` (B,) and
+        ``active`` (B,). The true slip follows with :meth:`set_slip`."""
         if self.k == self.buf.shape[0]:
             self._grow()
-        self.buf[self.k] = np.stack([row[c] for c in SERIES_CHANNELS])[:, self.b]
-        for i, p in enumerate(self.pipes):
-            self.mu[i][self.k] = p.mode_probabilities()[self.idx]
+        row, b, j = self.buf[self.k], self._b, self._j
+        row[_C_T] = t
+        row[_C_POSE] = pose[b].T
+        row[_C_PROJ] = (pt.s[b], pt.e_y[b], pt.e_theta[b])
+        row[_C_SLIP] = np.nan
+        row[_C_ENC] = u_enc[b].T
+        if batch is not None:
+            row[_C_FIX] = np.where(batch.arrived[b], batch.fix[b], -1)
+            row[_C_Z] = batch.z[b].T
+            row[_C_ACC] = (batch.h_acc[b], batch.heading_acc[b])
+        else:
+            row[_C_FIX] = -1
+            row[_C_Z] = np.nan
+            row[_C_ACC] = np.nan
+        for i, (p, o) in enumerate(zip(self.pipes, outs, strict=True)):
+            r = row[:, self._cols[i]]  # a view: method i's recorded trials
+            x, P = p.fused()
+            r[_C_XEST] = x[j].T
+            r[_C_COV] = P[j][:, _COV_I, _COV_J].T
+            pr = o.proj
+            r[_C_CMD] = (o.sigma_lat[j], pr.e_y[j], pr.e_theta[j], pr.s[j], o.omega[j], o.v[j])
+            r[_C_U] = o.u[j].T
+            r[_C_SLIP_EST] = p.slip()[j].T
+            r[_C_STATUS] = (o.status[j], o.reason[j])
+            if batch is not None:
+                r[_C_NIS] = (p.last_nis[j], p.last_dof[j])
+            else:
+                r[_C_NIS] = ((np.nan,), (0.0,))
+            self.mu[i][self.k] = p.mode_probabilities()[j]
+        row[_C_EY_M] = ey_m[b]
+        row[_C_ACTIVE] = active[b]
         self.k += 1
 
     def set_slip(self, slip: Array) -> None:
-        for j, ch in enumerate(self._slip):
-            self.buf[self.k - 1, ch] = slip[self.b, j]
+        """The true slip (B, 3) of the period last written (known after the world step)."""
+        self.buf[self.k - 1, _C_SLIP] = slip[self._b].T
 
     def series(self, i: int, m: Method, seeds: list[int]) -> dict[int, TrialSeries]:
         out = {}
@@ -374,13 +455,19 @@ class StepObserver(Protocol):
     ) -> None: ...
 
 
+#: the error channels streamed per trial: e_y, e_theta against the truth and the fix's
+ERROR_CHANNELS = ("ey", "eth", "ey_m", "eth_m")
+
+
 class _Stats:
     """The streamed per-trial statistics of B trials (errors, GNSS, safety, the end)."""
 
     def __init__(self, B: int):
-        self.acc = {k: AbsErrorAccumulator(B) for k in ("ey", "eth", "ey_m", "eth_m")}
+        # |e_y|, |e_theta| against the truth, then against the GNSS fix: one (4, B) update
+        self.errors = AbsErrorAccumulator((len(ERROR_CHANNELS), B))
         self.gnss_epochs = np.zeros(B)
         self.fix_counts = np.zeros((B, 5))
+        self._rows = np.arange(B)
         self.finished_at = np.full(B, np.nan)
         self.departed = np.zeros(B, dtype=bool)
         self.prev_status = np.zeros(B, dtype=np.int64)
@@ -388,7 +475,7 @@ class _Stats:
 
     def gnss(self, batch: gn.GnssBatch, active: Array) -> None:
         self.gnss_epochs += active
-        self.fix_counts[np.arange(active.size), np.clip(batch.fix, 0, 4)] += active
+        self.fix_counts[self._rows, batch.fix.clip(0, 4)] += active
 
     def safety_step(
         self, pt: Projection, use: Array, active: Array, status: Array, at_end: Array, dt: float
@@ -533,18 +620,20 @@ def _step(run: _Run, k: int) -> bool:
     pt = Projection(*(a[:B] for a in pr))
     run.s_true = pt.s
     use = active & (pt.s < path.length - 1e-6)
-    st.acc["ey"].add(pt.e_y, use)
-    st.acc["eth"].add(pt.e_theta, use)
     st.safety_step(pt, use, active, status, at_end, dt)
-    ey_m = np.full(B, np.nan)
     if batch is not None:
         pm = Projection(*(a[B:] for a in pr))
         ey_m = np.where(has, pm.e_y, np.nan)
-        st.acc["ey_m"].add(ey_m, use & has)
-        st.acc["eth_m"].add(pm.e_theta, use & has & np.isfinite(batch.z[:, 2]))
+        use_m = use & has
+        errors = np.array([pt.e_y, pt.e_theta, ey_m, pm.e_theta])
+        masks = np.array([use, use, use_m, use_m & np.isfinite(batch.z[:, 2])])
+        st.errors.add(errors, masks)
+    else:
+        ey_m = np.full(B, np.nan)
+        st.errors.add(np.array([pt.e_y, pt.e_theta, ey_m, ey_m]), use)
 
     if run.rec:
-        run.rec.add(_row(t, veh, u_enc, batch, run.pipes, outs, pt, ey_m, active))
+        run.rec.add(t, veh.world.pose, u_enc, batch, outs, pt, ey_m, active)
 
     # --- the end of the path: the estimate reached the end -> stopped, finished
     done = active & at_end
@@ -554,7 +643,7 @@ def _step(run: _Run, k: int) -> bool:
     veh.drive(u_cmd, nw, active)
     if run.rec:
         run.rec.set_slip(veh.slip)
-    return bool(np.any(run.active))
+    return bool(run.active.any())
 
 
 def _project_truth(
@@ -599,97 +688,21 @@ def _finish(run: _Run) -> LoopResult:
     return LoopResult(sc, run.path, run.seeds, runs, viol)
 
 
-def _row(
-    t: float,
-    veh: _Vehicles,
-    u_enc: Array,
-    batch: gn.GnssBatch | None,
-    pipes: list[NavigationPipeline],
-    outs: list[CommandBatch],
-    pt: Projection,
-    ey_m: Array,
-    active: Array,
-) -> dict[str, Array]:
-    """One recorded row for all B vehicles."""
-    B = veh.B
-    nan = np.full(B, np.nan)
-    fused = [p.fused() for p in pipes]
-    x_hat = np.concatenate([f[0] for f in fused])
-    P_hat = np.concatenate([f[1] for f in fused])
-    slip_hat = np.concatenate([p.slip() for p in pipes])
-    cat = np.concatenate
-    if batch is not None:
-        z, fx = batch.z, np.where(batch.arrived, batch.fix, -1)
-        h_acc, hd_acc = batch.h_acc, batch.heading_acc
-        nis = cat([p.last_nis for p in pipes])
-        dof = cat([p.last_dof for p in pipes])
-    else:
-        z, fx, h_acc, hd_acc = np.full((B, 3), np.nan), np.full(B, -1), nan, nan
-        nis, dof = nan, np.zeros(B)
-    w = veh.world.pose
-    return dict(
-        t=np.full(B, t),
-        x=w[:, 0],
-        y=w[:, 1],
-        theta=w[:, 2],
-        s=pt.s,
-        e_y=pt.e_y,
-        e_theta=pt.e_theta,
-        slip_left=nan,
-        slip_right=nan,
-        slip_angle=nan,
-        enc_left=u_enc[:, 0],
-        enc_right=u_enc[:, 1],
-        fix=fx.astype(float),
-        z_x=z[:, 0],
-        z_y=z[:, 1],
-        z_theta=z[:, 2],
-        h_acc=h_acc,
-        heading_acc=hd_acc,
-        x_est=x_hat[:, 0],
-        y_est=x_hat[:, 1],
-        theta_est=x_hat[:, 2],
-        cov_xx=P_hat[:, 0, 0],
-        cov_xy=P_hat[:, 0, 1],
-        cov_yy=P_hat[:, 1, 1],
-        cov_xth=P_hat[:, 0, 2],
-        cov_yth=P_hat[:, 1, 2],
-        cov_thth=P_hat[:, 2, 2],
-        sigma_lat=cat([o.sigma_lat for o in outs]),
-        e_y_est=cat([o.proj.e_y for o in outs]),
-        e_theta_est=cat([o.proj.e_theta for o in outs]),
-        s_est=cat([o.proj.s for o in outs]),
-        omega_cmd=cat([o.omega for o in outs]),
-        v_cmd=cat([o.v for o in outs]),
-        u_left=cat([o.u[:, 0] for o in outs]),
-        u_right=cat([o.u[:, 1] for o in outs]),
-        slip_left_est=slip_hat[:, 0],
-        slip_right_est=slip_hat[:, 1],
-        slip_angle_est=slip_hat[:, 2],
-        status=cat([o.status for o in outs]).astype(float),
-        reason=cat([o.reason for o in outs]).astype(float),
-        nis=nis,
-        nis_dof=dof,
-        e_y_measured=ey_m,
-        active=active.astype(float),
-    )
-
-
 def _trial(
     b: int, n: int, seeds: list[int], st: _Stats, t_last: float, pipe: NavigationPipeline
 ) -> TrialResult:
     """The statistics of trial n (batch index b) of one method."""
-    acc, finished_at, safety = st.acc, st.finished_at, st.safety
+    finished_at, safety = st.finished_at, st.safety
     gnss_epochs, fix_counts = st.gnss_epochs, st.fix_counts
-    head = acc["eth"].result(b)
-    head_m = acc["eth_m"].result(b)
+    err = {name: st.errors.result((k, b)) for k, name in enumerate(ERROR_CHANNELS)}
+    head, head_m = err["eth"], err["eth_m"]
     c = {k: int(v[n]) for k, v in pipe.counters.items()}
     fin = bool(np.isfinite(finished_at[b]))
     return TrialResult(
         seed=int(seeds[n]),
-        lateral=ErrorStats.from_dict(acc["ey"].result(b)),
+        lateral=ErrorStats.from_dict(err["ey"]),
         heading=HeadingStats.of(head),
-        lateral_measured=ErrorStats.from_dict(acc["ey_m"].result(b)),
+        lateral_measured=ErrorStats.from_dict(err["ey_m"]),
         heading_measured=HeadingStats.of(head_m),
         finished=fin,
         time_s=float(finished_at[b]) if fin else float(t_last),

@@ -55,6 +55,12 @@ class Terrain:
         self._zone_density = np.array([z.density for z in canopy.zones])
         self.slope = np.radians(terrain.side_slope_deg)
         self.downhill = np.radians(terrain.downhill_yaw_deg)
+        # the OU processes of the world state's ``ou`` columns: stationary sigma, time constant
+        sd, tp = terrain.strength_diff_sigma, terrain
+        self.ou_sigma = np.array(
+            [tp.strength_sigma, sd, sd, tp.ou_alpha_sigma, tp.yaw_disturbance_sigma]
+        )
+        self.ou_tau = np.array([tp.strength_tau] * 3 + [tp.ou_alpha_tau, tp.yaw_disturbance_tau])
 
     @property
     def n_patches(self) -> int:
@@ -92,12 +98,11 @@ class Terrain:
 
     def density(self, x: Array, y: Array) -> Array:
         """Canopy density (B,) at positions."""
-        base = np.full(x.shape, self.canopy.open_density)
         if self._zone_box.shape[0] == 0:
-            return base
+            return np.full(x.shape, self.canopy.open_density)
         inside = self._inside(x, y, self._zone_box)
-        val = np.where(inside, self._zone_density, -np.inf).max(axis=-1)
-        return np.maximum(base, np.where(np.isfinite(val), val, 0.0))
+        # the largest of the open density and the zones containing the point
+        return np.where(inside, self._zone_density, self.canopy.open_density).max(axis=-1)
 
 
 def init_world(pose0: Array, soil: Array) -> WorldState:
@@ -116,10 +121,7 @@ def advance(
 ) -> tuple[WorldState, Array]:
     """Integrate one control period with sprocket targets (B, 2); returns the world and
     the mean true slip [i_l, i_r, alpha] (B, 3) over the period (for plots)."""
-    tp = terrain.params
-    sd = tp.strength_diff_sigma
-    sigma = np.array([tp.strength_sigma, sd, sd, tp.ou_alpha_sigma, tp.yaw_disturbance_sigma])
-    tau = np.array([tp.strength_tau] * 3 + [tp.ou_alpha_tau, tp.yaw_disturbance_tau])
+    sigma, tau = terrain.ou_sigma, terrain.ou_tau
     if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
         from orchardnav.kernels.world import advance as compiled
 
