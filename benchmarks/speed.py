@@ -13,6 +13,9 @@
 - the full-route Monte Carlo through the CLI with two worker processes
   (`orchardnav run vineyard --trials 1000 --methods proposed --series 0 --no-plots --jobs 2`),
   simulated vehicle-seconds (the trials' `time_s`) per wall second;
+- the same Monte Carlo through `--scheduler` on a local Dask cluster of two worker
+  processes (one thread each, 127.0.0.1), `mc_dask_vehicle_seconds_per_second` (None when
+  dask[distributed] is not installed);
 - `orchardnav run` with defaults: the first run in a fresh numba cache (compile included,
   `first_run_wall_s`) and the second one (`default_run_wall_s`).
 The kernels in use (`ORCHARDNAV_KERNELS`, numba when installed) are reported as `kernels`.
@@ -241,6 +244,25 @@ def bench_cli(trials: int) -> dict:
     }
 
 
+def bench_dask(trials: int) -> dict:
+    """The full-route Monte Carlo of :func:`bench_cli` through ``--scheduler`` on a local
+    Dask cluster of two single-threaded worker processes on 127.0.0.1."""
+    try:
+        from distributed import LocalCluster
+    except ImportError:
+        return {"mc_dask_vehicle_seconds_per_second": None}
+    kw = dict(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1")
+    with LocalCluster(**kw, dashboard_address=None) as cluster:
+        with tempfile.TemporaryDirectory() as tmp:
+            args = ["run", "vineyard", "--trials", str(trials), "--methods", "proposed"]
+            args += ["--series", "0", "--no-plots", "--json", "--out", "mc"]
+            args += ["--scheduler", cluster.scheduler_address]
+            wall, out = _cli(args, tmp, dict(os.environ))
+    summary = json.loads(out)
+    sim_s = sum(t["time_s"] for t in summary["methods"]["proposed"]["trials"])
+    return {"mc_dask_wall_s": wall, "mc_dask_vehicle_seconds_per_second": sim_s / wall}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="orchardnav speed benchmarks")
     ap.add_argument("--json", action="store_true")
@@ -260,6 +282,7 @@ def main() -> None:
     res.update(bench_help())
     res.update(bench_mc(100 if q else 500, 30.0 if q else 60.0))
     res.update(bench_cli(100 if q else 1000))
+    res.update(bench_dask(100 if q else 1000))
     if a.json:
         print(json.dumps(res, indent=2))
     else:

@@ -7,7 +7,7 @@ import pytest
 
 from orchardnav.sim.loop import run_closed_loop
 from orchardnav.sim.methods import get_methods
-from orchardnav.sim.parallel import _chunks, run_trials
+from orchardnav.sim.parallel import MAX_CHUNK, _chunks, _ranges, run_trials
 from orchardnav.sim.scenario import load_scenario
 
 
@@ -55,3 +55,15 @@ def test_dask_local_cluster_equals_one_process(setup):
             sc, methods, [10, 11, 12, 13], record={1, 3}, scheduler=cluster.scheduler_address
         )
     _same(ref, res)
+
+
+def test_chunks_are_one_per_worker_and_at_most_max_chunk():
+    """The default chunking: one chunk per worker (local processes or a cluster's worker
+    threads), never more than MAX_CHUNK trials, never an empty chunk; every trial once."""
+    cases = [(1000, 2, 2), (1000, 1, 2), (5, 8, 5), (3 * MAX_CHUNK + 1, 2, 4), (7, 3, 3)]
+    for n, workers, k in cases:
+        ranges = _ranges(n, workers, None)
+        assert len(ranges) == k, (n, workers)
+        assert [i for r in ranges for i in r] == list(range(n))
+        assert max(len(r) for r in ranges) <= MAX_CHUNK and min(len(r) for r in ranges) > 0
+    assert [len(r) for r in _ranges(10, 2, 4)] == [4, 4, 2]  # chunk_trials given

@@ -48,6 +48,33 @@ def _merge(parts: list[tuple[range, LoopResult]], seeds: list[int]) -> LoopResul
     return LoopResult(first.scenario, first.path, list(seeds), runs, first.radius_violations)
 
 
+def _ranges(n: int, workers: int, chunk_trials: int | None) -> list[range]:
+    """The trials' index ranges: ``chunk_trials`` each, or by default split evenly over
+    the workers, at most MAX_CHUNK trials per chunk so that memory stays bounded
+    (statistics stream; series only for the trials asked for). One chunk per worker, not
+    more: a chunk's loop is one batch, and its cost per control period hardly depends on
+    the batch size, so fewer, larger batches are faster."""
+    if chunk_trials is not None:
+        return [range(a, min(a + chunk_trials, n)) for a in range(0, n, chunk_trials)]
+    k = max(1, min(n, workers), -(-n // MAX_CHUNK))
+    return _chunks(n, k)
+
+
+def _connect(scheduler: str):
+    """A Dask distributed client of the scheduler at ``scheduler`` (UserError if dask is
+    not installed or the scheduler does not answer)."""
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise UserError(
+            "--scheduler needs dask[distributed]: pip install 'orchardnav[cluster]'"
+        ) from None
+    try:
+        return Client(scheduler, timeout="10s")
+    except OSError as exc:
+        raise UserError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+
+
 def run_trials(
     scenario: Scenario,
     methods: list[Method],
@@ -63,44 +90,31 @@ def run_trials(
     Args:
         n_jobs: local worker processes (joblib; -1 = all cores, 1 = in this process).
         scheduler: address of a running Dask distributed scheduler (``tcp://host:8786``)
-            to run the chunks on instead of local processes.
+            to run the chunks on instead of local processes (one chunk per worker thread
+            of the cluster).
         chunk_trials: trials per chunk (default: seeds split evenly over the workers).
     """
     record = set() if record is None else set(record)
     n = len(seeds)
-    if scheduler is None:
-        import os
 
-        workers = (os.cpu_count() or 1) if n_jobs == -1 else max(1, n_jobs)
-    else:
-        workers = 0
-    if chunk_trials is None:
-        # split evenly over the workers, at most MAX_CHUNK trials per chunk so that memory
-        # stays bounded (statistics stream; series only for the trials asked for)
-        k = max(1, min(n, workers if scheduler is None else 64))
-        k = max(k, -(-n // MAX_CHUNK))
-        ranges = _chunks(n, k)
-    else:
-        ranges = [range(a, min(a + chunk_trials, n)) for a in range(0, n, chunk_trials)]
-    args = [
-        (scenario, methods, [seeds[i] for i in r], {i - r.start for i in record if i in r})
-        for r in ranges
-    ]
+    def chunk_args(ranges: list[range]) -> list[tuple]:
+        return [
+            (scenario, methods, [seeds[i] for i in r], {i - r.start for i in record if i in r})
+            for r in ranges
+        ]
+
     if scheduler is not None:
-        try:
-            from dask.distributed import Client
-        except ImportError:
-            raise UserError(
-                "--scheduler needs dask[distributed]: pip install 'orchardnav[cluster]'"
-            ) from None
-        try:
-            client = Client(scheduler, timeout="10s")
-        except OSError as exc:
-            raise UserError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
-        with client:
-            futs = [client.submit(_run_chunk, *a, pure=False) for a in args]
+        with _connect(scheduler) as client:
+            threads = max(1, sum(client.nthreads().values()))
+            ranges = _ranges(n, threads, chunk_trials)
+            futs = [client.submit(_run_chunk, *a, pure=False) for a in chunk_args(ranges)]
             results = client.gather(futs)
         return _merge(list(zip(ranges, results, strict=True)), seeds)
+    import os
+
+    workers = (os.cpu_count() or 1) if n_jobs == -1 else max(1, n_jobs)
+    ranges = _ranges(n, workers, chunk_trials)
+    args = chunk_args(ranges)
     if len(ranges) == 1:
         res = run_closed_loop(scenario, methods, seeds, record=record, progress=progress)
         return res
