@@ -120,7 +120,8 @@ def _gnss_constants(p: GnssParams, forced_all: bool, forced_head: bool) -> tuple
 
 #: the constant arguments of ``world_nb.advance`` by the identity of what they come from
 #: (this runs every control period; identity, not equality: no hashing of parameters).
-#: An entry holds those objects, so their ids are not reused while it exists.
+#: An entry holds those objects, so their ids are not reused while it exists (a
+#: ``Terrain`` is not changed after it is built; the parameter dataclasses are frozen).
 _WORLD_CONSTANTS: dict[tuple, tuple[tuple, tuple]] = {}
 
 
