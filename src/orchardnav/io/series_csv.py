@@ -29,7 +29,7 @@ _BLOCK_ROWS = 256
 def write_csv(path: str, header: str, values: np.ndarray) -> None:
     """One CSV file: the header line, then the rows of the (K, C) ``values`` at full
     precision (``%.17g``). The bytes of ``np.savetxt(path, values, fmt="%.17g",
-    delimiter=",", header=header, comments="")``, in about two thirds of its time: the
+    delimiter=",", header=header, comments="")``, in three quarters of its time: the
     values go to Python floats at once and a block of rows is one formatting operation."""
     k, c = values.shape
     line = ",".join(["%.17g"] * c) + "\n"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -60,7 +61,7 @@ def _ranges(n: int, workers: int, chunk_trials: int | None) -> list[range]:
     return _chunks(n, k)
 
 
-def _connect(scheduler: str):
+def _connect(scheduler: str) -> Any:
     """A Dask distributed client of the scheduler at ``scheduler`` (UserError if dask is
     not installed or the scheduler does not answer)."""
     try:
