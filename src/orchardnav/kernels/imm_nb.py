@@ -58,7 +58,7 @@ def eta(u0: float, u1: float, slip, skid, turn, turn_a, rs: float, B: float, out
 @njit(cache=True, error_model="numpy")
 def predict_range(
     k0, k1, x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, mu_floor,
-    xo, Po, muo, x0, P0, w, c, d, e, A, G, FP, Q, M,
+    xo, Po, muo, x0, P0, w, c, e, A, G, FP, Q, M,
 ):  # fmt: skip
     """:func:`predict` of vehicles k0 .. k1 - 1 (non-finite sprocket speeds: 0) into
     xo, Po, muo (which may be x, P, mu: each vehicle is read before it is written;
@@ -81,36 +81,11 @@ def predict_range(
                 for i in range(r):
                     s += mu[k, i] * Pi[i, j]
                 c[j] = s
-            for i in range(r):
-                for j in range(r):
-                    w[i, j] = mu[k, i] * Pi[i, j] / c[j]
-            for i in range(r):
-                d[i, 0] = x[k, i, 0] - x[k, 0, 0]
-                d[i, 1] = x[k, i, 1] - x[k, 0, 1]
-                d[i, 2] = wrap(x[k, i, 2] - x[k, 0, 2])
-            for j in range(r):
-                for a in range(3):
-                    s = 0.0
-                    for i in range(r):
-                        s += w[i, j] * d[i, a]
-                    x0[j, a] = x[k, 0, a] + s
-                x0[j, 2] = wrap(x0[j, 2])
-            for j in range(r):
+            for j in range(r):  # w[j]: the mixing weights mu_{i|j} of model j's start
                 for i in range(r):
-                    e[i, 0] = x[k, i, 0] - x0[j, 0]
-                    e[i, 1] = x[k, i, 1] - x0[j, 1]
-                    e[i, 2] = wrap(x[k, i, 2] - x0[j, 2])
-                for a in range(3):
-                    for b in range(3):
-                        s1 = 0.0
-                        s2 = 0.0
-                        for i in range(r):
-                            s1 += w[i, j] * P[k, i, a, b]
-                            s2 += w[i, j] * e[i, a] * e[i, b]
-                        M[a, b] = s1 + s2
-                for a in range(3):
-                    for b in range(3):
-                        P0[j, a, b] = 0.5 * (M[a, b] + M[b, a])
+                    w[j, i] = mu[k, i] * Pi[i, j] / c[j]
+            for j in range(r):
+                mixture_into(x[k], P[k], w[j], x0[j], P0[j], e, M)
         # model-conditioned prediction
         wn = rs * (u1 - u0) / B
         vn = 0.5 * rs * (u0 + u1)
@@ -164,8 +139,8 @@ def _scratch(r):
     """The scratch arrays of :func:`predict_range` for r models."""
     return (
         np.empty((r, 3)), np.empty((r, 3, 3)), np.empty((r, r)), np.empty(r), np.empty((r, 3)),
-        np.empty((r, 3)), np.zeros((3, 3)), np.empty((3, 2)), np.empty((3, 3)),
-        np.empty((3, 3)), np.empty((3, 3)),
+        np.zeros((3, 3)), np.empty((3, 2)), np.empty((3, 3)), np.empty((3, 3)),
+        np.empty((3, 3)),
     )  # fmt: skip
 
 
@@ -178,10 +153,10 @@ def predict(x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, 
     xo = np.empty_like(x)
     Po = np.empty_like(P)
     muo = np.empty_like(mu)
-    x0, P0, w, c, d, e, A, G, FP, Q, M = _scratch(r)
+    x0, P0, w, c, e, A, G, FP, Q, M = _scratch(r)
     predict_range(
         0, N, x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, mu_floor,
-        xo, Po, muo, x0, P0, w, c, d, e, A, G, FP, Q, M,
+        xo, Po, muo, x0, P0, w, c, e, A, G, FP, Q, M,
     )  # fmt: skip
     return xo, Po, muo
 
@@ -235,7 +210,7 @@ def predict_steps_into(
 ):  # fmt: skip
     """:func:`predict_steps` in place (x, P, mu of the vehicles ``go`` are overwritten)."""
     N, r, _ = x.shape
-    x0, P0, w, c, d, e, A, G, FP, Q, M = _scratch(r)
+    x0, P0, w, c, e, A, G, FP, Q, M = _scratch(r)
     Pi = np.empty((r, r))
     h_last = math.nan
     k = 0
@@ -254,7 +229,7 @@ def predict_steps_into(
         for _ in range(steps):
             predict_range(
                 k, j, x, P, mu, u, h, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B,
-                mu_floor, x, P, mu, x0, P0, w, c, d, e, A, G, FP, Q, M,
+                mu_floor, x, P, mu, x0, P0, w, c, e, A, G, FP, Q, M,
             )  # fmt: skip
         k = j
 
@@ -514,40 +489,49 @@ def update_into(
 
 
 @njit(cache=True, error_model="numpy")
-def combine_row(x, P, mu, k, xc, Pc, d, M):
-    """:func:`combine` for vehicle k, into xc[k], Pc[k] (d (r, 3), M (3, 3): scratch)."""
-    r = x.shape[1]
-    if r == 1:
-        for a in range(3):
-            xc[k, a] = x[k, 0, a]
-            for b in range(3):
-                Pc[k, a, b] = P[k, 0, a, b]
-        return
+def mixture_into(xs, Ps, wts, xm, Pm, d, M):
+    """Moments of the Gaussian mixture of the r poses xs (r, 3), covariances Ps (r, 3, 3)
+    with weights wts (r,), into xm (3,) and Pm (3, 3): the mean about model 0 (headings
+    wrapped), the covariance with the spread of the means, symmetrised (the IMM's mixing
+    and its combination; d (r, 3), M (3, 3): scratch)."""
+    r = xs.shape[0]
     s0 = 0.0
     s1 = 0.0
     s2 = 0.0
     for j in range(r):
-        s0 += mu[k, j] * (x[k, j, 0] - x[k, 0, 0])
-        s1 += mu[k, j] * (x[k, j, 1] - x[k, 0, 1])
-        s2 += mu[k, j] * wrap(x[k, j, 2] - x[k, 0, 2])
-    xc[k, 0] = x[k, 0, 0] + s0
-    xc[k, 1] = x[k, 0, 1] + s1
-    xc[k, 2] = wrap(x[k, 0, 2] + s2)
+        s0 += wts[j] * (xs[j, 0] - xs[0, 0])
+        s1 += wts[j] * (xs[j, 1] - xs[0, 1])
+        s2 += wts[j] * wrap(xs[j, 2] - xs[0, 2])
+    xm[0] = xs[0, 0] + s0
+    xm[1] = xs[0, 1] + s1
+    xm[2] = wrap(xs[0, 2] + s2)
     for j in range(r):
-        d[j, 0] = x[k, j, 0] - xc[k, 0]
-        d[j, 1] = x[k, j, 1] - xc[k, 1]
-        d[j, 2] = wrap(x[k, j, 2] - xc[k, 2])
+        d[j, 0] = xs[j, 0] - xm[0]
+        d[j, 1] = xs[j, 1] - xm[1]
+        d[j, 2] = wrap(xs[j, 2] - xm[2])
     for a in range(3):
         for b in range(3):
             s1 = 0.0
             s2 = 0.0
             for j in range(r):
-                s1 += mu[k, j] * P[k, j, a, b]
-                s2 += mu[k, j] * d[j, a] * d[j, b]
+                s1 += wts[j] * Ps[j, a, b]
+                s2 += wts[j] * d[j, a] * d[j, b]
             M[a, b] = s1 + s2
     for a in range(3):
         for b in range(3):
-            Pc[k, a, b] = 0.5 * (M[a, b] + M[b, a])
+            Pm[a, b] = 0.5 * (M[a, b] + M[b, a])
+
+
+@njit(cache=True, error_model="numpy")
+def combine_row(x, P, mu, k, xc, Pc, d, M):
+    """:func:`combine` for vehicle k, into xc[k], Pc[k] (d (r, 3), M (3, 3): scratch)."""
+    if x.shape[1] == 1:
+        for a in range(3):
+            xc[k, a] = x[k, 0, a]
+            for b in range(3):
+                Pc[k, a, b] = P[k, 0, a, b]
+        return
+    mixture_into(x[k], P[k], mu[k], xc[k], Pc[k], d, M)
 
 
 @njit(cache=True, error_model="numpy")
