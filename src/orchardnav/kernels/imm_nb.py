@@ -488,12 +488,13 @@ def update_into(
             lfo[k] = fx
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def mixture_into(xs, Ps, wts, xm, Pm, d, M):
     """Moments of the Gaussian mixture of the r poses xs (r, 3), covariances Ps (r, 3, 3)
     with weights wts (r,), into xm (3,) and Pm (3, 3): the mean about model 0 (headings
     wrapped), the covariance with the spread of the means, symmetrised (the IMM's mixing
-    and its combination; d (r, 3), M (3, 3): scratch)."""
+    and its combination; d (r, 3), M (3, 3): scratch). Inlined: as a call per model and
+    vehicle it made the 500-trial Monte Carlo 2-9 % slower (5 pairs side by side)."""
     r = xs.shape[0]
     s0 = 0.0
     s1 = 0.0
