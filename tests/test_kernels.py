@@ -3,7 +3,8 @@
 Inputs include headings near +/- pi, encoder dropouts (NaN), GNSS outages (no epoch, no
 fix), missing headings, outliers that the chi-square gate rejects (and re-acquires after
 ``reacquire_after`` epochs) and fix-type upgrades. States agree to 1e-9; every discrete
-outcome (gate decisions, counters, run lengths, fix bookkeeping) is equal.
+outcome (gate decisions, counters, run lengths, fix bookkeeping) is equal. (Bit for bit
+where numpy's exp/log are libm's: tests/test_bit_identity.py.)
 """
 
 from __future__ import annotations

@@ -12,6 +12,10 @@ reference model: x_ref + sum_i w_i wrap(x_i - x_ref), which is the exact Gaussia
 mixture mean for small spreads and never averages +pi and -pi to 0.
 Likelihoods are combined in log space; mode probabilities are floored at
 ``mu_floor`` so that a model can always come back.
+
+Every sum, small matrix product and inverse here runs in a fixed order
+(``estimation.ordered``), the order of the compiled kernels (``kernels.imm_nb``), so that
+this numpy reference and the kernels give the same bits (tests/test_bit_identity.py).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import numpy as np
 
 from orchardnav._types import Array
 from orchardnav.estimation import kalman
+from orchardnav.estimation.ordered import matmul, osum, weighted
 from orchardnav.geometry.angles import wrap_angle
 
 _CACHE = 64  # transition matrices kept per MarkovRates (one per distinct interval)
@@ -105,17 +110,24 @@ def _wrap_state(x: Array, angle_mask: Array | None) -> Array:
     return np.where(angle_mask, wrap_angle(x), x)
 
 
+def _spread(w: Array, d: Array) -> Array:
+    """sum_i (w_i d_i) d_i^T for weights w (..., r) and deviations d (..., r, n)."""
+    wd = w[..., None] * d
+    return osum(wd[..., :, None] * d[..., None, :], axis=w.ndim - 1)
+
+
 def mix(state: IMMState, Pi: Array, angle_mask: Array | None = None) -> tuple[Array, Array, Array]:
     """IMM interaction: mixed initial conditions (N, r, n), (N, r, n, n) and c_j (N, r)."""
     x, P, mu = state
-    c = mu @ Pi  # c_j = sum_i Pi[i, j] mu_i
+    c = matmul(mu[:, None, :], Pi)[:, 0]  # c_j = sum_i Pi[i, j] mu_i
     w = mu[:, :, None] * Pi[None, :, :] / c[:, None, :]  # w[n, i, j] = mu_{i|j}
+    wj = np.swapaxes(w, 1, 2)  # wj[n, j, i]: the weights of model j's start
     ref = x[:, :1, :]  # (N, 1, n): model 0 as chart origin
     d = _deviation(x, ref, angle_mask)  # (N, r_i, n)
-    x0 = ref + np.einsum("nij,nik->njk", w, d)  # (N, r_j, n)
+    x0 = ref + weighted(wj, d[:, None])  # (N, r_j, n)
     x0 = _wrap_state(x0, angle_mask)
-    dd = _deviation(x[:, :, None, :], x0[:, None, :, :], angle_mask)  # (N, i, j, n)
-    P0 = np.einsum("nij,nikl->njkl", w, P) + np.einsum("nij,nijk,nijl->njkl", w, dd, dd)
+    dd = _deviation(x[:, None, :, :], x0[:, :, None, :], angle_mask)  # (N, j, i, n)
+    P0 = weighted(wj, P[:, None]) + _spread(wj, dd)
     return x0, kalman.symmetrize(P0), c
 
 
@@ -124,9 +136,9 @@ def combine(state: IMMState, angle_mask: Array | None = None) -> tuple[Array, Ar
     x, P, mu = state
     ref = x[:, 0, :]
     d = _deviation(x, ref[:, None, :], angle_mask)
-    xc = _wrap_state(ref + np.einsum("nj,njk->nk", mu, d), angle_mask)
+    xc = _wrap_state(ref + weighted(mu, d), angle_mask)
     dd = _deviation(x, xc[:, None, :], angle_mask)
-    Pc = np.einsum("nj,njkl->nkl", mu, P) + np.einsum("nj,njk,njl->nkl", mu, dd, dd)
+    Pc = weighted(mu, P) + _spread(mu, dd)
     return xc, kalman.symmetrize(Pc)
 
 
@@ -136,7 +148,7 @@ def mode_posterior(mu_prior: Array, loglik: Array, floor: float) -> Array:
         a = np.log(mu_prior) + loglik
     a = a - np.max(a, axis=-1, keepdims=True)
     mu = np.exp(a)
-    mu = mu / np.sum(mu, axis=-1, keepdims=True)
+    mu = mu / osum(mu)[..., None]
     return floor_probabilities(mu, floor)
 
 
@@ -145,7 +157,7 @@ def floor_probabilities(mu: Array, floor: float) -> Array:
     if floor <= 0.0:
         return mu
     mu = np.maximum(mu, floor)
-    return mu / np.sum(mu, axis=-1, keepdims=True)
+    return mu / osum(mu)[..., None]
 
 
 class UpdateInfo(NamedTuple):
@@ -216,9 +228,9 @@ class MarkovRates:
         Pi = self._cache.get(dt)
         if Pi is not None:
             return Pi
-        Pi = (self._left * np.exp(self._lam * dt)[None, :]) @ self._right
+        Pi = matmul(self._left * np.exp(self._lam * dt)[None, :], self._right)
         Pi = np.clip(Pi, 0.0, None)
-        Pi /= Pi.sum(axis=1, keepdims=True)
+        Pi /= osum(Pi)[:, None]
         if len(self._cache) >= _CACHE:
             self._cache.clear()
         self._cache[dt] = Pi
@@ -290,7 +302,7 @@ class IMM:
             x0, P0, c = mix(state, self.transition(dt), self.angle_mask)
         xp, F, Q = self.bank.predict_all(x0, u, dt)
         xp = _wrap_state(xp, self.angle_mask)
-        Pp = kalman.predict_covariance(P0, F, Q)
+        Pp = kalman.predict_covariance(P0, F, Q, ordered=True)
         return IMMState(xp, Pp, floor_probabilities(c, self.mu_floor))
 
     def update(
@@ -319,7 +331,7 @@ class IMM:
         nu = kalman.innovation(z[:, None, :], zp, meas.angle_mask)
         mask_r = np.broadcast_to(mask[:, None, :], (N, r, m))
         Rr = np.broadcast_to(R[:, None], (N, r, m, m))
-        res = kalman.update(x, P, nu, H, Rr, mask_r, self.angle_mask)
+        res = kalman.update(x, P, nu, H, Rr, mask_r, self.angle_mask, ordered=True)
         any_used = np.any(mask, axis=-1)
         if r == 1:
             mu_new = mu
@@ -330,7 +342,7 @@ class IMM:
         P_new = np.where(sel[..., None, None], res.P, P)
         mu_new = np.where(sel, mu_new, mu)
         # NIS of the fused prediction (for consistency checks)
-        nis = np.sum(mu * res.nis, axis=-1)
+        nis = osum(mu * res.nis)
         info = UpdateInfo(
             np.where(any_used, nis, np.nan), np.sum(mask, axis=-1).astype(float), res.loglik, mask
         )

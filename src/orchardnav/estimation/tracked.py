@@ -17,6 +17,7 @@ from orchardnav._types import Array
 from orchardnav.estimation.gating import chi2_threshold, gate
 from orchardnav.estimation.imm import IMM, IMMState, LinearMeasurement, MarkovRates, combine
 from orchardnav.estimation.kalman import innovation
+from orchardnav.estimation.ordered import matmul, weighted
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
@@ -114,7 +115,7 @@ class TrackedModelBank:
         eta = self.eta(u)
         uu = u[:, None, :]
         xp, F, G = kinematics.step_with_jacobians(x, uu, eta, dt, r, B)
-        Q = (G * self._sigma_u[None, :, None, :] ** 2) @ np.swapaxes(G, -1, -2)
+        Q = matmul(G * self._sigma_u[None, :, None, :] ** 2, np.swapaxes(G, -1, -2))
         Q = Q + self._q_add[None, :, :, None] * np.eye(3) * dt
         return xp, F, Q
 
@@ -347,13 +348,13 @@ class PoseEstimator:
         if self._gate is not None:
             nu = innovation(zc[:, None, :], imm.x, ANGLE_MASK)  # (N, r, 3); H = I
             S = P + R[:, None]
-            gated, rej = gate(nu, S, mask, ([0, 1], [2]), self._gate)
+            gated, rej = gate(nu, S, mask, ([0, 1], [2]), self._gate, ordered=True)
             run = np.where(rej, run + 1, np.where(mask[:, [0, 2]], 0, run))
             if cfg.reacquire_after is not None:
                 # persistent rejection: accept again, covariance inflated by the innovation
                 re = rej & (run > cfg.reacquire_after)
                 if np.any(re):
-                    d = np.einsum("nr,nrk->nk", imm.mu, nu)  # fused innovation
+                    d = weighted(imm.mu, nu)  # fused innovation
                     P = P.copy()
                     dp = np.where(re[:, 0, None, None], d[:, :2, None] * d[:, None, :2], 0.0)
                     P[:, :, :2, :2] += dp[:, None]
@@ -384,4 +385,4 @@ class PoseEstimator:
         """Mode-weighted slip estimate [i_l, i_r, alpha] (N, 3) for inputs u (N, 2)."""
         if self._compiled is not None:
             return self._compiled.slip(state, u)
-        return np.einsum("nr,nrk->nk", state.imm.mu, self.bank.eta(u))
+        return weighted(state.imm.mu, self.bank.eta(u))

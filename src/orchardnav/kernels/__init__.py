@@ -3,10 +3,13 @@
 The numpy code in ``estimation``, ``paths``, ``control``, ``world``, ``sensors``,
 ``safety`` and ``navigation`` is the readable reference; the kernels here compute the
 same quantities with plain loops compiled by numba (``cache=True``: compiled once per
-machine, in ``__pycache__``). They agree with the
-reference to ~1e-15 relative per step (tests/test_kernels.py pins 1e-9); they are not
-bit-identical to it, because numpy's small matrix products go through BLAS (FMA) and its
-exp/log use SIMD implementations that round differently from libm.
+machine, in ``__pycache__``). They give the same bits as the
+reference, whose small matrix products, sums and inverses run in the kernels' order
+(``estimation.ordered``): tests/test_bit_identity.py compares every method's closed loop
+and the pipeline's events with ``==``. That holds where numpy's float64 exp/log/sin/cos
+are libm's, as the kernels' are (x86-64 without AVX-512; with it numpy's own SIMD versions
+round differently in the last bit, and the closed loop amplifies such a bit within
+minutes); everywhere they agree to ~1e-15 per step (tests/test_kernels.py pins 1e-9).
 
 Selection: ``ORCHARDNAV_KERNELS=numba`` (the default when numba is installed, the
 ``fast`` extra) or ``ORCHARDNAV_KERNELS=numpy`` (the reference; used when numba is
