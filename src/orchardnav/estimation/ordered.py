@@ -51,24 +51,11 @@ def matmul(A: Array, B: Array) -> Array:
 
 
 def inv_det(S: Array) -> tuple[Array, Array]:
-    """Inverse and determinant of S (..., m, m): closed forms for m <= 3 (3 x 3: the
-    adjugate, det by the first row's cofactors, the inverse as cofactor x (1 / det)),
-    LAPACK above."""
+    """Inverse and determinant of S (..., m, m): for 3 x 3 (the kernels' case) the adjugate,
+    det by the first row's cofactors, the inverse as cofactor x (1 / det); LAPACK for
+    other sizes."""
     S = np.asarray(S, dtype=float)
-    m = S.shape[-1]
-    if m == 1:
-        det = S[..., 0, 0]
-        return (1.0 / det)[..., None, None], det
-    if m == 2:
-        det = S[..., 0, 0] * S[..., 1, 1] - S[..., 0, 1] * S[..., 1, 0]
-        inv = 1.0 / det
-        Si = np.empty(S.shape)
-        Si[..., 0, 0] = S[..., 1, 1] * inv
-        Si[..., 0, 1] = -S[..., 0, 1] * inv
-        Si[..., 1, 0] = -S[..., 1, 0] * inv
-        Si[..., 1, 1] = S[..., 0, 0] * inv
-        return Si, det
-    if m != 3:
+    if S.shape[-1] != 3:
         return np.linalg.inv(S), np.linalg.det(S)
 
     def s(a: int, b: int) -> Array:
