@@ -21,12 +21,13 @@ class AbsErrorAccumulator:
     once: ``shape`` B, or (K, B) for K error channels of B trials updated together."""
 
     def __init__(self, shape: int | tuple[int, ...]):
-        self.n = np.zeros(shape)
-        self.s1 = np.zeros(shape)  # sum |e|
-        self.s2 = np.zeros(shape)  # sum e^2
-        self.ss = np.zeros(shape)  # sum e (signed)
-        self.mx = np.full(shape, -np.inf)
-        self.mn = np.full(shape, np.inf)
+        #: the sums as rows of one array (6, *shape), updated in place (the simulator's
+        #: compiled scoring, ``kernels.score_nb``, adds to it): n, sum |e|, sum e^2,
+        #: sum e (signed), max |e|, min |e|
+        self.data = np.zeros((6, *((shape,) if isinstance(shape, int) else shape)))
+        self.n, self.s1, self.s2, self.ss, self.mx, self.mn = self.data
+        self.mx[...] = -np.inf
+        self.mn[...] = np.inf
 
     def add(self, e: Array, mask: Array) -> None:
         """Add samples e (of the accumulator's shape) where ``mask`` (broadcast to it) is
@@ -37,8 +38,8 @@ class AbsErrorAccumulator:
         self.s1 += a
         self.s2 += a * a
         self.ss += np.where(m, e, 0.0)
-        self.mx = np.where(m, np.maximum(self.mx, a), self.mx)
-        self.mn = np.where(m, np.minimum(self.mn, a), self.mn)
+        self.mx[...] = np.where(m, np.maximum(self.mx, a), self.mx)
+        self.mn[...] = np.where(m, np.minimum(self.mn, a), self.mn)
 
     def result(self, b: int | tuple[int, ...]) -> dict[str, float]:
         """Statistics of trial b (of channel k: ``(k, b)``): max, min, mean, std, rmse,

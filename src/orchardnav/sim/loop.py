@@ -23,6 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from orchardnav._types import Array
+from orchardnav.kernels import use_numba
 from orchardnav.metrics import AbsErrorAccumulator
 from orchardnav.navigation.methods import Method, uses_gyro
 from orchardnav.navigation.pipeline import CommandBatch, NavigationPipeline, PipelineParams
@@ -331,6 +332,30 @@ def _as_slice(idx: Array) -> slice | Array:
     return idx
 
 
+def _record_kernels() -> Any:
+    """``kernels.record_nb`` when the kernels are selected, else None."""
+    if not use_numba():
+        return None
+    from orchardnav.kernels import record_nb
+
+    return record_nb
+
+
+#: the groups of channels ``kernels.record_nb`` writes, by their first channel (in the
+#: order of its group indices)
+RECORD_GROUPS = (
+    "t", "x", "s", "slip_left", "enc_left", "fix", "z_x", "h_acc", "x_est", "cov_xx",
+    "sigma_lat", "u_left", "slip_left_est", "status", "nis", "e_y_measured", "active",
+)  # fmt: skip
+_RECORD_CH = np.array([SERIES_CHANNELS.index(c) for c in RECORD_GROUPS], dtype=np.int64)
+
+#: the GNSS arrays the compiled recording reads in a period without an epoch (not read)
+_NO_BATCH = gn.GnssBatch(
+    np.zeros((1, 3)), np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1),
+    np.zeros(1, dtype=np.bool_),
+)  # fmt: skip
+
+
 class _Recorder:
     """Series of the trials asked for (all methods), one row per control period, written
     into buffers of ``capacity`` periods (grown by doubling past it): the channels
@@ -346,12 +371,14 @@ class _Recorder:
         self.pipes, self.N = pipes, N
         r = len(self.idx)
         self._cols = [slice(i * r, (i + 1) * r) for i in range(M)]
-        self._j = _as_slice(np.array(self.idx, dtype=int))  # views where they can be
+        self._jidx = np.array(self.idx, dtype=np.intp)
+        self._j = _as_slice(self._jidx)  # views where they can be
         self._b = _as_slice(self.b)
         self.k = 0  # periods recorded
         cap = max(int(capacity), 1) if self.b.size else 0
         self.buf = np.empty((cap, len(SERIES_CHANNELS), self.b.size))
         self.mu = [np.empty((cap, r, len(p.model_names))) for p in pipes]
+        self._nb = _record_kernels()  # the compiled copies (None: the numpy reference)
 
     def __bool__(self) -> bool:
         return bool(self.b.size)
@@ -368,20 +395,24 @@ class _Recorder:
         u_enc: Array,
         batch: gn.GnssBatch | None,
         outs: list[CommandBatch],
-        pt: Projection,
+        truth: tuple[Array, Array, Array],
         ey_m: Array,
         active: Array,
     ) -> None:
-        """Write control period t's row: the true pose (B, 3) and its projection ``pt``,
+        """Write control period t's row: the true pose (B, 3) and its projection ``truth``
+        (s, e_y, e_theta (B,)),
         the encoder readings (B, 2), the GNSS epoch (None: none this period), each
         method's command batch and estimate, the fix's lateral error ``ey_m`` (B,) and
         ``active`` (B,). The true slip follows with :meth:`set_slip`."""
         if self.k == self.buf.shape[0]:
             self._grow()
+        if self._nb is not None:
+            self._add_compiled(t, pose, u_enc, batch, outs, truth, ey_m, active)
+            return
         row, b, j = self.buf[self.k], self._b, self._j
         row[_C_T] = t
         row[_C_POSE] = pose[b].T
-        row[_C_PROJ] = (pt.s[b], pt.e_y[b], pt.e_theta[b])
+        row[_C_PROJ] = (truth[0][b], truth[1][b], truth[2][b])
         row[_C_SLIP] = np.nan
         row[_C_ENC] = u_enc[b].T
         if batch is not None:
@@ -409,6 +440,37 @@ class _Recorder:
             self.mu[i][self.k] = p.mode_probabilities()[j]
         row[_C_EY_M] = ey_m[b]
         row[_C_ACTIVE] = active[b]
+        self.k += 1
+
+    def _add_compiled(
+        self,
+        t: float,
+        pose: Array,
+        u_enc: Array,
+        batch: gn.GnssBatch | None,
+        outs: list[CommandBatch],
+        truth: tuple[Array, Array, Array],
+        ey_m: Array,
+        active: Array,
+    ) -> None:
+        """:meth:`add` by the compiled copies (``kernels.record_nb``)."""
+        nb, ch = self._nb, _RECORD_CH
+        row = self.buf[self.k]
+        has = batch is not None
+        gb = batch if batch is not None else _NO_BATCH
+        nb.vehicles_row(
+            row, ch, self.b, float(t), pose, *truth, u_enc, has, gb.arrived, gb.fix, gb.z,
+            gb.h_acc, gb.heading_acc, ey_m, active,
+        )  # fmt: skip
+        j, r = self._jidx, self._jidx.size
+        for i, (p, o) in enumerate(zip(self.pipes, outs, strict=True)):
+            x, P = p.fused()
+            pr = o.proj
+            nb.method_row(
+                row, ch, i * r, j, x, P, o.sigma_lat, pr.e_y, pr.e_theta, pr.s, o.omega, o.v,
+                o.u, p.slip(), o.status, o.reason, has, p.last_nis, p.last_dof,
+                self.mu[i][self.k], p.mode_probabilities(),
+            )  # fmt: skip
         self.k += 1
 
     def set_slip(self, slip: Array) -> None:
@@ -458,6 +520,9 @@ class StepObserver(Protocol):
 #: the error channels streamed per trial: e_y, e_theta against the truth and the fix's
 ERROR_CHANNELS = ("ey", "eth", "ey_m", "eth_m")
 
+#: the safety counts of a trial: path departures, stops, time slowed and stopped [s]
+SAFETY_COUNTS = ("departures", "stops", "slow_s", "stop_s")
+
 
 class _Stats:
     """The streamed per-trial statistics of B trials (errors, GNSS, safety, the end)."""
@@ -465,13 +530,16 @@ class _Stats:
     def __init__(self, B: int):
         # |e_y|, |e_theta| against the truth, then against the GNSS fix: one (4, B) update
         self.errors = AbsErrorAccumulator((len(ERROR_CHANNELS), B))
-        self.gnss_epochs = np.zeros(B)
+        # the counts as rows of one array, updated in place (also by the compiled
+        # scoring, kernels.score_nb): the four safety counts, then the GNSS epochs
+        self.counts = np.zeros((len(SAFETY_COUNTS) + 1, B))
+        self.safety = dict(zip(SAFETY_COUNTS, self.counts, strict=False))
+        self.gnss_epochs = self.counts[len(SAFETY_COUNTS)]
         self.fix_counts = np.zeros((B, 5))
         self._rows = np.arange(B)
         self.finished_at = np.full(B, np.nan)
         self.departed = np.zeros(B, dtype=bool)
         self.prev_status = np.zeros(B, dtype=np.int64)
-        self.safety = {k: np.zeros(B) for k in ("departures", "stops", "slow_s", "stop_s")}
 
     def gnss(self, batch: gn.GnssBatch, active: Array) -> None:
         self.gnss_epochs += active
@@ -483,12 +551,12 @@ class _Stats:
         sf = self.safety
         dep = use & (np.abs(pt.e_y) > 0.5) & (status == ig.GO)
         sf["departures"] += dep & ~self.departed
-        self.departed = dep
+        self.departed[...] = dep
         stop_now = active & (status == ig.STOP) & ~at_end
         sf["stops"] += stop_now & (self.prev_status != ig.STOP)
         sf["slow_s"] += dt * (active & (status == ig.SLOW))
         sf["stop_s"] += dt * stop_now
-        self.prev_status = np.where(active, status, self.prev_status)
+        self.prev_status[...] = np.where(active, status, self.prev_status)
 
 
 @dataclass
@@ -510,6 +578,7 @@ class _Run:
     legs: tuple[Array, Array]  # the path's leg bounds (s_lo, s_hi) [m]
     observers: Sequence[StepObserver] = ()
     t: float = 0.0
+    score: Any = None  # the compiled scoring (kernels.score), None: the numpy reference
 
 
 def run_closed_loop(
@@ -566,7 +635,18 @@ def _setup(
         s_true=np.zeros(veh.B),
         legs=path.leg_bounds(),
         observers=tuple(observers),
+        score=_compiled_score(path),
     )
+
+
+def _compiled_score(path: Path) -> Any:
+    """The compiled scoring of the periods (``kernels.score``) when the kernels are
+    selected, else None (``_score``, the reference)."""
+    if not use_numba():
+        return None
+    from orchardnav.kernels.score import CompiledScore
+
+    return CompiledScore(path)
 
 
 def _navigate(run: _Run, t: float, u_enc: Array, batch: gn.GnssBatch | None) -> list[CommandBatch]:
@@ -589,19 +669,49 @@ def _navigate(run: _Run, t: float, u_enc: Array, batch: gn.GnssBatch | None) -> 
 def _step(run: _Run, k: int) -> bool:
     """Control period k: sense, navigate, score against the truth, record, drive.
     Returns whether any trial is still driving."""
-    veh, path, st = run.veh, run.path, run.stats
+    veh, st = run.veh, run.stats
     B, dt = veh.B, veh.dt
     active = run.active
     t, u_enc, batch, nw = veh.sense(k, active)
     run.t = t
-    if batch is not None:
-        st.gnss(batch, active)
     outs = _navigate(run, t, u_enc, batch)
     for obs in run.observers:
         obs(t, run.methods, run.pipes, active)
     u_cmd = np.concatenate([o.u for o in outs])
     status = np.concatenate([o.status for o in outs])
     at_end = np.concatenate([o.at_end for o in outs])
+    if run.score is not None:  # the compiled twin (orchardnav.kernels); _score: reference
+        leg = np.concatenate([p.leg for p in run.pipes]) if run.legs[0].size > 1 else None
+        proj, ey_m, still = run.score(
+            t, dt, veh.world.pose, batch, run.s_true, leg, active,
+            np.asarray(status, np.int64), np.asarray(at_end, np.bool_), st.errors.data,
+            st.counts, st.departed, st.prev_status, st.fix_counts, st.finished_at,
+        )  # fmt: skip
+        truth = (proj[0, :B], proj[1, :B], proj[2, :B])
+    else:
+        truth, ey_m, still = _score(run, t, batch, status, at_end)
+    run.s_true = truth[0]
+    if run.rec:
+        run.rec.add(t, veh.world.pose, u_enc, batch, outs, truth, ey_m, active)
+    run.active = still
+    veh.drive(u_cmd, nw, active)
+    if run.rec:
+        run.rec.set_slip(veh.slip)
+    return bool(run.active.any())
+
+
+def _score(
+    run: _Run, t: float, batch: gn.GnssBatch | None, status: Array, at_end: Array
+) -> tuple[tuple[Array, Array, Array], Array, Array]:
+    """Score control period t against the truth: the GNSS counts, the projection of the
+    true pose (and of the fix), the safety counts and the errors, the trials that reached
+    the end. Returns the truth's projection (s, e_y, e_theta (B,)), the fix's lateral
+    error (B,) and the trials still driving after t (B,)."""
+    veh, path, st = run.veh, run.path, run.stats
+    B, dt = veh.B, veh.dt
+    active = run.active
+    if batch is not None:
+        st.gnss(batch, active)
 
     # --- errors against the truth (and against the GNSS fix, what a field test sees)
     qs = [veh.world.pose]
@@ -618,7 +728,6 @@ def _step(run: _Run, k: int) -> bool:
         legs = dict(s_lo=np.tile(leg_lo[leg], len(qs)), s_hi=np.tile(leg_hi[leg], len(qs)))
     pr = _project_truth(path, q, sg, legs, np.concatenate([active] * len(qs)))
     pt = Projection(*(a[:B] for a in pr))
-    run.s_true = pt.s
     use = active & (pt.s < path.length - 1e-6)
     st.safety_step(pt, use, active, status, at_end, dt)
     if batch is not None:
@@ -632,18 +741,10 @@ def _step(run: _Run, k: int) -> bool:
         ey_m = np.full(B, np.nan)
         st.errors.add(np.array([pt.e_y, pt.e_theta, ey_m, ey_m]), use)
 
-    if run.rec:
-        run.rec.add(t, veh.world.pose, u_enc, batch, outs, pt, ey_m, active)
-
     # --- the end of the path: the estimate reached the end -> stopped, finished
     done = active & at_end
-    st.finished_at = np.where(done, t, st.finished_at)
-    run.active = active & ~done
-
-    veh.drive(u_cmd, nw, active)
-    if run.rec:
-        run.rec.set_slip(veh.slip)
-    return bool(run.active.any())
+    st.finished_at[...] = np.where(done, t, st.finished_at)
+    return (pt.s, pt.e_y, pt.e_theta), ey_m, active & ~done
 
 
 def _project_truth(
