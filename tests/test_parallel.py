@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from orchardnav.sim import parallel as par
 from orchardnav.sim.loop import run_closed_loop
 from orchardnav.sim.methods import get_methods
 from orchardnav.sim.parallel import MAX_CHUNK, _chunks, _ranges, run_trials
@@ -43,6 +44,39 @@ def test_joblib_chunks_equal_one_process(setup):
     sc, methods, ref = setup
     res = run_trials(sc, methods, [10, 11, 12, 13], record={1, 3}, n_jobs=2, chunk_trials=1)
     _same(ref, res)
+
+
+def test_methods_split_over_workers_equal_one_process(setup, monkeypatch):
+    """Below METHOD_SPLIT_BELOW trials the workers take a share of the methods each (the
+    first here): the same bits as one process, the methods in their order."""
+    sc, methods, ref = setup
+    calls = []
+    orig = par._run_method_groups
+
+    def counted(*args):
+        calls.append(args[1])
+        return orig(*args)
+
+    monkeypatch.setattr(par, "_run_method_groups", counted)
+    res = run_trials(sc, methods, [10, 11, 12, 13], record={1, 3}, n_jobs=2)
+    assert len(calls) == 1 and len(ref.seeds) < par.METHOD_SPLIT_BELOW
+    assert list(res.runs) == list(ref.runs) == [m.name for m in methods]
+    assert res.seeds == ref.seeds
+    _same(ref, res)
+
+
+def test_default_jobs_start_a_worker_for_many_trials_or_long_runs_of_methods(setup):
+    """The CLI's default --jobs: all cores from METHOD_SPLIT_BELOW trials; below, all
+    cores only for several methods running SPLIT_FROM_METHOD_PERIODS method-periods."""
+    from orchardnav.sim.loop import control_periods
+
+    sc, _, _ = setup  # 6 s: 120 control periods
+    full = load_scenario("vineyard")  # the whole route
+    assert control_periods(sc) == 120
+    assert control_periods(full) * 2 >= par.SPLIT_FROM_METHOD_PERIODS
+    assert par.default_jobs(sc, par.METHOD_SPLIT_BELOW, 1) == -1
+    assert par.default_jobs(full, 6, 2) == -1  # orchardnav run with defaults
+    assert par.default_jobs(full, 6, 1) == 1 and par.default_jobs(sc, 6, 2) == 1
 
 
 def test_dask_local_cluster_equals_one_process(setup):

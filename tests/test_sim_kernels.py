@@ -159,3 +159,42 @@ def test_scoring_asks_the_kd_tree_where_samples_tie(monkeypatch):
     assert np.allclose(proj[1, :B], 0.0, atol=1e-9)  # on the path
     _, gi = path._tree.query(pose[:, :2])
     assert np.allclose(proj[0, :B], path.s[gi], atol=1e-6)  # the KD tree's lap
+
+
+def test_canopy_density_and_encoder_kernels_equal_the_reference(monkeypatch):
+    """``Terrain.density`` (overlapping zones, points on their edges, NaN positions) and
+    ``encoder_speeds`` (angles on count edges, negative, NaN) give the reference's bits."""
+    from orchardnav.kernels import ENV
+    from orchardnav.sensors.encoders import EncoderParams, encoder_speeds
+    from orchardnav.world.params import CanopyParams, TerrainParams
+    from orchardnav.world.truth import Terrain
+
+    canopy = CanopyParams(
+        open_density=0.1,
+        zones=(
+            {"x": (0.0, 10.0), "y": (0.0, 5.0), "density": 0.6},
+            {"x": (5.0, 20.0), "y": (-2.0, 3.0), "density": 0.9},
+            {"x": (8.0, 9.0), "y": (1.0, 2.0), "density": 0.05},
+        ),
+    )
+    terrain = Terrain(TerrainParams(), canopy)
+    rng = np.random.default_rng(5)
+    x = np.concatenate([rng.uniform(-5, 25, 400), [0.0, 10.0, 5.0, 20.0, np.nan, 8.5]])
+    y = np.concatenate([rng.uniform(-5, 8, 400), [0.0, 5.0, -2.0, 3.0, 1.0, np.nan]])
+    p = EncoderParams()
+    q = 2.0 * np.pi / p.cpr
+    phi_prev = rng.uniform(-50, 50, (300, 2))
+    phi = phi_prev + rng.normal(0.3, 0.2, (300, 2))
+    phi[:20] = np.round(phi[:20] / q) * q  # on a count edge
+    phi[20, 0] = np.nan
+    normals = rng.normal(size=(300, 2))
+    out = {}
+    for kind in ("numpy", "numba"):
+        monkeypatch.setenv(ENV, kind)
+        out[kind] = (terrain.density(x, y), encoder_speeds(phi, phi_prev, 0.05, normals, p))
+    for a, b in zip(out["numpy"], out["numba"], strict=True):
+        assert np.array_equal(_bits(a), _bits(b))
+    dens = out["numpy"][0]
+    # box corners and edges are inside; a NaN position is in no zone: the open density
+    assert dens[-6:].tolist() == [0.6, 0.6, 0.9, 0.9, 0.1, 0.1]
+    assert set(np.unique(dens[:-2])) <= {0.1, 0.6, 0.9}  # the largest containing zone

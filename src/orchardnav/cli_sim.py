@@ -220,7 +220,8 @@ def run(
         typer.Option(
             "--jobs",
             "-j",
-            help="local worker processes (default: 1 below 50 trials, else all cores)",
+            help="local worker processes (default: all cores, except below 50 trials for "
+            "one method or a short run: 1)",
         ),
     ] = None,
     scheduler: Annotated[
@@ -248,7 +249,7 @@ def run(
     """Run the closed loop: every method on the same seeds, Table-1 statistics, outputs in --out."""
     from orchardnav.evaluation.summary import build_summary
     from orchardnav.sim.methods import get_methods
-    from orchardnav.sim.parallel import run_trials
+    from orchardnav.sim.parallel import default_jobs, run_trials
     from orchardnav.sim.scenario import apply_vehicle_file, load_scenario
 
     sc = load_scenario(scenario)
@@ -273,12 +274,13 @@ def run(
     k, note = check_run_size(sc, trials, len(meths), k, series is not None)
     if note:
         typer.echo(note, err=True)
+    # below 50 trials a worker takes a share of the methods if the run is long enough
+    n_jobs = jobs if jobs is not None else default_jobs(sc, trials, len(meths))
     prog = _Progress(
         f"{sc.name}: {trials} trials x {len(meths)} methods", enabled=sys.stderr.isatty()
     )
     t0 = time.perf_counter()
     try:
-        n_jobs = jobs if jobs is not None else (1 if trials < 50 else -1)
         res = run_trials(
             sc,
             meths,

@@ -34,6 +34,7 @@ from pydantic import ConfigDict, Field, model_validator
 from pydantic.dataclasses import dataclass
 
 from orchardnav._types import Array
+from orchardnav.kernels import use_numba
 
 if TYPE_CHECKING:
     from orchardnav.navigation.drive import DriveModel
@@ -132,8 +133,15 @@ def encoder_speeds(
     (B, 2) is the previous reading, held by a ``stuck`` fault.
     """
     q = 2.0 * np.pi / p.cpr
-    counts = np.floor(phi / q) - np.floor(phi_prev / q)
-    u = counts * q / dt + p.sigma * normals
+    if use_numba() and phi.shape == phi_prev.shape == normals.shape:  # the compiled twin
+        from orchardnav.kernels.vehicle_nb import encoder_speeds as compiled
+
+        c = np.ascontiguousarray
+        u = compiled(c(phi, float), c(phi_prev, float), q, float(dt), float(p.sigma),
+                     c(normals, float))  # fmt: skip
+    else:  # the reference
+        counts = np.floor(phi / q) - np.floor(phi_prev / q)
+        u = counts * q / dt + p.sigma * normals
     if t is None or not p.faults:
         return u
     return apply_faults(u, t, dt, p.faults, last)

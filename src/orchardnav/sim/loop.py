@@ -493,6 +493,12 @@ class _Recorder:
         return out
 
 
+def control_periods(scenario: Scenario) -> int:
+    """The control periods a run of ``scenario`` simulates at most: its duration, or the
+    route's time limit (1.5 times the nominal time plus 30 s, at most ``max_time``)."""
+    return _n_steps(scenario, build_path(scenario.route, scenario.source_dir))
+
+
 def _n_steps(scenario: Scenario, path: Path) -> int:
     sim = scenario.sim
     dt = 1.0 / sim.control_hz

@@ -13,12 +13,34 @@ from typing import Any
 import numpy as np
 
 from orchardnav.errors import UserError
-from orchardnav.sim.loop import LoopResult, MethodRun, run_closed_loop
+from orchardnav.sim.loop import LoopResult, MethodRun, control_periods, run_closed_loop
 from orchardnav.sim.methods import Method
 from orchardnav.sim.scenario import Scenario
 
 #: largest number of trials simulated in one batch (bounds the noise buffers' memory)
 MAX_CHUNK = 500
+
+#: below this many trials, several methods are split over the local workers instead of
+#: the trials: a control period then costs mostly per method (its navigators and their
+#: recording) and hardly depends on the number of trials, so halving the trials of every
+#: method saves little and halving the methods almost half (docs/speed.md)
+METHOD_SPLIT_BELOW = 50
+
+#: below METHOD_SPLIT_BELOW trials, the smallest run (methods x control periods) for which
+#: the CLI starts a worker by default: a worker needs about 1.5 s to start (interpreter,
+#: imports, kernels from their cache) and a control period costs about 0.27 ms per
+#: method with a few trials, so a shorter run finishes sooner in one process
+SPLIT_FROM_METHOD_PERIODS = 12_000
+
+
+def default_jobs(scenario: Scenario, n_trials: int, n_methods: int) -> int:
+    """``orchardnav run``'s ``--jobs`` when not given: -1 (all cores) from
+    METHOD_SPLIT_BELOW trials on, and below for several methods that run at least
+    SPLIT_FROM_METHOD_PERIODS method-periods together; else 1 (this process)."""
+    if n_trials >= METHOD_SPLIT_BELOW:
+        return -1
+    long_run = n_methods * control_periods(scenario) >= SPLIT_FROM_METHOD_PERIODS
+    return -1 if n_methods > 1 and long_run else 1
 
 
 def _chunks(n: int, k: int) -> list[range]:
@@ -47,6 +69,14 @@ def _merge(parts: list[tuple[range, LoopResult]], seeds: list[int]) -> LoopResul
             total = {k: sum(st[k] for st in stats) for k in stats[0]}  # type: ignore[index]
         runs[name] = MethodRun(run0.method, trials, series, controller_stats=total)
     return LoopResult(first.scenario, first.path, list(seeds), runs, first.radius_violations)
+
+
+def _merge_methods(methods: list[Method], parts: list[LoopResult]) -> LoopResult:
+    """The runs of method groups (the same seeds) as one result, in ``methods``' order."""
+    first = parts[0]
+    runs = {name: run for res in parts for name, run in res.runs.items()}
+    ordered = {m.name: runs[m.name] for m in methods}
+    return LoopResult(first.scenario, first.path, first.seeds, ordered, first.radius_violations)
 
 
 def _ranges(n: int, workers: int, chunk_trials: int | None) -> list[range]:
@@ -114,6 +144,8 @@ def run_trials(
     import os
 
     workers = (os.cpu_count() or 1) if n_jobs == -1 else max(1, n_jobs)
+    if workers > 1 and len(methods) > 1 and n < METHOD_SPLIT_BELOW and chunk_trials is None:
+        return _run_method_groups(scenario, methods, seeds, record, workers, progress)
     ranges = _ranges(n, workers, chunk_trials)
     args = chunk_args(ranges)
     if len(ranges) == 1:
@@ -133,3 +165,23 @@ def run_trials(
     first = run_closed_loop(scenario, methods, args[0][2], record=args[0][3], progress=progress)
     rest = [f.result() for f in futures]
     return _merge(list(zip(ranges, [first, *rest], strict=True)), seeds)
+
+
+def _run_method_groups(
+    scenario: Scenario,
+    methods: list[Method],
+    seeds: list[int],
+    record: set[int],
+    workers: int,
+    progress: Callable[[float], None] | None,
+) -> LoopResult:
+    """Every seed, the methods split in groups over the workers (the first group here,
+    with progress). Bit-identical to one process: trial n of every method draws from
+    seed n's generator whichever methods share its batch (common random numbers)."""
+    from joblib.externals.loky import get_reusable_executor
+
+    groups = [methods[r.start : r.stop] for r in _chunks(len(methods), workers)]
+    pool = get_reusable_executor(max_workers=len(groups) - 1)
+    futures = [pool.submit(_run_chunk, scenario, g, seeds, record) for g in groups[1:]]
+    first = run_closed_loop(scenario, groups[0], seeds, record=record, progress=progress)
+    return _merge_methods(methods, [first, *(f.result() for f in futures)])

@@ -100,6 +100,14 @@ class Terrain:
         """Canopy density (B,) at positions."""
         if self._zone_box.shape[0] == 0:
             return np.full(x.shape, self.canopy.open_density)
+        if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
+            from orchardnav.kernels.vehicle_nb import density
+
+            c = np.ascontiguousarray
+            return density(
+                c(x, float), c(y, float), self._zone_box, self._zone_density,
+                float(self.canopy.open_density),
+            )  # fmt: skip
         inside = self._inside(x, y, self._zone_box)
         # the largest of the open density and the zones containing the point
         return np.where(inside, self._zone_density, self.canopy.open_density).max(axis=-1)
