@@ -1,7 +1,8 @@
 """Compiled kernels of the navigation step (optional, numba) and their selection.
 
 The numpy code in ``estimation``, ``paths``, ``control``, ``world``, ``sensors``,
-``safety`` and ``navigation`` is the readable reference; the kernels here compute the
+``safety``, ``navigation`` and ``sim.loop`` (the scoring and recording of a period) is
+the readable reference; the kernels here compute the
 same quantities with plain loops compiled by numba (``cache=True``: compiled once per
 machine, in ``__pycache__``). They give the same bits as the
 reference, whose small matrix products, sums and inverses run in the kernels' order

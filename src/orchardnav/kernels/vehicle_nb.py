@@ -13,11 +13,11 @@ from numba import njit
 @njit(cache=True, error_model="numpy")
 def encoder_speeds(phi, phi_prev, q, dt, sigma, normals):
     """Readings (B, 2) [rad/s]: whole counts of ``q`` [rad] between the sprocket angles
-    ``phi_prev`` and ``phi`` (B, 2) over dt [s], plus ``sigma`` x ``normals``."""
-    nb = phi.shape[0]
-    u = np.empty((nb, 2))
+    ``phi_prev`` and ``phi`` (B, 2) over dt [s], plus ``sigma`` x ``normals`` (B, 2)."""
+    nb, nc = phi.shape
+    u = np.empty((nb, nc))
     for b in range(nb):
-        for i in range(2):
+        for i in range(nc):
             counts = np.floor(phi[b, i] / q) - np.floor(phi_prev[b, i] / q)
             u[b, i] = counts * q / dt + sigma * normals[b, i]
     return u

@@ -133,8 +133,9 @@ def encoder_speeds(
     (B, 2) is the previous reading, held by a ``stuck`` fault.
     """
     q = 2.0 * np.pi / p.cpr
-    if use_numba() and phi.shape == phi_prev.shape == normals.shape:  # the compiled twin
-        from orchardnav.kernels.vehicle_nb import encoder_speeds as compiled
+    shape = np.shape(phi)
+    if use_numba() and len(shape) == 2 and shape == np.shape(phi_prev) == np.shape(normals):
+        from orchardnav.kernels.vehicle_nb import encoder_speeds as compiled  # the twin
 
         c = np.ascontiguousarray
         u = compiled(c(phi, float), c(phi_prev, float), q, float(dt), float(p.sigma),

@@ -539,7 +539,7 @@ class _Stats:
         # the counts as rows of one array, updated in place (also by the compiled
         # scoring, kernels.score_nb): the four safety counts, then the GNSS epochs
         self.counts = np.zeros((len(SAFETY_COUNTS) + 1, B))
-        self.safety = dict(zip(SAFETY_COUNTS, self.counts, strict=False))
+        self.safety = dict(zip(SAFETY_COUNTS, self.counts[: len(SAFETY_COUNTS)], strict=True))
         self.gnss_epochs = self.counts[len(SAFETY_COUNTS)]
         self.fix_counts = np.zeros((B, 5))
         self._rows = np.arange(B)
