@@ -1,4 +1,5 @@
-"""Shared fixtures: the real receiver logs in ``<checkout parent>/shared/data/gnss``.
+"""Shared fixtures: the real receiver logs in ``<checkout parent>/shared/data/gnss``, and
+a path that runs over itself (``reverse_route``).
 
 CI clones the repository next to a copy of ``shared/`` (``<dir>/p`` and ``<dir>/shared``),
 so from ``tests/`` the folder is ``parents[2] / "shared" / "data" / "gnss"``. Tests that
@@ -34,3 +35,19 @@ def gnss_file(gnss_dir: Path) -> Callable[[str], Path]:
         return path
 
     return get
+
+
+@pytest.fixture(scope="session")
+def reverse_route():
+    """A 20 m row driven forwards, then back in reverse (a cusp at its end): the samples
+    of the two legs lie on each other, so nearest samples tie."""
+    import numpy as np
+
+    from orchardnav.paths.path import Path as RoutePath
+
+    s = np.arange(0.0, 40.0 + 1e-9, 0.05)
+    fwd = s <= 20.0
+    x = np.where(fwd, s, 40.0 - s)
+    h = np.where(fwd, 0.0, np.pi)
+    seg = np.where(fwd, 0, 1)
+    return RoutePath.from_samples(x, np.zeros_like(s), h, np.zeros_like(s), seg, ("row", "reverse"))

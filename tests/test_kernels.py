@@ -180,8 +180,8 @@ def _projections(path, rng):
 
 
 @pytest.mark.parametrize("route", ["row", "reverse"])
-def test_path_kernels_equal_the_numpy_reference(monkeypatch, route):
-    path = row_route() if route == "row" else _reverse_route()
+def test_path_kernels_equal_the_numpy_reference(monkeypatch, route, reverse_route):
+    path = row_route() if route == "row" else reverse_route
     out = {}
     for kind in ("numpy", "numba"):
         monkeypatch.setenv(ENV, kind)
@@ -197,7 +197,7 @@ def test_path_kernels_equal_the_numpy_reference(monkeypatch, route):
 
 
 @pytest.mark.parametrize("shape", ["rows", "along-y", "circle", "reverse"])
-def test_global_sweep_finds_the_kd_trees_nearest_sample(shape):
+def test_global_sweep_finds_the_kd_trees_nearest_sample(shape, reverse_route):
     """``path_nb.nearest_sweep`` (the compiled global search) returns the KD tree's sample
     and distance, exactly, near the path, far from it and outside its extent; where two
     samples are equally near (the reverse route's samples lie on each other) it says so
@@ -213,7 +213,7 @@ def test_global_sweep_finds_the_kd_trees_nearest_sample(shape):
     elif shape == "circle":
         path = circle_route(8.0)
     elif shape == "reverse":
-        path = _reverse_route()
+        path = reverse_route
     else:  # a row along y: sorted by y
         y = np.arange(0.0, 60.0 + 1e-9, 0.05)
         path = Path.from_waypoints(np.column_stack([np.full(2, 3.0), y[[0, -1]]]), ds=0.05)
@@ -230,18 +230,6 @@ def test_global_sweep_finds_the_kd_trees_nearest_sample(shape):
         ties += tie
     assert (ties > 1000) if shape == "reverse" else (ties < 5)
     assert path_nb.nearest_sweep(*sweep(path), np.nan, 0.0)[0] == -1
-
-
-def _reverse_route():
-    """A row driven forwards, then back in reverse (a path with a cusp)."""
-    from orchardnav.paths.path import Path
-
-    s = np.arange(0.0, 40.0 + 1e-9, 0.05)
-    fwd = s <= 20.0
-    x = np.where(fwd, s, 40.0 - s)
-    h = np.where(fwd, 0.0, np.pi)
-    seg = np.where(fwd, 0, 1)
-    return Path.from_samples(x, np.zeros_like(s), h, np.zeros_like(s), seg, ("row", "reverse"))
 
 
 def test_world_slip_kernel_equals_the_numpy_reference(monkeypatch):

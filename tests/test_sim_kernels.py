@@ -18,18 +18,6 @@ from orchardnav.sim import loop
 pytest.importorskip("numba", reason="the [fast] extra (numba) is not installed")
 
 
-def _reverse_route():
-    """A row driven forwards, then back in reverse: samples lie on each other."""
-    from orchardnav.paths.path import Path
-
-    s = np.arange(0.0, 40.0 + 1e-9, 0.05)
-    fwd = s <= 20.0
-    x = np.where(fwd, s, 40.0 - s)
-    h = np.where(fwd, 0.0, np.pi)
-    seg = np.where(fwd, 0, 1)
-    return Path.from_samples(x, np.zeros_like(s), h, np.zeros_like(s), seg, ("row", "reverse"))
-
-
 def _pivot_route():
     from orchardnav.paths.block import block_route, synthetic_block
 
@@ -74,7 +62,7 @@ def _count_codes(monkeypatch) -> list[int]:
 
 
 @pytest.mark.parametrize("route", ["row", "reverse", "pivots"])
-def test_compiled_scoring_equals_the_reference_bit_for_bit(monkeypatch, route):
+def test_compiled_scoring_equals_the_reference_bit_for_bit(monkeypatch, route, reverse_route):
     from orchardnav.kernels.score import CompiledScore
 
     codes = _count_codes(monkeypatch)
@@ -84,7 +72,7 @@ def test_compiled_scoring_equals_the_reference_bit_for_bit(monkeypatch, route):
 
         path = row_route()
     else:
-        path = _reverse_route() if route == "reverse" else _pivot_route()
+        path = reverse_route if route == "reverse" else _pivot_route()
     n_legs = path.leg_bounds()[0].size
     assert (n_legs > 1) == (route != "row")  # a cusp, pivots: the truth kept on its leg
     rng = np.random.default_rng(11)
@@ -137,13 +125,13 @@ def test_compiled_scoring_equals_the_reference_bit_for_bit(monkeypatch, route):
     assert ref.errors.data[0, 2].sum() > 0 and ref.counts[4].sum() > 0  # fixes scored
 
 
-def test_scoring_asks_the_kd_tree_where_samples_tie(monkeypatch):
+def test_scoring_asks_the_kd_tree_where_samples_tie(monkeypatch, reverse_route):
     """On the path over itself, a pose far from its hint is searched globally; the two
     laps' samples are equally near, and the kernel hands the choice to the KD tree."""
     from orchardnav.kernels.score import CompiledScore
 
     calls = _count_codes(monkeypatch)
-    path = _reverse_route()
+    path = reverse_route
     score = CompiledScore(path)
     B = 4
     i = np.array([100, 200, 300, 600])  # x = 5, 10, 15 m out, 10 m back

@@ -44,7 +44,7 @@ class CompiledCommand:
 
     def __init__(self, pipe: NavigationPipeline) -> None:
         from orchardnav.kernels import pipeline_nb
-        from orchardnav.kernels.paths import _padded, sweep
+        from orchardnav.kernels.paths import padded_pair, path_table, sweep
         from orchardnav.paths.path import Projection
         from orchardnav.safety.integrity import IntegrityState
 
@@ -58,19 +58,11 @@ class CompiledCommand:
             pipe.method,
         )  # fmt: skip
         w = int(np.ceil((p.window_back + p.window_ahead) / path.ds)) + 2
-        xs32, ys32, x0, y0 = _padded(path, w)
-        self.pad32 = np.ascontiguousarray(np.stack([xs32, ys32]))
+        self.pad32, x0, y0 = padded_pair(path, w)
         w_f = int(np.ceil((_FRONT_BACK + _FRONT_AHEAD) / path.ds)) + 2
-        xs32, ys32, _, _ = _padded(path, w_f)
-        self.pad32_f = np.ascontiguousarray(np.stack([xs32, ys32]))
+        self.pad32_f = padded_pair(path, w_f)[0]
         front = m.controller == "stanley-front"
-        cx, cy = path._tangent
-        self.path_f = np.ascontiguousarray(
-            np.stack([
-                path.x, path.y, path.heading, path.curvature, path.s,
-                path.direction.astype(float), cx, cy,
-            ])
-        )  # fmt: skip
+        self.path_f = path_table(path)
         L = float(veh.wheelbase_eq)
         vals = {
             "x0": x0, "y0": y0, "ds": path.ds, "length": path.length,

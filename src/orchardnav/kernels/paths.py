@@ -92,6 +92,24 @@ def sweep(path: Path) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarr
     return c
 
 
+def path_table(path: Path) -> np.ndarray:
+    """The path's samples as the kernels read them, (8, M): x, y, heading, curvature, s,
+    direction (as float) and the interpolated tangent's cos and sin (cached on the path)."""
+    c = path.__dict__.get("_kernel_table")
+    if c is None:
+        cx, cy = path._tangent
+        rows = [path.x, path.y, path.heading, path.curvature, path.s, path.direction, cx, cy]
+        c = np.ascontiguousarray(np.stack([np.asarray(r, float) for r in rows]))
+        path.__dict__["_kernel_table"] = c
+    return c
+
+
+def padded_pair(path: Path, w: int) -> tuple[np.ndarray, float, float]:
+    """``_padded``'s float32 x and y as one (2, M + 2 w) array, and the centre x0, y0."""
+    xs32, ys32, x0, y0 = _padded(path, w)
+    return np.ascontiguousarray(np.stack([xs32, ys32])), x0, y0
+
+
 def _padded(path: Path, w: int) -> tuple[np.ndarray, np.ndarray, float, float]:
     """The end-padded, centred float32 samples of ``Path._windows`` as flat arrays
     (cached on the path per ``w``)."""

@@ -21,20 +21,13 @@ class CompiledScore:
 
     def __init__(self, path: Path) -> None:
         from orchardnav.kernels import score_nb
-        from orchardnav.kernels.paths import _padded, sweep
+        from orchardnav.kernels.paths import padded_pair, path_table, sweep
 
         self._nb = score_nb
         self.path = path
         w = int(np.ceil((score_nb.WINDOW_BACK + WINDOW_AHEAD) / path.ds)) + 2
-        xs32, ys32, x0, y0 = _padded(path, w)
-        self.pad32 = np.ascontiguousarray(np.stack([xs32, ys32]))
-        cx, cy = path._tangent
-        self.path_f = np.ascontiguousarray(
-            np.stack([
-                path.x, path.y, path.heading, path.curvature, path.s,
-                path.direction.astype(float), cx, cy,
-            ])
-        )  # fmt: skip
+        self.pad32, x0, y0 = padded_pair(path, w)
+        self.path_f = path_table(path)
         self.consts = (float(x0), float(y0), float(path.ds), w, len(path), float(path.length))
         self.sweep = sweep(path)
         lo, hi = path.leg_bounds()

@@ -443,17 +443,10 @@ class _Recorder:
         self.k += 1
 
     def _add_compiled(
-        self,
-        t: float,
-        pose: Array,
-        u_enc: Array,
-        batch: gn.GnssBatch | None,
-        outs: list[CommandBatch],
-        truth: tuple[Array, Array, Array],
-        ey_m: Array,
-        active: Array,
-    ) -> None:
-        """:meth:`add` by the compiled copies (``kernels.record_nb``)."""
+        self, t: float, pose: Array, u_enc: Array, batch: gn.GnssBatch | None,
+        outs: list[CommandBatch], truth: tuple[Array, Array, Array], ey_m: Array, active: Array,
+    ) -> None:  # fmt: skip
+        """:meth:`add` (the same arguments) by the compiled copies (``kernels.record_nb``)."""
         nb, ch = self._nb, _RECORD_CH
         row = self.buf[self.k]
         has = batch is not None
