@@ -65,18 +65,20 @@ def test_methods_split_over_workers_equal_one_process(setup, monkeypatch):
     _same(ref, res)
 
 
-def test_default_jobs_start_a_worker_for_many_trials_or_long_runs_of_methods(setup):
-    """The CLI's default --jobs: all cores from METHOD_SPLIT_BELOW trials; below, all
-    cores only for several methods running SPLIT_FROM_METHOD_PERIODS method-periods."""
+def test_few_trials_use_a_worker_for_a_share_of_the_methods_of_a_long_run(setup):
+    """Below METHOD_SPLIT_BELOW trials: with n_jobs=-1 a worker only for several methods
+    running SPLIT_FROM_METHOD_PERIODS method-periods (``orchardnav run`` with defaults),
+    else this process; an explicit n_jobs > 1 splits the methods, or the trials of one."""
     from orchardnav.sim.loop import control_periods
 
     sc, _, _ = setup  # 6 s: 120 control periods
     full = load_scenario("vineyard")  # the whole route
     assert control_periods(sc) == 120
     assert control_periods(full) * 2 >= par.SPLIT_FROM_METHOD_PERIODS
-    assert par.default_jobs(sc, par.METHOD_SPLIT_BELOW, 1) == -1
-    assert par.default_jobs(full, 6, 2) == -1  # orchardnav run with defaults
-    assert par.default_jobs(full, 6, 1) == 1 and par.default_jobs(sc, 6, 2) == 1
+    assert par._few_trials_plan(full, 2, -1) == "methods"
+    assert par._few_trials_plan(full, 1, -1) == par._few_trials_plan(sc, 2, -1) == "one"
+    assert par._few_trials_plan(sc, 2, 2) == "methods"
+    assert par._few_trials_plan(sc, 1, 2) == "trials"
 
 
 def test_dask_local_cluster_equals_one_process(setup):

@@ -220,8 +220,8 @@ def run(
         typer.Option(
             "--jobs",
             "-j",
-            help="local worker processes (default: all cores, except below 50 trials for "
-            "one method or a short run: 1)",
+            help="local worker processes (default: all cores where they pay; below 50 "
+            "trials only for a long run of several methods)",
         ),
     ] = None,
     scheduler: Annotated[
@@ -249,7 +249,7 @@ def run(
     """Run the closed loop: every method on the same seeds, Table-1 statistics, outputs in --out."""
     from orchardnav.evaluation.summary import build_summary
     from orchardnav.sim.methods import get_methods
-    from orchardnav.sim.parallel import default_jobs, run_trials
+    from orchardnav.sim.parallel import run_trials
     from orchardnav.sim.scenario import apply_vehicle_file, load_scenario
 
     sc = load_scenario(scenario)
@@ -274,8 +274,6 @@ def run(
     k, note = check_run_size(sc, trials, len(meths), k, series is not None)
     if note:
         typer.echo(note, err=True)
-    # below 50 trials a worker takes a share of the methods if the run is long enough
-    n_jobs = jobs if jobs is not None else default_jobs(sc, trials, len(meths))
     prog = _Progress(
         f"{sc.name}: {trials} trials x {len(meths)} methods", enabled=sys.stderr.isatty()
     )
@@ -286,7 +284,7 @@ def run(
             meths,
             seeds,
             record=set(range(k)),
-            n_jobs=n_jobs,
+            n_jobs=-1 if jobs is None else jobs,
             scheduler=scheduler,
             progress=prog,
         )

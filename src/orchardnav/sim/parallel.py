@@ -21,26 +21,30 @@ from orchardnav.sim.scenario import Scenario
 MAX_CHUNK = 500
 
 #: below this many trials, several methods are split over the local workers instead of
-#: the trials: a control period then costs mostly per method (its navigators and their
-#: recording) and hardly depends on the number of trials, so halving the trials of every
-#: method saves little and halving the methods almost half (docs/speed.md)
+#: the trials: a control period's cost hardly depends on the number of trials, so a
+#: share of the trials saves nothing (measured slower than one process), while a share of
+#: the methods halves the navigators' part (docs/speed.md)
 METHOD_SPLIT_BELOW = 50
 
-#: below METHOD_SPLIT_BELOW trials, the smallest run (methods x control periods) for which
-#: the CLI starts a worker by default: a worker needs about 1.5 s to start (interpreter,
-#: imports, kernels from their cache) and a control period costs about 0.27 ms per
-#: method with a few trials, so a shorter run finishes sooner in one process
+#: below METHOD_SPLIT_BELOW trials and with ``n_jobs=-1``, the smallest run (methods x
+#: control periods) given a worker: a worker needs about 1.5 s to start (interpreter,
+#: imports, kernels from their cache), which a shorter run does not win back (the default
+#: run, 19,370, breaks even; 3 methods x 12 trials of the full route, 29,055, gain 18 %)
 SPLIT_FROM_METHOD_PERIODS = 12_000
 
 
-def default_jobs(scenario: Scenario, n_trials: int, n_methods: int) -> int:
-    """``orchardnav run``'s ``--jobs`` when not given: -1 (all cores) from
-    METHOD_SPLIT_BELOW trials on, and below for several methods that run at least
-    SPLIT_FROM_METHOD_PERIODS method-periods together; else 1 (this process)."""
-    if n_trials >= METHOD_SPLIT_BELOW:
-        return -1
-    long_run = n_methods * control_periods(scenario) >= SPLIT_FROM_METHOD_PERIODS
-    return -1 if n_methods > 1 and long_run else 1
+def _few_trials_plan(scenario: Scenario, n_methods: int, n_jobs: int) -> str:
+    """How a run of fewer than METHOD_SPLIT_BELOW trials uses more than one worker:
+    ``"methods"`` (a share of the methods each: several methods, asked for with
+    ``n_jobs`` > 1 or, with -1, a run of at least SPLIT_FROM_METHOD_PERIODS
+    method-periods), ``"trials"`` (one method, ``n_jobs`` > 1 asked for) or ``"one"``
+    (``n_jobs`` -1: this process; splitting a few trials saves little, as a period's
+    cost hardly depends on their number)."""
+    if n_jobs != -1:
+        return "methods" if n_methods > 1 else "trials"
+    if n_methods > 1 and n_methods * control_periods(scenario) >= SPLIT_FROM_METHOD_PERIODS:
+        return "methods"
+    return "one"
 
 
 def _chunks(n: int, k: int) -> list[range]:
@@ -119,7 +123,10 @@ def run_trials(
     """Run every method on every seed, in parallel.
 
     Args:
-        n_jobs: local worker processes (joblib; -1 = all cores, 1 = in this process).
+        n_jobs: local worker processes (joblib; -1 = all cores where they pay, 1 = in this
+            process). Below METHOD_SPLIT_BELOW trials the workers take a share of the
+            methods each, not of the trials; with -1 only for a long enough run of
+            several methods (``_few_trials_plan``).
         scheduler: address of a running Dask distributed scheduler (``tcp://host:8786``)
             to run the chunks on instead of local processes (one chunk per worker thread
             of the cluster).
@@ -144,8 +151,12 @@ def run_trials(
     import os
 
     workers = (os.cpu_count() or 1) if n_jobs == -1 else max(1, n_jobs)
-    if workers > 1 and len(methods) > 1 and n < METHOD_SPLIT_BELOW and chunk_trials is None:
-        return _run_method_groups(scenario, methods, seeds, record, workers, progress)
+    if workers > 1 and n < METHOD_SPLIT_BELOW and chunk_trials is None:
+        plan = _few_trials_plan(scenario, len(methods), n_jobs)
+        if plan == "methods":
+            return _run_method_groups(scenario, methods, seeds, record, workers, progress)
+        if plan == "one":
+            workers = 1
     ranges = _ranges(n, workers, chunk_trials)
     args = chunk_args(ranges)
     if len(ranges) == 1:
