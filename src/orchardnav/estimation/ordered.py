@@ -9,7 +9,7 @@ The functions here fix the order: every sum runs over its index from the first t
 the last, products are formed left to right, 3 x 3 inverses are the adjugate over the
 first-row cofactor expansion. The compiled kernels (``orchardnav.kernels.imm_nb``) do the
 same operations in the same order, so the numpy reference and the kernels give the same
-bits (tests/test_kernels.py), given a libm-equal ``exp``/``log`` in numpy.
+bits (tests/test_bit_identity.py), given a libm-equal ``exp``/``log`` in numpy.
 
 Shapes broadcast over leading axes, as numpy's ``@`` does.
 """
