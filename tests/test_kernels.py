@@ -232,6 +232,52 @@ def test_global_sweep_finds_the_kd_trees_nearest_sample(shape, reverse_route):
     assert path_nb.nearest_sweep(*sweep(path), np.nan, 0.0)[0] == -1
 
 
+def test_global_search_asks_the_kd_tree_only_for_ties(reverse_route):
+    """``Path.project`` without a hint (the compiled twin) builds no KD tree where the
+    nearest sample is unique, and takes the tree's choice where samples tie (the reverse
+    route lies on itself); a non-finite query still raises the tree's error."""
+    pytest.importorskip("numba")
+    path = row_route()
+    r = path.project(np.array([3.0, 50.0]), np.array([0.2, -7.0]), np.zeros(2))
+    assert "_tree" not in path.__dict__
+    gi = path._tree.query([[3.0, 0.2], [50.0, -7.0]])[1]
+    assert np.array_equal(r.index, gi)
+    x, y, h, _ = reverse_route.sample(np.linspace(0.0, reverse_route.length, 40))
+    r = reverse_route.project(x, y, h)
+    assert "_tree" in reverse_route.__dict__
+    assert np.array_equal(r.index, reverse_route._tree.query(np.column_stack([x, y]))[1])
+    with pytest.raises(ValueError, match="finite"):
+        row_route().project(np.array([np.nan]), np.array([0.0]), np.array([0.0]))
+
+
+def test_janosi_hanamoto_inverse_kernel_equals_the_reference():
+    """The compiled inverse (the table's bucket index, then a bisection inside the bucket)
+    gives ``jh_inverse``'s bits: random and log-spaced fractions, the table's own values
+    and their neighbours, the bucket edges, both ends, beyond them and NaN."""
+    pytest.importorskip("numba")
+    from orchardnav.kernels import world_nb
+    from orchardnav.kernels.world import JH_BUCKETS, bucket_index
+    from orchardnav.world.terramechanics import jh_inverse, jh_table
+
+    tab_f, tab_x = jh_table()
+    tab_b = bucket_index(tab_f)
+    assert tab_b.shape == (JH_BUCKETS + 1,) and np.all(np.diff(tab_b) >= 0)
+    edges = np.arange(JH_BUCKETS + 1) / JH_BUCKETS
+    assert np.all(tab_f[tab_b] <= edges)
+    inner = tab_b < tab_f.size - 1  # the last index at or below each edge:
+    assert np.all(tab_f[tab_b[inner] + 1] > edges[inner])
+    rng = np.random.default_rng(11)
+    rho = np.concatenate([
+        rng.uniform(0.0, 1.0, 20000), 10.0 ** rng.uniform(-9, 0, 20000), tab_f,
+        np.nextafter(tab_f, 1.0), np.nextafter(tab_f, -1.0), edges, np.nextafter(edges, 0.0),
+        [0.0, -0.0, -1.0, 1.0, 2.0, np.inf, -np.inf, np.nan, 5e-324],
+    ])  # fmt: skip
+    got = np.array([world_nb._inverse(r, tab_f, tab_x, tab_b) for r in rho])
+    assert np.array_equal(got, jh_inverse(rho), equal_nan=True)
+    with pytest.raises(ValueError, match="increase"):
+        bucket_index(np.array([0.0, 0.5, 0.5, 0.7]))
+
+
 def test_world_slip_kernel_equals_the_numpy_reference(monkeypatch):
     from orchardnav.world.terramechanics import slip_from_physics
 

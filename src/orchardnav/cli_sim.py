@@ -181,6 +181,12 @@ def write_outputs(
     return written
 
 
+def _plot_imports() -> tuple:
+    from orchardnav.report.plots import PREPARE
+
+    return PREPARE
+
+
 def run(
     scenario: Annotated[
         str, typer.Argument(help="built-in name (see `orchardnav scenarios`) or a TOML file")
@@ -287,6 +293,7 @@ def run(
             n_jobs=-1 if jobs is None else jobs,
             scheduler=scheduler,
             progress=prog,
+            idle=_plot_imports() if plots else (),
         )
     finally:
         prog.close()

@@ -78,7 +78,7 @@ def abs_error_stats(e: Array) -> dict[str, float]:
 
 def mean_ci(values: Array, level: float = 0.95) -> dict[str, Any]:
     """Mean, sample sd and the Student-t confidence interval of the mean of ``values``."""
-    from scipy import stats
+    from orchardnav.quantiles import t_ppf
 
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
@@ -90,7 +90,7 @@ def mean_ci(values: Array, level: float = 0.95) -> dict[str, Any]:
     if n == 1:
         return dict(mean=m, std=0.0, ci=[m, m], n=1)
     sd = float(v.std(ddof=1))
-    half = float(stats.t.ppf(0.5 + level / 2, n - 1) * sd / np.sqrt(n))
+    half = float(t_ppf(0.5 + level / 2, n - 1) * sd / np.sqrt(n))
     return dict(mean=m, std=sd, ci=[m - half, m + half], n=n)
 
 

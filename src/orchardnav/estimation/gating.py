@@ -8,13 +8,12 @@ import numpy as np
 
 from orchardnav._types import Array
 from orchardnav.estimation.ordered import osum, solve
+from orchardnav.quantiles import chi2_ppf
 
 
 def chi2_threshold(prob: float, dof: int) -> float:
     """The ``prob`` quantile of the chi-square distribution with ``dof`` degrees of freedom."""
-    from scipy.stats import chi2
-
-    return float(chi2.ppf(prob, dof))
+    return float(chi2_ppf(prob, dof))
 
 
 def block_nis(nu: Array, S: Array, idx: Sequence[int], ordered: bool = False) -> Array:

@@ -37,10 +37,10 @@ from orchardnav.geometry.angles import wrap_angle
 
 def chi2_bounds(dof: float, k: int, level: float = 0.95) -> tuple[float, float]:
     """Two-sided bounds of the average of k chi2(dof) samples: chi2.ppf(., k dof) / k."""
-    from scipy.stats import chi2
+    from orchardnav.quantiles import chi2_ppf
 
     a = 0.5 * (1.0 - level)
-    lo, hi = chi2.ppf([a, 1.0 - a], k * dof)
+    lo, hi = chi2_ppf([a, 1.0 - a], k * dof)
     return float(lo / k), float(hi / k)
 
 

@@ -92,6 +92,23 @@ def nearest_sweep(axis, key, xs, ys, order, qx, qy):
 
 
 @njit(cache=True, error_model="numpy")
+def global_nearest(axis, key, xs, ys, order, qx, qy):
+    """:func:`nearest_sweep` of every query (``Path.project`` without a hint). Returns
+    (idx, ask): the nearest samples, and the queries the KD tree decides (a tie, or a
+    non-finite query: idx 0 there)."""
+    n = qx.size
+    idx = np.zeros(n, dtype=np.intp)
+    ask = np.zeros(n, dtype=np.bool_)
+    for k in range(n):
+        g, _, tie = nearest_sweep(axis, key, xs, ys, order, qx[k], qy[k])
+        if g < 0 or tie:
+            ask[k] = True
+        else:
+            idx[k] = g
+    return idx, ask
+
+
+@njit(cache=True, error_model="numpy")
 def fallback_one(X, Y, axis, key, xs, ys, order, k, qx, qy, sg, fallback_distance):
     """``Path.project``'s global fallback for one query whose window's nearest sample is
     ``k``: where ``sg`` is not finite, or ``k`` is farther than ``fallback_distance``, the

@@ -46,9 +46,11 @@ def project(
     m = len(path)
     bounded = bounds is not None
     klo, khi = (bounds[0], bounds[1]) if bounded else (_EMPTY, _EMPTY)
-    if sg is None:
-        _, idx = path._tree.query(np.column_stack([qx, qy]))
-        idx = np.asarray(idx, dtype=np.intp)
+    if sg is None:  # the KD tree only where it decides (scipy.spatial: 0.4 s to import)
+        idx, ask = path_nb.global_nearest(*sweep(path), qx, qy)
+        if ask.any():
+            check = np.flatnonzero(ask)
+            idx[check] = path._tree.query(np.column_stack([qx[check], qy[check]]))[1]
     else:
         ds = path.ds
         w = int(np.ceil((window_back + window_ahead) / ds)) + 2

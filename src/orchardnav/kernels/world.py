@@ -41,8 +41,33 @@ def slip_from_physics(
         flat(v), flat(w), flat(a), flat(slope_lat), flat(slope_lon), rows(soil, 5),
         rows(strength, 2), float(mass), float(gauge), float(contact_length),
         float(track_width), float(cg_height), float(cos_slope), tab_f, tab_x,
+        bucket_index(tab_f),
     )  # fmt: skip
     return out.reshape((*shape, 3))
+
+
+#: equal buckets of [0, 1) of the Janosi-Hanamoto table's index (a power of two: the
+#: bucket of a fraction, ``int(rho * JH_BUCKETS)``, is then exact)
+JH_BUCKETS = 4096
+
+_BUCKETS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def bucket_index(tab_f: np.ndarray) -> np.ndarray:
+    """For each bucket edge k / JH_BUCKETS (k = 0 .. JH_BUCKETS) of [0, 1), the last index
+    i with tab_f[i] <= it (``world_nb._interp``'s start). ``tab_f``: increasing, in
+    [0, 1). Cached by identity (the entry holds the table)."""
+    hit = _BUCKETS.get(id(tab_f))
+    if hit is None:
+        f = np.asarray(tab_f, dtype=float)
+        if f.size < 2 or f[0] < 0.0 or f[-1] >= 1.0 or np.any(np.diff(f) <= 0):
+            raise ValueError("the Janosi-Hanamoto table must increase inside [0, 1)")
+        edges = np.arange(JH_BUCKETS + 1) / JH_BUCKETS
+        idx = np.searchsorted(f, edges, side="right").astype(np.int64) - 1
+        if len(_BUCKETS) >= 16:
+            _BUCKETS.clear()
+        hit = _BUCKETS[id(tab_f)] = (tab_f, idx)
+    return hit[1]
 
 
 def advance(
@@ -141,7 +166,7 @@ def _world_constants(
         float(vehicle.max_sprocket_accel * h), float(vehicle.max_sprocket_speed),
         float(vehicle.sprocket_radius), float(vehicle.track_gauge), float(vehicle.mass),
         float(vehicle.contact_length), float(vehicle.track_width), float(vehicle.cg_height),
-        tab_f, tab_x,
+        tab_f, tab_x, bucket_index(tab_f),
     )  # fmt: skip
 
 

@@ -21,47 +21,56 @@ MAX_SLIP_ANGLE = 0.5
 
 
 @njit(cache=True, error_model="numpy")
-def _fraction(x):
-    if x < 1e-4:
-        return x / 2.0 - x * x / 6.0
-    return 1.0 - (1.0 - math.exp(-x)) / x
-
-
-@njit(cache=True, error_model="numpy")
-def _derivative(x):
-    if x < 1e-4:
-        return 0.5 - x / 3.0
-    return (1.0 - math.exp(-x) * (1.0 + x)) / (x * x)
-
-
-@njit(cache=True, error_model="numpy")
-def _interp(x, xp, fp):
-    """np.interp for one x inside [xp[0], xp[-1]] (xp increasing)."""
+def _interp(x, xp, fp, xb):
+    """np.interp for one x strictly inside (xp[0], xp[-1]) (xp increasing, inside [0, 1):
+    the Janosi-Hanamoto fractions; the caller takes the ends). ``xb`` (nb + 1,): for each
+    of nb (a power of two) equal buckets of [0, 1), the last index i with xp[i] <= its
+    left edge (``kernels.world.bucket_index``): the bisection runs inside x's bucket
+    only (x * nb is exact, so is the bucket), mostly no step at all instead of ten, and
+    ends at np.interp's interval. There x equal to xp[lo] gives fp[lo] exactly as
+    np.interp's own case for it (the slope is finite: 0 x slope + fp[lo])."""
     n = xp.size
-    if x >= xp[n - 1]:
-        return fp[n - 1]
-    if x <= xp[0]:
-        return fp[0]
-    lo, hi = 0, n - 1
+    k = int(x * (xb.size - 1))
+    lo, hi = xb[k], min(xb[k + 1] + 1, n - 1)  # xp[lo] <= x < xp[hi]
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if xp[mid] <= x:
             lo = mid
         else:
             hi = mid
-    if xp[lo] == x:
-        return fp[lo]
     slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
     return slope * (x - xp[lo]) + fp[lo]
 
 
 @njit(cache=True, error_model="numpy")
-def _inverse(rho, tab_f, tab_x):
+def _inverse(rho, tab_f, tab_x, tab_b):
     f_last = tab_f[tab_f.size - 1]
     r = min(max(rho, 0.0), f_last) if not math.isnan(rho) else rho
-    x = _interp(r, tab_f, tab_x)
-    x = x - (_fraction(x) - r) / max(_derivative(x), 1e-12)
+    if r > 0.0 and r < f_last:  # np.interp over the table (its ends and NaN as it does)
+        x = _interp(r, tab_f, tab_x, tab_b)
+    elif r >= f_last:
+        x = tab_x[tab_x.size - 1]
+    elif r <= 0.0:
+        x = tab_x[0]
+    else:
+        x = r
+    # one Newton step on jh_fraction (world.terramechanics), value and derivative sharing
+    # their exp(-x)
+    if x < 1e-4:
+        f = x / 2.0 - x * x / 6.0
+        d = 0.5 - x / 3.0
+    else:
+        e = math.exp(-x)
+        f = 1.0 - (1.0 - e) / x
+        d = (1.0 - e * (1.0 + x)) / (x * x)
+    x = x - (f - r) / max(d, 1e-12)
     return min(max(x, 0.0), tab_x[tab_x.size - 1])
+
+
+@njit(cache=True, error_model="numpy")
+def _tan_phi(phi_deg):
+    """tan of the friction angle ``phi_deg`` [deg] (``np.tan(np.radians(phi))``)."""
+    return math.tan(phi_deg * (math.pi / 180.0))
 
 
 @njit(cache=True, error_model="numpy")
@@ -71,16 +80,16 @@ def _sign(a):
 
 @njit(cache=True, error_model="numpy")
 def _slip_one(
-    v, w, a, slope_lat, slope_lon, c_kpa, phi_deg, K, f_r, mu_max, s0, s1, mass, gauge,
-    contact_length, track_width, cg_height, cos_slope, tab_f, tab_x,
+    v, w, a, slope_lat, slope_lon, c_kpa, tan_phi, K, f_r, mu_max, s0, s1, mass, gauge,
+    contact_length, track_width, cg_height, cos_slope, tab_f, tab_x, tab_b,
 ):  # fmt: skip
-    """Slip (i_l, i_r, alpha) of one element (the soil's five parameters as scalars)."""
+    """Slip (i_l, i_r, alpha) of one element (the soil's five parameters as scalars, the
+    friction angle as ``_tan_phi`` of it)."""
     W = mass * G
     L, B = contact_length, gauge
     A = track_width * L
     f_last = tab_f[tab_f.size - 1]
     c = c_kpa * 1e3
-    tan_phi = math.tan(phi_deg * (math.pi / 180.0))
     shift = W * slope_lat * cg_height / B
     Wl = max(0.5 * W * cos_slope + shift, 0.05 * W)
     Wr = max(0.5 * W * cos_slope - shift, 0.05 * W)
@@ -99,10 +108,17 @@ def _slip_one(
         F = Fl if t == 0 else (Fr if t == 1 else Fy)
         fm = fmax_l if t == 0 else (fmax_r if t == 1 else fy_max)
         rho = abs(F) / max(fm, 1e-9)
+        if t < 2 and rho >= f_last:  # beyond the table: full slip (the inverse unused)
+            i = min(max(_sign(F) * MAX_SLIP, MIN_SLIP), MAX_SLIP)
+            if t == 0:
+                out0 = i
+            else:
+                out1 = i
+            continue
         sg = _sign(F) if t < 2 else -_sign(F)
-        x = sg * _inverse(rho, tab_f, tab_x) * K / L
+        x = sg * _inverse(rho, tab_f, tab_x, tab_b) * K / L
         if t < 2:
-            i = _sign(F) * MAX_SLIP if rho >= f_last else x
+            i = x
             i = min(max(i, MIN_SLIP), MAX_SLIP)
             if t == 0:
                 out0 = i
@@ -116,16 +132,16 @@ def _slip_one(
 @njit(cache=True, error_model="numpy")
 def slip_from_physics(
     v, w, a, slope_lat, slope_lon, soil, strength, mass, gauge, contact_length, track_width,
-    cg_height, cos_slope, tab_f, tab_x,
+    cg_height, cos_slope, tab_f, tab_x, tab_b,
 ):  # fmt: skip
     """Slip [i_l, i_r, alpha] (n, 3) for flat inputs (n,), soil (n, 5), strength (n, 2)."""
     n = v.size
     out = np.empty((n, 3))
     for k in range(n):
         out[k, 0], out[k, 1], out[k, 2] = _slip_one(
-            v[k], w[k], a[k], slope_lat[k], slope_lon[k], soil[k, 0], soil[k, 1], soil[k, 2],
-            soil[k, 3], soil[k, 4], strength[k, 0], strength[k, 1], mass, gauge,
-            contact_length, track_width, cg_height, cos_slope, tab_f, tab_x,
+            v[k], w[k], a[k], slope_lat[k], slope_lon[k], soil[k, 0], _tan_phi(soil[k, 1]),
+            soil[k, 2], soil[k, 3], soil[k, 4], strength[k, 0], strength[k, 1], mass, gauge,
+            contact_length, track_width, cg_height, cos_slope, tab_f, tab_x, tab_b,
         )  # fmt: skip
     return out
 
@@ -134,13 +150,14 @@ def slip_from_physics(
 def advance(
     pose, omega, phi, ou, soil, target, normals, ou_a, ou_c, patch_box, downhill, sin_slope,
     cos_slope, dt, decay, lag, a_max, w_max, r, gauge, mass, contact_length, track_width,
-    cg_height, tab_f, tab_x,
+    cg_height, tab_f, tab_x, tab_b,
 ):  # fmt: skip
     """One control period of the world for B vehicles (``world.truth.advance``, same
     operations per vehicle): OU step (``ou_a`` x + ``ou_c`` n), soil under the vehicle
     (last containing patch, else the ground), slopes, the actuator's n_sub steps (closed
     form, or stepped where the rate limit binds), the slip of every step and the Euler
-    integration; ``decay`` (n_sub,): (1 - lag)^(j + 1). Returns (pose, omega, phi, ou,
+    integration; ``decay`` (n_sub,): (1 - lag)^(j + 1); ``tab_b``: the
+    Janosi-Hanamoto table's bucket index (``_interp``). Returns (pose, omega, phi, ou,
     mean slip (B, 3))."""
     nb = pose.shape[0]
     n_sub = decay.size
@@ -185,15 +202,16 @@ def advance(
                 seq[j, 1] = t1 + (o1 - t1) * decay[j]
         # the slip of every step (nominal speed, yaw rate, acceleration)
         v_prev = 0.5 * r * (o0 + o1)
+        tan_phi = _tan_phi(soil[b, ks, 1])  # the same soil for the whole period
         for j in range(n_sub):
             wn = r * (seq[j, 1] - seq[j, 0]) / gauge
             vn = 0.5 * r * (seq[j, 0] + seq[j, 1])
             an = (vn - v_prev) / dt
             v_prev = vn
             eta[j, 0], eta[j, 1], eta[j, 2] = _slip_one(
-                vn, wn, an, slope_lat, slope_lon, soil[b, ks, 0], soil[b, ks, 1],
-                soil[b, ks, 2], soil[b, ks, 3], soil[b, ks, 4], s0, s1, mass, gauge,
-                contact_length, track_width, cg_height, cos_slope, tab_f, tab_x,
+                vn, wn, an, slope_lat, slope_lon, soil[b, ks, 0], tan_phi, soil[b, ks, 2],
+                soil[b, ks, 3], soil[b, ks, 4], s0, s1, mass, gauge,
+                contact_length, track_width, cg_height, cos_slope, tab_f, tab_x, tab_b,
             )  # fmt: skip
             eta[j, 2] += ou_o[b, 3]
         # the kinematics (vehicle.kinematics.integrate)

@@ -10,19 +10,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import make_interp_spline
-from scipy.spatial import cKDTree
 
 from orchardnav import limits
 from orchardnav._types import Array as FloatArray
 from orchardnav.errors import UserError
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.kernels import use_numba
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 SEGMENT_KINDS = ("row", "turn", "lead", "path", "reverse")
 """Allowed values of :attr:`Path.segment_kinds`. A ``reverse`` segment is driven backwards
@@ -292,6 +293,10 @@ class Path:
         limits.check(pts.shape[0], limits.WAYPOINTS, "waypoints")
         limits.check_path(float(chord.sum()), ds, "path length (waypoint chords)")
         t_knots = np.r_[0.0, np.cumsum(chord)]
+        # here, not at the module's top: scipy.interpolate takes 0.4-0.7 s to import, and
+        # only waypoint paths need it (docs/speed.md)
+        from scipy.interpolate import make_interp_spline
+
         k = min(3, pts.shape[0] - 1)
         if k == 3:
             # Clamped ends with Bessel tangents (parabola through the end three points): local,
@@ -555,6 +560,8 @@ class Path:
 
     @cached_property
     def _tree(self) -> cKDTree:
+        from scipy.spatial import cKDTree
+
         return cKDTree(np.column_stack([self.x, self.y]))
 
     def _windows(self, w: int) -> tuple[NDArray[np.float32], NDArray[np.float32], float, float]:

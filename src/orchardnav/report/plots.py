@@ -19,6 +19,16 @@ def _plt():
     return plt
 
 
+def _import_stats() -> None:
+    import scipy.stats  # noqa: F401
+
+
+#: what the plots and the HTML report import (matplotlib with Agg, then scipy.stats for
+#: the report's paired tests; about 0.5 and 0.9 s): ``orchardnav run`` takes these steps
+#: while it waits for its workers instead of after them (``run_trials(idle=...)``)
+PREPARE = (_plt, _import_stats)
+
+
 def plot_path(res: LoopResult, trial: int, out: FsPath) -> FsPath:
     """Reference, true and estimated paths and GNSS fixes coloured by fix type."""
     plt = _plt()

@@ -7,7 +7,7 @@ a single-process run whatever the number of workers or chunks.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -119,6 +119,7 @@ def run_trials(
     scheduler: str | None = None,
     chunk_trials: int | None = None,
     progress: Callable[[float], None] | None = None,
+    idle: Sequence[Callable[[], object]] = (),
 ) -> LoopResult:
     """Run every method on every seed, in parallel.
 
@@ -131,6 +132,9 @@ def run_trials(
             to run the chunks on instead of local processes (one chunk per worker thread
             of the cluster).
         chunk_trials: trials per chunk (default: seeds split evenly over the workers).
+        idle: steps called in this process, one after the other, when its own share is
+            done and as long as local workers are still running (the CLI imports its
+            plotting libraries there instead of after the run).
     """
     record = set() if record is None else set(record)
     n = len(seeds)
@@ -154,7 +158,7 @@ def run_trials(
     if workers > 1 and n < METHOD_SPLIT_BELOW and chunk_trials is None:
         plan = _few_trials_plan(scenario, len(methods), n_jobs)
         if plan == "methods":
-            return _run_method_groups(scenario, methods, seeds, record, workers, progress)
+            return _run_method_groups(scenario, methods, seeds, record, workers, progress, idle)
         if plan == "one":
             workers = 1
     ranges = _ranges(n, workers, chunk_trials)
@@ -174,8 +178,18 @@ def run_trials(
     pool = get_reusable_executor(max_workers=max(1, min(workers - 1, len(ranges) - 1)))
     futures = [pool.submit(_run_chunk, *a) for a in args[1:]]
     first = run_closed_loop(scenario, methods, args[0][2], record=args[0][3], progress=progress)
+    _while_waiting(idle, futures)
     rest = [f.result() for f in futures]
     return _merge(list(zip(ranges, [first, *rest], strict=True)), seeds)
+
+
+def _while_waiting(idle: Sequence[Callable[[], object]], futures: list[Any]) -> None:
+    """The ``idle`` steps, one after the other, while some of ``futures`` are still
+    running (this process would only wait)."""
+    for step in idle:
+        if all(f.done() for f in futures):
+            return
+        step()
 
 
 def _run_method_groups(
@@ -185,6 +199,7 @@ def _run_method_groups(
     record: set[int],
     workers: int,
     progress: Callable[[float], None] | None,
+    idle: Sequence[Callable[[], object]] = (),
 ) -> LoopResult:
     """Every seed, the methods split in groups over the workers (the first group here,
     with progress). Bit-identical to one process: trial n of every method draws from
@@ -195,4 +210,5 @@ def _run_method_groups(
     pool = get_reusable_executor(max_workers=len(groups) - 1)
     futures = [pool.submit(_run_chunk, scenario, g, seeds, record) for g in groups[1:]]
     first = run_closed_loop(scenario, groups[0], seeds, record=record, progress=progress)
+    _while_waiting(idle, futures)
     return _merge_methods(methods, [first, *(f.result() for f in futures)])
