@@ -186,3 +186,28 @@ def test_canopy_density_and_encoder_kernels_equal_the_reference(monkeypatch):
     # box corners and edges are inside; a NaN position is in no zone: the open density
     assert dens[-6:].tolist() == [0.6, 0.6, 0.9, 0.9, 0.1, 0.1]
     assert set(np.unique(dens[:-2])) <= {0.1, 0.6, 0.9}  # the largest containing zone
+
+
+@pytest.mark.parametrize("method", ["proposed", "baseline"])
+def test_pipeline_outputs_equal_fused_slip_and_mode_probabilities(method):
+    """``NavigationPipeline.outputs`` (one kernel call) gives the rows of ``fused``,
+    ``slip`` and ``mode_probabilities`` bit for bit: an IMM of three models and a single
+    filter, vehicles with and without an estimate (NaN rows), rows in any order."""
+    from orchardnav.sim.methods import get_methods
+    from orchardnav.sim.scenario import load_scenario
+
+    sc = load_scenario("vineyard")
+    run = loop._setup(sc, get_methods([method], sc.methods), [0, 1, 2, 3], None)
+    pipe = run.pipes[0]
+    for k in range(60):  # 3 s: encoder and GNSS events, every vehicle with an estimate
+        loop._step(run, k)
+    pipe.has_estimate = pipe.has_estimate.copy()
+    pipe.has_estimate[2] = False  # as before its first fix
+    rows = np.array([3, 2, 0], dtype=np.intp)
+    x, P = pipe.fused()
+    want = (x[rows], P[rows], pipe.slip()[rows], pipe.mode_probabilities()[rows])
+    got = pipe.outputs(rows)
+    assert pipe.estimator._compiled is not None  # the kernel's path, not the fallback
+    for a, b in zip(got, want, strict=True):
+        assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+    assert np.all(np.isnan(got[0][1])) and np.all(np.isfinite(got[0][[0, 2]]))

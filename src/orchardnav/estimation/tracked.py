@@ -381,6 +381,16 @@ class PoseEstimator:
             return imm.x[:, 0], imm.P[:, 0]
         return combine(imm, ANGLE_MASK)
 
+    def outputs(
+        self, state: EstimatorState, u: Array, rows: NDArray[np.intp], has: Array
+    ) -> tuple[Array, Array, Array, Array] | None:
+        """:meth:`fused`, :meth:`slip` and :meth:`mode_probabilities` of the vehicles
+        ``rows`` (NaN rows where ``has`` is False) in one kernel call; None without the
+        kernels (the caller takes the three)."""
+        if self._compiled is None:
+            return None
+        return self._compiled.outputs(state, u, rows, has)
+
     def slip(self, state: EstimatorState, u: Array) -> Array:
         """Mode-weighted slip estimate [i_l, i_r, alpha] (N, 3) for inputs u (N, 2)."""
         if self._compiled is not None:

@@ -79,6 +79,20 @@ class CompiledEstimator:
         imm = state.imm
         return self._nb.combine(imm.x, imm.P, imm.mu)
 
+    def outputs(
+        self, state: EstimatorState, u: np.ndarray, rows: np.ndarray, has: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`fused`, :meth:`slip` and the mode probabilities of the vehicles ``rows``
+        in one call (``imm_nb.outputs_rows``; NaN rows where ``has`` is False)."""
+        imm, b = state.imm, self._bank
+        r, m = rows.size, imm.mu.shape[1]
+        xo, Po, so, muo = np.empty((r, 3)), np.empty((r, 3, 3)), np.empty((r, 3)), np.empty((r, m))
+        self._nb.outputs_rows(
+            imm.x, imm.P, imm.mu, np.asarray(u, float), rows, np.asarray(has, np.bool_),
+            b[0], b[1], b[2], b[3], b[6], b[7], xo, Po, so, muo,
+        )  # fmt: skip
+        return xo, Po, so, muo
+
 
 def compiled_estimator(est: PoseEstimator) -> CompiledEstimator | None:
     """The compiled twin of ``est`` when the numba kernels are selected, else None."""

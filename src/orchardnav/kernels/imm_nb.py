@@ -561,6 +561,43 @@ def mixed_slip_row(mu, u, k, slip, skid, turn, turn_a, rs, B, e, out):
 
 
 @njit(cache=True, error_model="numpy")
+def outputs_rows(x, P, mu, u, rows, has, slip, skid, turn, turn_a, rs, B, xo, Po, so, muo):
+    """:func:`combine`, :func:`mixed_slip` and the mode probabilities of the vehicles
+    ``rows`` (r,) into row k of xo (r, 3), Po (r, 3, 3), so (r, 3) and muo (r, r_m): NaN
+    rows for a vehicle without estimate (``has`` (N,) False), as
+    ``NavigationPipeline.fused``, ``slip`` and ``mode_probabilities`` give them."""
+    r_m = x.shape[1]
+    d = np.empty((r_m, 3))
+    M = np.empty((3, 3))
+    e = np.empty((r_m, 3))
+    for k in range(rows.size):
+        n = rows[k]
+        if not has[n]:
+            for a in range(3):
+                xo[k, a] = so[k, a] = math.nan
+                for b in range(3):
+                    Po[k, a, b] = math.nan
+            for j in range(r_m):
+                muo[k, j] = math.nan
+            continue
+        if r_m == 1:
+            for a in range(3):
+                xo[k, a] = x[n, 0, a]
+                for b in range(3):
+                    Po[k, a, b] = P[n, 0, a, b]
+        else:
+            mixture_into(x[n], P[n], mu[n], xo[k], Po[k], d, M)
+        eta(u[n, 0], u[n, 1], slip, skid, turn, turn_a, rs, B, e)
+        for c in range(3):
+            acc = 0.0
+            for j in range(r_m):
+                acc += mu[n, j] * e[j, c]
+            so[k, c] = acc
+        for j in range(r_m):
+            muo[k, j] = mu[n, j]
+
+
+@njit(cache=True, error_model="numpy")
 def mixed_slip(mu, u, slip, skid, turn, turn_a, rs, B):
     """Mode-weighted slip [i_l, i_r, alpha] (N, 3) for inputs u (N, 2)
     (``PoseEstimator.slip``: sum over models of mu x eta)."""

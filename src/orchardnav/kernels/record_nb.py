@@ -58,19 +58,20 @@ def method_row(
     has_batch, nis, dof, mu_row, mu,
 ):  # fmt: skip
     """One method's estimate and command for its trials ``j`` (r,) into columns
-    ``c0 .. c0 + r`` of ``row``: the fused pose ``x`` (N, 3) and covariance ``P`` (N, 3,
-    3) (upper triangle), the command (lateral std, the projection's e_y, e_th, s, yaw
-    rate, speed, sprocket commands ``u`` (N, 2)), the slip estimate (N, 3), the integrity
-    status and reason, the NIS and its degrees of freedom (``has_batch``; else NaN, 0);
-    the mode probabilities ``mu`` (N, r_m) into ``mu_row`` (r, r_m)."""
+    ``c0 .. c0 + r`` of ``row``: the fused pose ``x`` (r, 3) and covariance ``P`` (r, 3,
+    3) (upper triangle) and the slip estimate (r, 3) of those trials
+    (``NavigationPipeline.outputs``), the command (lateral std, the projection's e_y,
+    e_th, s, yaw rate, speed, sprocket commands ``u`` (N, 2)), the integrity status and
+    reason, the NIS and its degrees of freedom (``has_batch``; else NaN, 0); their mode
+    probabilities ``mu`` (r, r_m) into ``mu_row`` (r, r_m)."""
     for k in range(j.size):
         n = j[k]
         c = c0 + k
         for i in range(3):
-            row[ch[XEST] + i, c] = x[n, i]
-            row[ch[SLIP_EST] + i, c] = slip[n, i]
+            row[ch[XEST] + i, c] = x[k, i]
+            row[ch[SLIP_EST] + i, c] = slip[k, i]
         for i in range(6):  # the upper triangle: xx, xy, yy, x theta, y theta, theta theta
-            row[ch[COV] + i, c] = P[n, _COV_I[i], _COV_J[i]]
+            row[ch[COV] + i, c] = P[k, _COV_I[i], _COV_J[i]]
         row[ch[CMD], c], row[ch[CMD] + 1, c], row[ch[CMD] + 2, c] = sigma_lat[n], e_y[n], e_th[n]
         row[ch[CMD] + 3, c], row[ch[CMD] + 4, c], row[ch[CMD] + 5, c] = s[n], omega[n], v[n]
         row[ch[U], c], row[ch[U] + 1, c] = u[n, 0], u[n, 1]
@@ -80,4 +81,4 @@ def method_row(
         else:
             row[ch[NIS], c], row[ch[NIS] + 1, c] = math.nan, 0.0
         for i in range(mu.shape[1]):
-            mu_row[k, i] = mu[n, i]
+            mu_row[k, i] = mu[k, i]

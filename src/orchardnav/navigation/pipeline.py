@@ -1024,6 +1024,18 @@ class NavigationPipeline:
         s = self.estimator.slip(self.state, self.u)
         return np.where(self.has_estimate[:, None], s, np.nan)
 
+    def outputs(self, rows: NDArray[np.intp]) -> tuple[Array, Array, Array, Array]:
+        """:meth:`fused` (pose, covariance), :meth:`slip` and :meth:`mode_probabilities`
+        of the vehicles ``rows`` (r,) (what a recorder stores): one kernel call where the
+        estimator has one (``outputs``), else the three."""
+        fast = getattr(self.estimator, "outputs", None)
+        if self.state is not None and fast is not None:
+            got = fast(self.state, self.u, rows, self.has_estimate)
+            if got is not None:
+                return got
+        x, P = self.fused()
+        return x[rows], P[rows], self.slip()[rows], self.mode_probabilities()[rows]
+
     def controller_stats(self) -> dict[str, float] | None:
         """The controller memory's statistics (the MPC's solve counts), if it keeps any."""
         st = getattr(self.memory, "stats", None)

@@ -24,6 +24,7 @@ import numpy as np
 
 from orchardnav.report import markdown as md
 from orchardnav.report.colours import SIM_FIX_COLOURS
+from orchardnav.report.layout import set_margins
 from orchardnav.sim.loop import LoopResult
 
 MAX_LINES = 7  # methods drawn in the line plots (all appear in the tables and box plots)
@@ -132,7 +133,7 @@ def fig_path(res: LoopResult, trial: int) -> str:
     ax.set_ylabel("north y [m]")
     ax.set_title(f"{res.scenario.name}: trial {trial} (seed {res.seeds[trial]})")
     ax.legend(fontsize=7, loc="best", markerscale=4, ncol=2)
-    fig.tight_layout()
+    set_margins(fig, right=0.15, top=0.35)
     return _png(fig)
 
 
@@ -155,7 +156,7 @@ def fig_error_distance(res: LoopResult, trial: int, clearance: float | None = No
         a.grid(alpha=0.3)
     a1.legend(fontsize=7, ncol=4)
     a1.set_title(f"{res.scenario.name}: errors against the true pose over distance, trial {trial}")
-    fig.tight_layout()
+    set_margins(fig)
     return _png(fig)
 
 
@@ -173,7 +174,7 @@ def fig_modes(res: LoopResult, trial: int) -> str | None:
         ax.set_title(f"{name}: IMM mode probabilities", fontsize=9)
         ax.legend(fontsize=7, loc="upper right")
     axes[-1, 0].set_xlabel("time [s]")
-    fig.tight_layout()
+    set_margins(fig, top=0.3, hgap=0.55)
     return _png(fig)
 
 
@@ -196,7 +197,7 @@ def fig_slip(res: LoopResult, trial: int) -> str | None:
     axes[0].legend(fontsize=7, ncol=4)
     axes[0].set_title(f"{res.scenario.name}: slip, true against estimated, trial {trial}")
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
+    set_margins(fig)
     return _png(fig)
 
 
@@ -255,7 +256,7 @@ def fig_nees(res: LoopResult) -> str | None:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, ncol=4)
     ax.set_title("filter consistency: ensemble-average position NEES against the true pose")
-    fig.tight_layout()
+    set_margins(fig)
     return _png(fig)
 
 

@@ -7,6 +7,7 @@ from pathlib import Path as FsPath
 import numpy as np
 
 from orchardnav.report.colours import SIM_FIX_COLOURS
+from orchardnav.report.layout import set_margins
 from orchardnav.sim.loop import LoopResult, TrialSeries
 
 
@@ -56,7 +57,7 @@ def plot_path(res: LoopResult, trial: int, out: FsPath) -> FsPath:
     ax.set_ylabel("north y [m]")
     ax.set_title(f"{res.scenario.name}: trial {trial} (seed {res.seeds[trial]})")
     ax.legend(fontsize=7, loc="best", markerscale=4)
-    fig.tight_layout()
+    set_margins(fig, right=0.15, top=0.35)
     p = out / f"path_trial{trial}.png"
     fig.savefig(p, dpi=120)
     plt.close(fig)
@@ -82,7 +83,7 @@ def plot_errors(res: LoopResult, trial: int, out: FsPath) -> FsPath:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     a1.set_title(f"{res.scenario.name}: errors against the true pose, trial {trial}")
-    fig.tight_layout()
+    set_margins(fig)
     p = out / f"errors_trial{trial}.png"
     fig.savefig(p, dpi=120)
     plt.close(fig)
@@ -102,7 +103,7 @@ def plot_modes(series: TrialSeries, out: FsPath) -> FsPath | None:
     ax.set_ylabel("mode probability")
     ax.set_title(f"{series.method}: IMM mode probabilities, trial {series.trial}")
     ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
+    set_margins(fig)
     p = out / f"modes_{series.method.replace('+', '_')}_trial{series.trial}.png"
     fig.savefig(p, dpi=120)
     plt.close(fig)

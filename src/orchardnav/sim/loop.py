@@ -226,6 +226,7 @@ class _Vehicles:
         if gyro:
             g0 = self.tile(self.noise.initial_of(gy.BLOCK_NAME, gy.N_INITIAL))
             self.gyro = gy.GyroState(self.world.pose[:, 2], g0, scenario.gyro)
+        self._nb = _vehicle_kernels(self)  # the kernels' direct calls (None: the reference)
 
     @property
     def B(self) -> int:
@@ -250,9 +251,15 @@ class _Vehicles:
         ng = self.tile(draws.normal("gnss"))
         uniforms = self.tile(draws.uniform("gnss"))
         w = self.world
-        self.u_enc = enc.encoder_speeds(
-            w.phi, self.phi_prev, self.dt, ne, self.sc.encoders, t=t, last=self.u_enc
-        )
+        kern = self._nb
+        if kern is not None:
+            u = kern.encoder_speeds(w.phi, self.phi_prev, ne)
+            faults = self.sc.encoders.faults
+            self.u_enc = enc.apply_faults(u, t, self.dt, faults, self.u_enc) if faults else u
+        else:
+            self.u_enc = enc.encoder_speeds(
+                w.phi, self.phi_prev, self.dt, ne, self.sc.encoders, t=t, last=self.u_enc
+            )
         self.phi_prev = w.phi.copy()
         if self.gyro is not None:
             ngy = self.tile(draws.normal(gy.BLOCK_NAME))
@@ -260,10 +267,14 @@ class _Vehicles:
         batch = None
         if k % self.gnss_every == 0:
             meas_pose = self.history[0]
-            dens = self.terrain.density(meas_pose[:, 0], meas_pose[:, 1])
-            self.gstate, batch = gn.gnss_epoch(
-                self.gstate, meas_pose, dens, t, ng, uniforms, self.sc.gnss
-            )
+            if kern is not None:
+                dens = kern.density(meas_pose[:, 0], meas_pose[:, 1])
+                self.gstate, batch = kern.gnss_epoch(self.gstate, meas_pose, dens, t, ng, uniforms)
+            else:
+                dens = self.terrain.density(meas_pose[:, 0], meas_pose[:, 1])
+                self.gstate, batch = gn.gnss_epoch(
+                    self.gstate, meas_pose, dens, t, ng, uniforms, self.sc.gnss
+                )
         return t, self.u_enc, batch, nw
 
     def drive(self, u_cmd: Array, nw: Array, active: Array) -> None:
@@ -271,23 +282,39 @@ class _Vehicles:
         Only the trials still driving (``active``) move: a finished trial's world is no
         longer observed (its statistics and series end with it), so it stays where it
         stopped (slip NaN) instead of costing a world step to the end of the batch."""
-        args = (self.dt, self.n_sub)
-        if np.all(active):
-            self.world, self.slip = truth.advance(
-                self.world, self.pending, *args, nw, self.terrain, self.true_vehicle
-            )
+        if active.all():
+            self.world, self.slip = self._advance(self.world, self.pending, nw)
         else:
             idx = np.flatnonzero(active)
             part = truth.WorldState(*(a[idx] for a in self.world))
-            part, slip = truth.advance(
-                part, self.pending[idx], *args, nw[idx], self.terrain, self.true_vehicle
-            )
+            part, slip = self._advance(part, self.pending[idx], nw[idx])
             rows = zip(self.world, part, strict=True)
             self.world = truth.WorldState(*(_put(a, idx, b) for a, b in rows))
             self.slip = np.full((self.B, 3), np.nan)
             self.slip[idx] = slip
         self.pending = u_cmd
         self.history = [*self.history[1:], self.world.pose.copy()]
+
+    def _advance(
+        self, world: truth.WorldState, target: Array, nw: Array
+    ) -> tuple[truth.WorldState, Array]:
+        """``truth.advance`` of one control period (by the kernels' direct call if any)."""
+        if self._nb is not None:
+            return self._nb.advance(world, target, nw)
+        return truth.advance(
+            world, target, self.dt, self.n_sub, nw, self.terrain, self.true_vehicle
+        )
+
+
+def _vehicle_kernels(veh: _Vehicles) -> Any:
+    """``kernels.vehicle.CompiledVehicles`` of the vehicles when the kernels are selected,
+    else None (the numpy reference)."""
+    if not use_numba():
+        return None
+    from orchardnav.kernels.vehicle import CompiledVehicles
+
+    sc = veh.sc
+    return CompiledVehicles(veh.terrain, veh.true_vehicle, sc.encoders, sc.gnss, veh.dt, veh.n_sub)
 
 
 def _put(full: Array, idx: Array, part: Array) -> Array:
@@ -425,19 +452,19 @@ class _Recorder:
             row[_C_ACC] = np.nan
         for i, (p, o) in enumerate(zip(self.pipes, outs, strict=True)):
             r = row[:, self._cols[i]]  # a view: method i's recorded trials
-            x, P = p.fused()
-            r[_C_XEST] = x[j].T
-            r[_C_COV] = P[j][:, _COV_I, _COV_J].T
+            x, P, slip, mu = p.outputs(self._jidx)
+            r[_C_XEST] = x.T
+            r[_C_COV] = P[:, _COV_I, _COV_J].T
             pr = o.proj
             r[_C_CMD] = (o.sigma_lat[j], pr.e_y[j], pr.e_theta[j], pr.s[j], o.omega[j], o.v[j])
             r[_C_U] = o.u[j].T
-            r[_C_SLIP_EST] = p.slip()[j].T
+            r[_C_SLIP_EST] = slip.T
             r[_C_STATUS] = (o.status[j], o.reason[j])
             if batch is not None:
                 r[_C_NIS] = (p.last_nis[j], p.last_dof[j])
             else:
                 r[_C_NIS] = ((np.nan,), (0.0,))
-            self.mu[i][self.k] = p.mode_probabilities()[j]
+            self.mu[i][self.k] = mu
         row[_C_EY_M] = ey_m[b]
         row[_C_ACTIVE] = active[b]
         self.k += 1
@@ -457,12 +484,12 @@ class _Recorder:
         )  # fmt: skip
         j, r = self._jidx, self._jidx.size
         for i, (p, o) in enumerate(zip(self.pipes, outs, strict=True)):
-            x, P = p.fused()
+            x, P, slip, mu = p.outputs(j)
             pr = o.proj
             nb.method_row(
                 row, ch, i * r, j, x, P, o.sigma_lat, pr.e_y, pr.e_theta, pr.s, o.omega, o.v,
-                o.u, p.slip(), o.status, o.reason, has, p.last_nis, p.last_dof,
-                self.mu[i][self.k], p.mode_probabilities(),
+                o.u, slip, o.status, o.reason, has, p.last_nis, p.last_dof,
+                self.mu[i][self.k], mu,
             )  # fmt: skip
         self.k += 1
 

@@ -1,0 +1,40 @@
+"""Fixed figure margins in inches: what ``tight_layout`` gives the time-series and path
+figures (one-line titles and axis labels, numeric tick labels) without its extra pass
+over every text, which cost 0.05-0.15 s a figure, a third of drawing them (docs/speed.md).
+Figures whose tick labels are names (methods on a box plot or a bar chart) keep
+``tight_layout``: the names' widths vary."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def set_margins(
+    fig: Any,
+    *,
+    left: float = 0.9,
+    right: float = 0.2,
+    bottom: float = 0.55,
+    top: float = 0.4,
+    hgap: float = 0.15,
+    wgap: float = 0.6,
+) -> None:
+    """Margins of ``fig`` [in]: to the axes' left, right, bottom and top edges, and the
+    gaps between rows and columns of its subplot grid."""
+    w, h = fig.get_size_inches()
+    rows = cols = 1
+    for ax in fig.axes:
+        spec = ax.get_subplotspec()
+        if spec is not None:
+            grid = spec.get_gridspec()
+            rows, cols = max(rows, grid.nrows), max(cols, grid.ncols)
+    box_w, box_h = w - left - right, h - bottom - top
+    ax_w = (box_w - (cols - 1) * wgap) / cols
+    ax_h = (box_h - (rows - 1) * hgap) / rows
+    fig.subplots_adjust(
+        left=left / w, right=1.0 - right / w, bottom=bottom / h, top=1.0 - top / h,
+        wspace=wgap / ax_w, hspace=hgap / ax_h,
+    )  # fmt: skip
+
+
+__all__ = ["set_margins"]
