@@ -1,5 +1,6 @@
 """orchardnav.quantiles gives scipy.stats' numbers (bit for bit) without importing it."""
 
+import os
 import subprocess
 import sys
 
@@ -8,7 +9,6 @@ import pytest
 from scipy import stats
 
 from orchardnav.estimation.gating import chi2_threshold
-from orchardnav.kernels import use_numba
 from orchardnav.metrics import mean_ci
 from orchardnav.quantiles import chi2_ppf, t_ppf
 
@@ -42,9 +42,9 @@ def test_mean_ci_uses_the_t_quantile():
 
 
 def test_a_run_does_not_import_scipy_stats():
-    """Nor scipy.interpolate (waypoint paths only) or, with the kernels, scipy.spatial
-    (the KD tree decides only ties of the global search): 0.4-0.9 s each to import."""
-    heavy = ("scipy.stats", "scipy.interpolate") + (("scipy.spatial",) if use_numba() else ())
+    """Nor scipy.interpolate (waypoint paths only): 0.4-0.9 s each to import. A fresh
+    interpreter with the numpy reference (no kernels to compile here); that the compiled
+    search builds no KD tree is tests/test_kernels.py's."""
     code = (
         "import sys\n"
         "from orchardnav.sim.scenario import load_scenario\n"
@@ -56,7 +56,11 @@ def test_a_run_does_not_import_scipy_stats():
         "sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=1.0))\n"
         "res = run_closed_loop(sc, get_methods(['proposed', 'baseline'], sc.methods), [0, 1])\n"
         "build_summary(res, 0)\n"
-        f"print(sorted(m for m in sys.modules if m.startswith({heavy!r})))\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('scipy.stats', "
+        "'scipy.interpolate'))))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    env = {**os.environ, "ORCHARDNAV_KERNELS": "numpy"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    )
     assert out.stdout.strip() == "[]"

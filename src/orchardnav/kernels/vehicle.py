@@ -29,11 +29,11 @@ class CompiledVehicles:
         self, terrain: Terrain, vehicle: TrackedVehicleParams, encoders: EncoderParams,
         gnss: GnssParams, dt: float, n_sub: int,
     ) -> None:  # fmt: skip
-        from orchardnav.kernels import gnss_nb, vehicle_nb, world_nb
+        from orchardnav.kernels import vehicle_nb, world_nb
         from orchardnav.kernels.world import _world_constants
         from orchardnav.world.terramechanics import jh_table
 
-        self._world_nb, self._vehicle_nb, self._gnss_nb = world_nb, vehicle_nb, gnss_nb
+        self._world_nb, self._vehicle_nb = world_nb, vehicle_nb
         self._world_args = _world_constants(
             dt, n_sub, terrain, vehicle, terrain.ou_sigma, terrain.ou_tau, *jh_table()
         )
@@ -46,7 +46,9 @@ class CompiledVehicles:
         self._open = float(terrain.canopy.open_density)
         self._gnss = gnss
 
-    def encoder_speeds(self, phi: np.ndarray, phi_prev: np.ndarray, normals: np.ndarray):
+    def encoder_speeds(
+        self, phi: np.ndarray, phi_prev: np.ndarray, normals: np.ndarray
+    ) -> np.ndarray:
         """``sensors.encoders.encoder_speeds`` before its faults (B, 2) [rad/s]."""
         c = np.ascontiguousarray
         return self._vehicle_nb.encoder_speeds(c(phi), c(phi_prev), *self._enc, c(normals))
