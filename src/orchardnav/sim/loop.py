@@ -244,7 +244,9 @@ class _Vehicles:
         with a trial still driving (``active`` (B,), default all) draw new noise blocks:
         a finished trial's sensors are no longer read (its rows are stale)."""
         t = k * self.dt
-        live = None if active is None else active.reshape(self.M, self.N).any(axis=0)
+        live = None
+        if active is not None:  # a seed draws while one of its methods' trials drives
+            live = active if self.M == 1 else active.reshape(self.M, self.N).any(axis=0)
         draws = self.noise.step(live)
         nw = self.tile(draws.normal("world"))
         ne = self.tile(draws.normal("encoders"))
