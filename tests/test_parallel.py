@@ -103,3 +103,41 @@ def test_chunks_are_one_per_worker_and_at_most_max_chunk():
         assert [i for r in ranges for i in r] == list(range(n))
         assert max(len(r) for r in ranges) <= MAX_CHUNK and min(len(r) for r in ranges) > 0
     assert [len(r) for r in _ranges(10, 2, 4)] == [4, 4, 2]  # chunk_trials given
+
+
+class _Future:
+    """A stand-in future that is done after ``polls`` calls of ``done()``."""
+
+    def __init__(self, polls: int) -> None:
+        self.polls = polls
+
+    def done(self) -> bool:
+        self.polls -= 1
+        return self.polls < 0
+
+
+def test_idle_steps_run_in_order_only_while_workers_run():
+    ran = []
+    steps = [lambda i=i: ran.append(i) for i in range(4)]
+    par._while_waiting(steps, [_Future(2)])  # running at the first two polls
+    assert ran == [0, 1]
+    ran.clear()
+    par._while_waiting(steps, [_Future(0)])  # done already: nothing to wait for
+    assert ran == []
+    par._while_waiting(steps, [_Future(0), _Future(1)])  # until every worker is done
+    assert ran == [0]
+
+
+def test_idle_steps_change_no_result(setup):
+    """``idle`` steps run here at most once each while the worker simulates (none in one
+    process), and the results are the same bits."""
+    sc, methods, ref = setup
+    ran = []
+    steps = (lambda: ran.append("a"), lambda: ran.append("b"))
+    res = run_trials(sc, methods, [10, 11, 12, 13], record={1, 3}, n_jobs=2, idle=steps)
+    assert ran in ([], ["a"], ["a", "b"])
+    _same(ref, res)
+    ran.clear()
+    res = run_trials(sc, methods, [10, 11, 12, 13], record={1, 3}, n_jobs=1, idle=steps)
+    assert ran == []
+    _same(ref, res)
