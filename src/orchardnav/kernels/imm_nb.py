@@ -524,15 +524,22 @@ def mixture_into(xs, Ps, wts, xm, Pm, d, M):
 
 
 @njit(cache=True, error_model="numpy")
-def combine_row(x, P, mu, k, xc, Pc, d, M):
-    """:func:`combine` for vehicle k, into xc[k], Pc[k] (d (r, 3), M (3, 3): scratch)."""
+def combine_into(x, P, mu, n, xo, Po, d, M):
+    """:func:`combine` for vehicle n, into xo (3,), Po (3, 3) (d (r, 3), M (3, 3):
+    scratch)."""
     if x.shape[1] == 1:
         for a in range(3):
-            xc[k, a] = x[k, 0, a]
+            xo[a] = x[n, 0, a]
             for b in range(3):
-                Pc[k, a, b] = P[k, 0, a, b]
+                Po[a, b] = P[n, 0, a, b]
         return
-    mixture_into(x[k], P[k], mu[k], xc[k], Pc[k], d, M)
+    mixture_into(x[n], P[n], mu[n], xo, Po, d, M)
+
+
+@njit(cache=True, error_model="numpy")
+def combine_row(x, P, mu, k, xc, Pc, d, M):
+    """:func:`combine` for vehicle k, into xc[k], Pc[k] (d (r, 3), M (3, 3): scratch)."""
+    combine_into(x, P, mu, k, xc[k], Pc[k], d, M)
 
 
 @njit(cache=True, error_model="numpy")
@@ -549,15 +556,21 @@ def combine(x, P, mu):
 
 
 @njit(cache=True, error_model="numpy")
-def mixed_slip_row(mu, u, k, slip, skid, turn, turn_a, rs, B, e, out):
-    """:func:`mixed_slip` for vehicle k, into out[k] (e (r, 3): scratch)."""
+def mixed_slip_into(mu, u, n, slip, skid, turn, turn_a, rs, B, e, out):
+    """:func:`mixed_slip` for vehicle n, into out (3,) (e (r, 3): scratch)."""
     r = mu.shape[1]
-    eta(u[k, 0], u[k, 1], slip, skid, turn, turn_a, rs, B, e)
+    eta(u[n, 0], u[n, 1], slip, skid, turn, turn_a, rs, B, e)
     for c in range(3):
         acc = 0.0
         for j in range(r):
-            acc += mu[k, j] * e[j, c]
-        out[k, c] = acc
+            acc += mu[n, j] * e[j, c]
+        out[c] = acc
+
+
+@njit(cache=True, error_model="numpy")
+def mixed_slip_row(mu, u, k, slip, skid, turn, turn_a, rs, B, e, out):
+    """:func:`mixed_slip` for vehicle k, into out[k] (e (r, 3): scratch)."""
+    mixed_slip_into(mu, u, k, slip, skid, turn, turn_a, rs, B, e, out[k])
 
 
 @njit(cache=True, error_model="numpy")
@@ -580,19 +593,8 @@ def outputs_rows(x, P, mu, u, rows, has, slip, skid, turn, turn_a, rs, B, xo, Po
             for j in range(r_m):
                 muo[k, j] = math.nan
             continue
-        if r_m == 1:
-            for a in range(3):
-                xo[k, a] = x[n, 0, a]
-                for b in range(3):
-                    Po[k, a, b] = P[n, 0, a, b]
-        else:
-            mixture_into(x[n], P[n], mu[n], xo[k], Po[k], d, M)
-        eta(u[n, 0], u[n, 1], slip, skid, turn, turn_a, rs, B, e)
-        for c in range(3):
-            acc = 0.0
-            for j in range(r_m):
-                acc += mu[n, j] * e[j, c]
-            so[k, c] = acc
+        combine_into(x, P, mu, n, xo[k], Po[k], d, M)
+        mixed_slip_into(mu, u, n, slip, skid, turn, turn_a, rs, B, e, so[k])
         for j in range(r_m):
             muo[k, j] = mu[n, j]
 

@@ -29,11 +29,11 @@ class CompiledVehicles:
         self, terrain: Terrain, vehicle: TrackedVehicleParams, encoders: EncoderParams,
         gnss: GnssParams, dt: float, n_sub: int,
     ) -> None:  # fmt: skip
-        from orchardnav.kernels import gnss_nb, vehicle_nb, world_nb
-        from orchardnav.kernels.world import _world_constants, gnss_constant_parts
+        from orchardnav.kernels import vehicle_nb, world_nb
+        from orchardnav.kernels.world import _world_constants
         from orchardnav.world.terramechanics import jh_table
 
-        self._world_nb, self._vehicle_nb, self._gnss_nb = world_nb, vehicle_nb, gnss_nb
+        self._world_nb, self._vehicle_nb = world_nb, vehicle_nb
         self._world_args = _world_constants(
             dt, n_sub, terrain, vehicle, terrain.ou_sigma, terrain.ou_tau, *jh_table()
         )
@@ -45,9 +45,6 @@ class CompiledVehicles:
             self._zones = (zones, dens, float(terrain.canopy.open_density))
         self._open = float(terrain.canopy.open_density)
         self._gnss = gnss
-        # the GNSS kernel's constants before and after its outage flags
-        self._g_head, self._g_tail = gnss_constant_parts(gnss)
-        self._outages = tuple((o.kind == "all", o.start, o.end) for o in gnss.outages)
 
     def encoder_speeds(
         self, phi: np.ndarray, phi_prev: np.ndarray, normals: np.ndarray
@@ -67,20 +64,12 @@ class CompiledVehicles:
         self, state: GnssState, pose: np.ndarray, density: np.ndarray, t: float,
         normals: np.ndarray, uniforms: np.ndarray,
     ) -> tuple[GnssState, GnssBatch]:  # fmt: skip
-        """``sensors.gnss.gnss_epoch`` (its outage windows evaluated here, as there)."""
-        from orchardnav.sensors.gnss import GnssState
-        from orchardnav.sensors.measurements import GnssBatch
+        """``sensors.gnss.gnss_epoch`` by its compiled twin (``kernels.world``)."""
+        from orchardnav.kernels.world import gnss_epoch
+        from orchardnav.sensors.gnss import outage_flags
 
-        forced_all = any(a and t0 <= t <= t1 for a, t0, t1 in self._outages)
-        forced_head = any(t0 <= t <= t1 for _, t0, t1 in self._outages)
-        c = np.ascontiguousarray
-        fix, bf, bd, h_ok, z, h_acc, head_acc = self._gnss_nb.gnss_epoch(
-            c(state.fix, np.int64), c(state.bias_float, float), c(state.bias_dgps, float),
-            c(state.heading_ok, np.bool_), c(pose, float), c(density, float), c(normals, float),
-            c(uniforms, float), *self._g_head, forced_all, forced_head, *self._g_tail,
-        )  # fmt: skip
-        batch = GnssBatch(z, fix, h_acc, head_acc, np.ones(fix.shape, bool))
-        return GnssState(fix, bf, bd, h_ok), batch
+        p = self._gnss
+        return gnss_epoch(state, pose, density, normals, uniforms, p, *outage_flags(p, t))
 
     def advance(
         self, world: WorldState, target: np.ndarray, normals: np.ndarray

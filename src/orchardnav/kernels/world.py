@@ -111,13 +111,6 @@ def _gnss_constants(p: GnssParams, forced_all: bool, forced_head: bool) -> tuple
     """The arguments of ``gnss_nb.gnss_epoch`` after the state and the draws: fixed by the
     receiver's parameters ``p`` (computed once per parameter object, found by identity:
     this runs at every epoch) and the outage flags."""
-    head, tail = gnss_constant_parts(p)
-    return (*head, forced_all, forced_head, *tail)
-
-
-def gnss_constant_parts(p: GnssParams) -> tuple[tuple, tuple]:
-    """The arguments of ``gnss_nb.gnss_epoch`` fixed by ``p``, before and after its two
-    outage flags (``_gnss_constants``)."""
     hit = _GNSS_CONSTANTS.get(id(p))  # the entry holds p: its id is not reused meanwhile
     if hit is None:
         dt = 1.0 / p.rate_hz
@@ -146,7 +139,8 @@ def gnss_constant_parts(p: GnssParams) -> tuple[tuple, tuple]:
         if len(_GNSS_CONSTANTS) >= 16:
             _GNSS_CONSTANTS.clear()
         hit = _GNSS_CONSTANTS[id(p)] = (p, (head, tail))
-    return hit[1]
+    head, tail = hit[1]
+    return (*head, forced_all, forced_head, *tail)
 
 
 #: the constant arguments of ``world_nb.advance`` by the identity of what they come from

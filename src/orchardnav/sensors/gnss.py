@@ -148,6 +148,15 @@ def step_fix_chain(fix: Array, u: Array, c: Array, dt: float, p: GnssParams) -> 
     return new
 
 
+def outage_flags(p: GnssParams, t: float) -> tuple[bool, bool]:
+    """Whether an outage window of ``p`` holds at t [s]: one of kind ``all`` (no fix),
+    and any (no heading)."""
+    if not p.outages:
+        return False, False
+    forced_all = any(o.kind == "all" and o.start <= t <= o.end for o in p.outages)
+    return forced_all, any(o.start <= t <= o.end for o in p.outages)
+
+
 def gnss_epoch(
     state: GnssState,
     pose: Array,
@@ -163,8 +172,7 @@ def gnss_epoch(
     """
     dt = 1.0 / p.rate_hz
     c = density
-    forced_all = any(o.kind == "all" and o.start <= t <= o.end for o in p.outages)
-    forced_head = any(o.start <= t <= o.end for o in p.outages)
+    forced_all, forced_head = outage_flags(p, t)
     if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
         from orchardnav.kernels.world import gnss_epoch as compiled
 
