@@ -17,32 +17,21 @@ AVX-512 (this development machine) nothing is turned off.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from cpu_features import libm_env
+
 pytest.importorskip("numba", reason="the [fast] extra (numba) is not installed")
 
 SCRIPT = Path(__file__).with_name("bit_identity.py")
 
 
-def _no_avx512() -> str:
-    """numpy's dispatch targets that use AVX-512 (names of numpy >= 2.3 and older ones)."""
-    try:
-        from numpy._core._multiarray_umath import __cpu_dispatch__
-    except ImportError:  # numpy < 2
-        from numpy.core._multiarray_umath import __cpu_dispatch__
-
-    return " ".join(f for f in __cpu_dispatch__ if "AVX512" in f or f == "X86_V4")
-
-
 def _run(*args: str) -> dict:
-    env = dict(os.environ)
-    env.pop("ORCHARDNAV_KERNELS", None)
-    env["NPY_DISABLE_CPU_FEATURES"] = _no_avx512()
+    env = libm_env()
     out = subprocess.run(
         [sys.executable, str(SCRIPT), *args],
         capture_output=True, text=True, env=env, timeout=600, check=False,

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -250,30 +252,53 @@ def test_global_search_asks_the_kd_tree_only_for_ties(reverse_route):
         row_route().project(np.array([np.nan]), np.array([0.0]), np.array([0.0]))
 
 
+_JH_COMPARE = """
+import numpy as np
+from orchardnav.kernels import world_nb
+from orchardnav.kernels.world import JH_BUCKETS, bucket_index
+from orchardnav.world.terramechanics import jh_inverse, jh_table
+
+tab_f, tab_x = jh_table()
+tab_b = bucket_index(tab_f)
+edges = np.arange(JH_BUCKETS + 1) / JH_BUCKETS
+rng = np.random.default_rng(11)
+rho = np.concatenate([
+    rng.uniform(0.0, 1.0, 20000), 10.0 ** rng.uniform(-9, 0, 20000), tab_f,
+    np.nextafter(tab_f, 1.0), np.nextafter(tab_f, -1.0), edges, np.nextafter(edges, 0.0),
+    [0.0, -0.0, -1.0, 1.0, 2.0, np.inf, -np.inf, np.nan, 5e-324],
+])
+got = np.array([world_nb._inverse(r, tab_f, tab_x, tab_b) for r in rho])
+ref = jh_inverse(rho)
+same = (got == ref) | (np.isnan(got) & np.isnan(ref))
+print(rho.size, int((~same).sum()))
+"""
+
+
 def test_janosi_hanamoto_inverse_kernel_equals_the_reference():
     """The compiled inverse (the table's bucket index, then a bisection inside the bucket)
     gives ``jh_inverse``'s bits: random and log-spaced fractions, the table's own values
-    and their neighbours, the bucket edges, both ends, beyond them and NaN."""
+    and their neighbours, the bucket edges, both ends, beyond them and NaN. Compared in a
+    subprocess whose numpy calls libm's exp, as the kernel does (tests/cpu_features.py:
+    the reference's Newton step differs in the last bit with numpy's AVX-512 exp)."""
     pytest.importorskip("numba")
-    from orchardnav.kernels import world_nb
+    from cpu_features import libm_env
     from orchardnav.kernels.world import JH_BUCKETS, bucket_index
-    from orchardnav.world.terramechanics import jh_inverse, jh_table
+    from orchardnav.world.terramechanics import jh_table
 
-    tab_f, tab_x = jh_table()
+    tab_f, _ = jh_table()
     tab_b = bucket_index(tab_f)
     assert tab_b.shape == (JH_BUCKETS + 1,) and np.all(np.diff(tab_b) >= 0)
     edges = np.arange(JH_BUCKETS + 1) / JH_BUCKETS
     assert np.all(tab_f[tab_b] <= edges)
     inner = tab_b < tab_f.size - 1  # the last index at or below each edge:
     assert np.all(tab_f[tab_b[inner] + 1] > edges[inner])
-    rng = np.random.default_rng(11)
-    rho = np.concatenate([
-        rng.uniform(0.0, 1.0, 20000), 10.0 ** rng.uniform(-9, 0, 20000), tab_f,
-        np.nextafter(tab_f, 1.0), np.nextafter(tab_f, -1.0), edges, np.nextafter(edges, 0.0),
-        [0.0, -0.0, -1.0, 1.0, 2.0, np.inf, -np.inf, np.nan, 5e-324],
-    ])  # fmt: skip
-    got = np.array([world_nb._inverse(r, tab_f, tab_x, tab_b) for r in rho])
-    assert np.array_equal(got, jh_inverse(rho), equal_nan=True)
+    out = subprocess.run(
+        [sys.executable, "-c", _JH_COMPARE], env=libm_env(), capture_output=True, text=True,
+        timeout=600, check=False,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr[-2000:]
+    n, unequal = map(int, out.stdout.split())
+    assert n > 50000 and unequal == 0
     with pytest.raises(ValueError, match="increase"):
         bucket_index(np.array([0.0, 0.5, 0.5, 0.7]))
 

@@ -155,8 +155,8 @@ def predict(x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, 
     muo = np.empty_like(mu)
     x0, P0, w, c, e, A, G, FP, Q, M = _scratch(r)
     predict_range(
-        0, N, x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, mu_floor,
-        xo, Po, muo, x0, P0, w, c, e, A, G, FP, Q, M,
+        np.int64(0), N, x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B,
+        mu_floor, xo, Po, muo, x0, P0, w, c, e, A, G, FP, Q, M,
     )  # fmt: skip
     return xo, Po, muo
 
@@ -213,7 +213,7 @@ def predict_steps_into(
     x0, P0, w, c, e, A, G, FP, Q, M = _scratch(r)
     Pi = np.empty((r, r))
     h_last = math.nan
-    k = 0
+    k = np.int64(0)  # not a literal: predict_range is compiled once, for int64 bounds
     while k < N:
         if not go[k]:
             k += 1

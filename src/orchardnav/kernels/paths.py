@@ -44,6 +44,7 @@ def project(
     from orchardnav.paths.path import Projection
 
     m = len(path)
+    tab = path_table(path)  # the rows every kernel reads (one compiled refinement for all)
     bounded = bounds is not None
     klo, khi = (bounds[0], bounds[1]) if bounded else (_EMPTY, _EMPTY)
     if sg is None:  # the KD tree only where it decides (scipy.spatial: 0.4 s to import)
@@ -59,7 +60,7 @@ def project(
             xs32, ys32, x0, y0, qx, qy, sg, float(window_back), ds, w, m, klo, khi, bounded
         )
         ties = path_nb.global_fallback(
-            path.x, path.y, *sweep(path), idx, qx, qy, sg, float(fallback_distance), klo, khi,
+            tab[0], tab[1], *sweep(path), idx, qx, qy, sg, float(fallback_distance), klo, khi,
             bounded,
         )  # fmt: skip
         if ties.any():  # the KD tree's choice among equally near samples
@@ -69,11 +70,7 @@ def project(
                 inside = (gi >= klo[check]) & (gi <= khi[check])
                 check, gi = check[inside], gi[inside]
             idx[check] = gi
-    cx, cy = path._tangent
-    out, index = path_nb.refine(
-        path.x, path.y, path.heading, path.curvature, path.s, path.direction, cx, cy,
-        idx, qx, qy, qth, klo, khi, bounded,
-    )  # fmt: skip
+    out, index = path_nb.refine(*tab, idx, qx, qy, qth, klo, khi, bounded)
     r = [v.reshape(shape) for v in out]
     return Projection(
         s=r[0], e_y=r[1], e_theta=r[2], curvature=r[3], x_p=r[4], y_p=r[5], heading_p=r[6],

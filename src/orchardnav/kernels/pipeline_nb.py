@@ -57,14 +57,15 @@ def integrity_one(
 ):  # fmt: skip
     """:func:`integrity_step` for one vehicle: (status, reason bits, time of the last fix)."""
     tf = t if fix_used else t_last_fix
+    yes, no = np.bool_(True), np.bool_(False)  # not literals: one compiled _level
     sig3 = 3.0 * (sigma_lat if math.isfinite(sigma_lat) else math.inf)
     age = t - tf
     ey = abs(e_y if math.isfinite(e_y) else math.inf)
     eth = abs(e_theta if math.isfinite(e_theta) else math.pi)
-    l0 = _level(sig3, True, slow_sigma3, stop_sigma3, prev, k)
-    l1 = _level(age, True, slow_fix_age, stop_fix_age, prev, k)
-    l2 = _level(ey, False, 0.0, stop_lateral, prev, k)
-    l3 = _level(eth, False, 0.0, stop_heading, prev, k)
+    l0 = _level(sig3, yes, slow_sigma3, stop_sigma3, prev, k)
+    l1 = _level(age, yes, slow_fix_age, stop_fix_age, prev, k)
+    l2 = _level(ey, no, 0.0, stop_lateral, prev, k)
+    l3 = _level(eth, no, 0.0, stop_heading, prev, k)
     s = max(max(l0, l1), max(l2, l3))
     r = 0
     if s > GO:
@@ -624,6 +625,9 @@ def command_compiled(
     x0, y0, ds, length = fp[0], fp[1], fp[2], fp[3]
     w, m = ip[0], ip[1]
     front = ip[9] == 1
+    # the projections' unbounded calls, typed as the bounded ones' (no literal arguments:
+    # one compiled copy of the window search and the refinement serves every caller)
+    k0, unbounded = np.int64(0), np.bool_(False)
     fo = np.empty((16, n))
     io = np.empty((5, n), dtype=np.int64)
     bo = np.zeros((3, n), dtype=np.bool_)
@@ -644,8 +648,8 @@ def command_compiled(
     for i in range(n):
         combine_row(x, P, mu, i, xc, Pc, d_s, M_s)
         k = window_one(
-            pad32[0], pad32[1], x0, y0, xc[i, 0], xc[i, 1], s_hint[i], fp[4], ds, w, m, 0, 0,
-            False,
+            pad32[0], pad32[1], x0, y0, xc[i, 0], xc[i, 1], s_hint[i], fp[4], ds, w, m, k0, k0,
+            unbounded,
         )  # fmt: skip
         if searched >= 1 and g_idx[i] != -2:
             idx[i] = g_idx[i] if g_idx[i] >= 0 else k
@@ -665,7 +669,7 @@ def command_compiled(
     p_idx = np.empty(n, dtype=np.intp)
     for i in range(n):
         sp, e_y, e_th, kp, xp, yp, hp, dist, index = refine_one(
-            X, Y, H, C, S, D, CX, CY, idx[i], xc[i, 0], xc[i, 1], xc[i, 2], 0, 0, False
+            X, Y, H, C, S, D, CX, CY, idx[i], xc[i, 0], xc[i, 1], xc[i, 2], k0, k0, unbounded
         )  # fmt: skip
         pr[0, i], pr[1, i], pr[2, i], pr[3, i] = sp, e_y, e_th, kp
         pr[4, i], pr[5, i], pr[6, i], pr[7, i] = xp, yp, hp, dist
@@ -679,7 +683,8 @@ def command_compiled(
             qy = xc[i, 1] + d_f * math.sin(xc[i, 2])
             guess = pr[0, i] + d_f
             k = window_one(
-                pad32_f[0], pad32_f[1], x0, y0, qx, qy, guess, fp[37], ds, w_f, m, 0, 0, False
+                pad32_f[0], pad32_f[1], x0, y0, qx, qy, guess, fp[37], ds, w_f, m, k0, k0,
+                unbounded,
             )  # fmt: skip
             if searched >= 2 and gf_idx[i] != -2:
                 idx[i] = gf_idx[i] if gf_idx[i] >= 0 else k
@@ -738,7 +743,7 @@ def command_compiled(
             qx = xc[i, 0] + d_f * math.cos(xc[i, 2])
             qy = xc[i, 1] + d_f * math.sin(xc[i, 2])
             _, f_ey, f_eth, f_k, _, _, _, _, _ = refine_one(
-                X, Y, H, C, S, D, CX, CY, idx[i], qx, qy, xc[i, 2], 0, 0, False
+                X, Y, H, C, S, D, CX, CY, idx[i], qx, qy, xc[i, 2], k0, k0, unbounded
             )  # fmt: skip
             vk = abs(_fin(v))
             delta = -_fin(f_eth) - math.atan(fp[25] * _fin(f_ey) / (fp[27] + vk))

@@ -137,18 +137,18 @@ def score_period(
         if act:
             prev_status[b] = status[b]
         # the errors against the truth and against the fix
-        _accumulate(acc, 0, b, e_y, use)
-        _accumulate(acc, 1, b, e_th, use)
+        _accumulate(acc, np.int64(0), b, e_y, use)
+        _accumulate(acc, np.int64(1), b, e_th, use)
         if has_batch:
             has = arrived[b] and fix[b] > 0 and math.isfinite(z[b, 0]) and math.isfinite(z[b, 1])
             if has:
                 ey_m[b] = proj[1, B + b]
             use_m = use and has
-            _accumulate(acc, 2, b, ey_m[b], use_m)
-            _accumulate(acc, 3, b, proj[2, B + b], use_m and math.isfinite(z[b, 2]))
+            _accumulate(acc, np.int64(2), b, ey_m[b], use_m)
+            _accumulate(acc, np.int64(3), b, proj[2, B + b], use_m and math.isfinite(z[b, 2]))
         else:
-            _accumulate(acc, 2, b, math.nan, use)
-            _accumulate(acc, 3, b, math.nan, use)
+            _accumulate(acc, np.int64(2), b, math.nan, use)
+            _accumulate(acc, np.int64(3), b, math.nan, use)
         if act and at_end[b]:  # the end of the path: finished
             finished_at[b] = t
             still[b] = False

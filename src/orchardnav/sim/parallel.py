@@ -52,8 +52,29 @@ def _chunks(n: int, k: int) -> list[range]:
     return [range(a, b) for a, b in itertools.pairwise(edges) if b > a]
 
 
-def _run_chunk(scenario: Scenario, methods: list[Method], seeds: list[int], record: set[int]):
+def _run_chunk(
+    scenario: Scenario,
+    methods: list[Method],
+    seeds: list[int],
+    record: set[int],
+    run_methods: Sequence[str] = (),
+):
+    """One chunk (a worker's share); ``run_methods``: every method of the run, whose
+    first-run compile the run's processes share (:func:`_share_compile`)."""
+    _share_compile(scenario, run_methods, methods)
     return run_closed_loop(scenario, methods, seeds, record=record)
+
+
+def _share_compile(scenario: Scenario, run_methods: Sequence[str], mine: list[Method]) -> None:
+    """The kernels of the run's methods not yet in the cache, compiled once among the
+    processes of the run (``kernels.warm``), for the built-in routes without stops (as
+    the recorded run's; a route file may have pivots and cusps, whose commands call
+    other kernels); nothing for a run in one process (``run_methods`` empty)."""
+    if not run_methods or scenario.route.kind not in ("rows", "straight", "circle"):
+        return
+    from orchardnav.kernels.warm import share_compile
+
+    share_compile(list(run_methods), [m.name for m in mine])
 
 
 def _merge(parts: list[tuple[range, LoopResult]], seeds: list[int]) -> LoopResult:
@@ -149,7 +170,8 @@ def run_trials(
         with _connect(scheduler) as client:
             threads = max(1, sum(client.nthreads().values()))
             ranges = _ranges(n, threads, chunk_trials)
-            futs = [client.submit(_run_chunk, *a, pure=False) for a in chunk_args(ranges)]
+            names = [m.name for m in methods]
+            futs = [client.submit(_run_chunk, *a, names, pure=False) for a in chunk_args(ranges)]
             results = client.gather(futs)
         return _merge(list(zip(ranges, results, strict=True)), seeds)
     import os
@@ -176,7 +198,9 @@ def run_trials(
     # Not joblib.Parallel: with n_jobs=1 (two workers: this process and one more) it runs
     # its tasks in this process, lazily, after the first chunk -- no parallelism at all.
     pool = get_reusable_executor(max_workers=max(1, min(workers - 1, len(ranges) - 1)))
-    futures = [pool.submit(_run_chunk, *a) for a in args[1:]]
+    names = [m.name for m in methods]
+    futures = [pool.submit(_run_chunk, *a, names) for a in args[1:]]
+    _share_compile(scenario, names, methods)
     first = run_closed_loop(scenario, methods, args[0][2], record=args[0][3], progress=progress)
     _while_waiting(idle, futures)
     rest = [f.result() for f in futures]
@@ -208,7 +232,9 @@ def _run_method_groups(
 
     groups = [methods[r.start : r.stop] for r in _chunks(len(methods), workers)]
     pool = get_reusable_executor(max_workers=len(groups) - 1)
-    futures = [pool.submit(_run_chunk, scenario, g, seeds, record) for g in groups[1:]]
+    names = [m.name for m in methods]
+    futures = [pool.submit(_run_chunk, scenario, g, seeds, record, names) for g in groups[1:]]
+    _share_compile(scenario, names, groups[0])
     first = run_closed_loop(scenario, groups[0], seeds, record=record, progress=progress)
     _while_waiting(idle, futures)
     return _merge_methods(methods, [first, *(f.result() for f in futures)])

@@ -1,0 +1,262 @@
+"""The first run's compile shared by the processes of a run.
+
+On a machine whose kernel cache is empty (a fresh install), every process of a parallel
+run would compile the same kernels: the default run's two processes each spent ~30 s on
+it, side by side. Before simulating, each process of such a run goes through the kernels
+the run's methods call (``signatures.txt``: the entry kernels and their argument types,
+recorded per method, most expensive first) and compiles the ones no other process has
+claimed: a claim is a lock file next to numba's cache index, created exclusively. A
+kernel another process is compiling is skipped; at the end the process waits for the
+ones its own methods need and loads them from the cache. Compiling is all it does: the
+compiled code is the same, and so are the results.
+
+A kernel already in the cache costs one look at its index (a warm run loses nothing); a
+kernel or signature that is not listed (another method, a route with stops, a changed
+argument type) is compiled when it is first called, as without this module. A lock older
+than ``LOCK_STALE_S`` (a process killed while compiling) is taken over.
+
+``signatures.txt`` is written by ``python benchmarks/kernel_signatures.py`` (with
+``sim.kernel_calls``); tests/test_warm.py checks that it lists what the default run's
+methods call.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+#: the recorded entry kernels: ``method kernel cost_s type type ...`` per line
+SIGNATURES = Path(__file__).with_name("signatures.txt")
+
+#: a lock file older than this [s] belongs to a process that died while compiling
+LOCK_STALE_S = 300.0
+
+#: how often a waiting process looks at a lock [s]
+POLL_S = 0.02
+
+_SCALARS = ("float64", "float32", "int64", "int32", "int8", "uint8", "bool")
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One recorded call: ``method`` calls ``kernel`` (``module.function``) with argument
+    types ``types`` (``format_types``' text); its compile took ``cost_s`` [s] when it
+    was recorded (the order in which the processes claim the kernels)."""
+
+    method: str
+    kernel: str
+    cost_s: float
+    types: str
+
+
+@dataclass(frozen=True)
+class WarmReport:
+    """What :func:`share_compile` did: kernels compiled here, found in the cache, and
+    compiled by another process (waited for and loaded)."""
+
+    compiled: int = 0
+    cached: int = 0
+    waited: int = 0
+
+
+def format_types(sig: Sequence[Any]) -> str:
+    """Numba argument types as text: scalars by name, arrays as ``dtype:NDIMLAYOUT``
+    with ``r`` for a read-only array (``float64:2C``, ``int8:1Cr``)."""
+    from numba.core import types as nt
+
+    out = []
+    for t in sig:
+        if isinstance(t, nt.Array):
+            if t.dtype.name not in _SCALARS or not t.aligned:
+                raise ValueError(f"cannot record argument type {t!r}")
+            out.append(f"{t.dtype.name}:{t.ndim}{t.layout}{'r' if not t.mutable else ''}")
+        elif isinstance(t, nt.Number | nt.Boolean) and str(t) in _SCALARS:
+            out.append(str(t))
+        else:
+            raise ValueError(f"cannot record argument type {t!r}")
+    return " ".join(out)
+
+
+def parse_types(text: str) -> tuple[Any, ...]:
+    """The numba types of :func:`format_types`' text."""
+    from numba.core import types as nt
+
+    def scalar(name: str) -> Any:
+        if name not in _SCALARS:
+            raise ValueError(f"unknown type {name!r}")
+        return nt.boolean if name == "bool" else getattr(nt, name)
+
+    out = []
+    for tok in text.split():
+        if ":" in tok:
+            name, shape = tok.split(":")
+            ro = shape.endswith("r")
+            shape = shape.rstrip("r")
+            ndim, layout = int(shape[:-1]), shape[-1]
+            if layout not in "CFA":
+                raise ValueError(f"unknown layout in {tok!r}")
+            out.append(nt.Array(scalar(name), ndim, layout, readonly=ro))
+        else:
+            out.append(scalar(tok))
+    return tuple(out)
+
+
+def read_entries(path: Path = SIGNATURES) -> list[Entry]:
+    """The entries of a signatures file (ValueError naming the line when one is bad)."""
+    entries = []
+    for no, line in enumerate(path.read_text().splitlines(), start=1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = line.split(maxsplit=3)
+        try:
+            method, kernel, cost, types = parts
+            entries.append(Entry(method, kernel, float(cost), types))
+        except ValueError:
+            raise ValueError(f"{path}:{no}: expected 'method kernel cost types'") from None
+    return entries
+
+
+def write_entries(entries: Sequence[Entry], path: Path = SIGNATURES) -> None:
+    """Write ``entries`` (methods in the order given, each most expensive first)."""
+    head = [
+        "# The kernels each method's closed loop calls, with their argument types and",
+        "# compile time [s] (kernels/warm.py; written by benchmarks/kernel_signatures.py).",
+        "# method kernel cost_s types",
+    ]
+    rows = [f"{e.method} {e.kernel} {e.cost_s:.2f} {e.types}" for e in entries]
+    path.write_text("\n".join(head + rows) + "\n")
+
+
+def plan(methods: Sequence[str], entries: Sequence[Entry] | None = None) -> list[Entry]:
+    """The distinct kernels and signatures ``methods`` call, most expensive first (the
+    first method's entry where several list one)."""
+    entries = read_entries() if entries is None else entries
+    seen: dict[tuple[str, str], Entry] = {}
+    for name in methods:
+        for e in entries:
+            if e.method == name:
+                seen.setdefault((e.kernel, e.types), e)
+    return sorted(seen.values(), key=lambda e: -e.cost_s)
+
+
+def _dispatcher(kernel: str) -> Any:
+    module, _, name = kernel.rpartition(".")
+    return getattr(importlib.import_module(module), name)
+
+
+def _cached(disp: Any, sig: tuple[Any, ...]) -> bool:
+    """Whether numba's cache index holds ``sig`` of ``disp`` (numba's cache internals;
+    False when they cannot be read: the claim then compiles, or loads, as usual)."""
+    try:
+        cache = disp._cache
+        key = cache._index_key(sig, disp.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:  # any change of numba's internals: not known to be cached
+        return False
+
+
+def _lock_path(disp: Any, e: Entry) -> str | None:
+    """The lock file of entry ``e`` next to ``disp``'s cache (None: no cache)."""
+    try:
+        folder = disp._cache.cache_path
+    except AttributeError:
+        return None
+    tag = hashlib.sha256(e.types.encode()).hexdigest()[:12]
+    return os.path.join(folder, f"{e.kernel}.{tag}.lock")
+
+
+def _claim(lock: str) -> bool:
+    """Create ``lock`` exclusively (a stale one is taken over); False: another process
+    holds it."""
+    for _ in range(2):
+        try:
+            os.makedirs(os.path.dirname(lock), exist_ok=True)
+            os.close(os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            return True
+        except FileExistsError:
+            if not _stale(lock):
+                return False
+            try:
+                os.unlink(lock)
+            except OSError:
+                pass
+        except OSError:  # a read-only cache: compile here, as without sharing
+            return True
+    return False
+
+
+def _stale(lock: str) -> bool:
+    try:
+        return time.time() - os.path.getmtime(lock) > LOCK_STALE_S
+    except OSError:
+        return False
+
+
+def _release(lock: str) -> None:
+    try:
+        os.unlink(lock)
+    except OSError:
+        pass
+
+
+def share_compile(
+    run_methods: Sequence[str],
+    mine: Sequence[str] | None = None,
+    entries: Sequence[Entry] | None = None,
+) -> WarmReport:
+    """Compile the kernels of ``run_methods`` (every method of the run, in all its
+    processes) that are neither in the cache nor claimed by another process; then wait
+    for the kernels of ``mine`` (this process's methods; default all) that another
+    process compiles, and load them. ``entries``: default ``signatures.txt``'s. Nothing
+    is done without the compiled kernels."""
+    from orchardnav.kernels import use_numba
+
+    if not use_numba():
+        return WarmReport()
+    entries = read_entries() if entries is None else entries
+    todo = plan(run_methods, entries)
+    need = {(e.kernel, e.types) for e in plan(run_methods if mine is None else mine, entries)}
+    compiled = cached = 0
+    others: list[tuple[Any, tuple[Any, ...], str]] = []
+    for e in todo:
+        disp = _dispatcher(e.kernel)
+        sig = parse_types(e.types)
+        if sig in disp.overloads or _cached(disp, sig):
+            cached += 1
+            continue
+        lock = _lock_path(disp, e)
+        if lock is None or _claim(lock):
+            try:
+                disp.compile(sig)  # loads it instead if it was saved meanwhile
+            finally:
+                if lock is not None:
+                    _release(lock)
+            compiled += 1
+        elif (e.kernel, e.types) in need:
+            others.append((disp, sig, lock))
+    for disp, sig, lock in others:  # another process compiles them: wait, then load
+        while os.path.exists(lock) and not _stale(lock):
+            time.sleep(POLL_S)
+        disp.compile(sig)
+    return WarmReport(compiled, cached, len(others))
+
+
+__all__ = [
+    "LOCK_STALE_S",
+    "SIGNATURES",
+    "Entry",
+    "WarmReport",
+    "format_types",
+    "parse_types",
+    "plan",
+    "read_entries",
+    "share_compile",
+        "write_entries",
+]  # fmt: skip
