@@ -8,8 +8,10 @@ fresh process runs its loop again with that cache and lists the entry kernels an
 argument types it called (all loaded from the cache: none of the kernels they call is
 listed). The compile time of each entry kernel is the one measured in the first process
 (numba's compile events, the default run's methods first); it orders the kernels the
-processes of a first run claim. ``--check`` compares instead of writing (exit 1 on a
-difference).
+processes of a first run claim. The kernels the entry kernels call are listed under
+``*`` with the argument types they were compiled for in that process (those with a
+literal argument are left out: they are compiled inside their callers). ``--check``
+compares instead of writing (exit 1 on a difference).
 """
 
 from __future__ import annotations
@@ -29,8 +31,9 @@ _RECORD = "import json, sys; from orchardnav.sim import kernel_calls as kc; prin
 _COST = r"""
 import json, sys
 from numba.core import event as ev
+from orchardnav.kernels.warm import format_types
 from orchardnav.sim.kernel_calls import short_run
-cost, stack = {}, []
+cost, inner, stack = {}, {}, []
 with ev.install_recorder("numba:compile") as rec:
     short_run(sys.argv[1].split(","))
 for ts, e in rec.buffer:
@@ -38,11 +41,20 @@ for ts, e in rec.buffer:
         stack.append(ts)
         continue
     t0 = stack.pop()
-    d = e.data["dispatcher"]
-    if not stack:  # an entry kernel (callees are compiled inside it)
-        key = f"{d.py_func.__module__}.{d.py_func.__name__}"
+    f = e.data["dispatcher"].py_func
+    key = f"{f.__module__}.{f.__name__}"
+    if not stack:  # an entry kernel (the kernels it calls are compiled inside it)
         cost[key] = max(cost.get(key, 0.0), round(ts - t0, 2))
-print(json.dumps(cost))
+        continue
+    if not key.startswith("orchardnav."):  # numba's own overloads (np.full, ...)
+        continue
+    try:
+        types = format_types(e.data["args"])
+    except ValueError:  # a literal argument: compiled inside its caller only
+        continue
+    k = key + " " + types
+    inner[k] = max(inner.get(k, 0.0), round(ts - t0, 2))
+print(json.dumps({"cost": cost, "inner": inner}))
 """
 
 
@@ -65,7 +77,8 @@ def main() -> int:
     first = ["proposed", "baseline"] + [m for m in methods if m not in ("proposed", "baseline")]
     with tempfile.TemporaryDirectory() as tmp:
         cache = os.path.join(tmp, "cache")
-        cost = json.loads(_run(_COST, ",".join(first), cache))  # fills the empty cache
+        got = json.loads(_run(_COST, ",".join(first), cache))  # fills the empty cache
+        cost = got["cost"]
         entries = []
         for m in methods:
             for kernel, types in json.loads(_run(_RECORD, m, cache)):
@@ -73,6 +86,11 @@ def main() -> int:
                 entries.append(warm.Entry(m, kernel, c, types))
             print(f"{m}: {sum(e.method == m for e in entries)} kernels", file=sys.stderr)
     entries.sort(key=lambda e: (methods.index(e.method), -e.cost_s, e.kernel))
+    tops = {(e.kernel, e.types) for e in entries}
+    for k, c in sorted(got["inner"].items(), key=lambda kv: (-kv[1], kv[0])):
+        kernel, types = k.split(" ", 1)
+        if (kernel, types) not in tops:  # called from Python too: listed with its methods
+            entries.append(warm.Entry(warm.CALLEE, kernel, c, types))
     if args.check:
         old = [(e.method, e.kernel, e.types) for e in warm.read_entries()]
         new = [(e.method, e.kernel, e.types) for e in entries]

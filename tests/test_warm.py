@@ -80,8 +80,8 @@ def test_shipped_file_resolves():
     es = warm.read_entries()
     names = set(configured())
     assert {"proposed", "baseline"} <= {e.method for e in es}
+    assert {e.method for e in es} - names == {warm.CALLEE}
     for e in es:
-        assert e.method in names
         disp = warm._dispatcher(e.kernel)
         assert isinstance(disp, numba.core.registry.CPUDispatcher), e.kernel
         sig = warm.parse_types(e.types)
@@ -127,17 +127,32 @@ def add(a, b):
 @njit(cache=True)
 def scale(x, k):
     return x * k
+
+
+@njit(cache=True)
+def inner(x):
+    return 2.0 * x
+
+
+@njit(cache=True)
+def outer(x):
+    return inner(x) + 1.0
 """
 
 _SHARE = """
 import json, os, sys, threading, time
+from numba.core import event as ev
 sys.path.insert(0, sys.argv[1])
 from orchardnav.kernels import warm
 E = [warm.Entry("demo", "warmdemo.add", 2.0, "float64 float64"),
-     warm.Entry("demo", "warmdemo.scale", 1.0, "float64:1C float64")]
+     warm.Entry("demo", "warmdemo.scale", 1.0, "float64:1C float64"),
+     warm.Entry("solo", "warmdemo.scale", 1.0, "float64:1C float64"),
+     warm.Entry("nest", "warmdemo.outer", 3.0, "float64"),
+     warm.Entry(warm.CALLEE, "warmdemo.inner", 0.5, "float64")]
 import warmdemo
 mode = sys.argv[2]
-lock = warm._lock_path(warmdemo.add, E[0])
+held = {"nest": E[4]}.get(sys.argv[3], E[0])
+lock = warm._lock_path(getattr(warmdemo, held.kernel.split(".")[1]), held)
 if mode in ("held", "held-not-mine", "stale"):
     os.makedirs(os.path.dirname(lock), exist_ok=True)
     open(lock, "w").close()
@@ -149,15 +164,23 @@ if mode in ("held", "held-not-mine", "stale"):
         done.daemon = True
         done.start()
 t0 = time.perf_counter()
-mine = ["other"] if mode == "held-not-mine" else None
-rep = warm.share_compile(["demo"], mine, entries=E)
+mine = ["solo"] if mode == "held-not-mine" else None
+with ev.install_recorder("numba:compile") as rec:
+    rep = warm.share_compile([sys.argv[3]], mine, entries=E)
 dt = time.perf_counter() - t0
-f = {n: getattr(warmdemo, n) for n in ("add", "scale")}
+depth, order = 0, []
+for _, e in rec.buffer:
+    depth += 1 if e.is_start else -1
+    if e.is_start:
+        order.append([e.data["dispatcher"].py_func.__name__, depth])
+f = {n: getattr(warmdemo, n) for n in ("add", "scale", "inner", "outer")}
 print(json.dumps({
-    "report": [rep.compiled, rep.cached, rep.waited], "seconds": dt,
+    "report": [rep.compiled, rep.cached, rep.waited], "seconds": dt, "order": order,
     "misses": {n: sum(d.stats.cache_misses.values()) for n, d in f.items()},
     "loaded": {n: len(d.overloads) for n, d in f.items()},
     "lock_left": os.path.exists(lock),
+    "in_cache": {e.kernel.split(".")[1]: warm._cached(f[e.kernel.split(".")[1]],
+                 warm.parse_types(e.types)) for e in E},
 }))
 """
 
@@ -169,47 +192,89 @@ def demo(tmp_path):
     return tmp_path, env
 
 
-def _share(demo, mode: str) -> subprocess.Popen:
+def _share(demo, mode: str, run: str = "demo") -> subprocess.Popen:
+    """A process sharing the compile of method ``run``'s kernels; ``mode``: ``free``, or
+    a lock on one of them held by a stand-in for another process (``held``: done after
+    0.5 s without saving it; ``held-not-mine``: for 120 s, by a process that compiles a
+    kernel this one does not need; ``stale``: a dead process's)."""
     path, env = demo
     return subprocess.Popen(
-        [sys.executable, "-c", _SHARE, str(path), mode], stdout=subprocess.PIPE,
+        [sys.executable, "-c", _SHARE, str(path), mode, run], stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, env=env,
     )  # fmt: skip
 
 
+def _pair(r1: dict, r2: dict, names: tuple[str, ...]) -> None:
+    for n in names:
+        assert r1["misses"][n] + r2["misses"][n] == 1  # compiled once
+        assert r1["in_cache"][n] and r2["in_cache"][n]  # both can load it
+    assert not r1["lock_left"] and not r2["lock_left"]
+
+
 def test_two_processes_compile_each_kernel_once(demo):
     a, b = _share(demo, "free"), _share(demo, "free")
-    ra, rb = _result(a), _result(b)
-    for n in ("add", "scale"):
-        assert ra["misses"][n] + rb["misses"][n] == 1  # compiled once, loaded by the other
-        assert ra["loaded"][n] == rb["loaded"][n] == 1  # both have it afterwards
-    assert not ra["lock_left"] and not rb["lock_left"]
+    _pair(_result(a), _result(b), ("add", "scale"))
     again = _result(_share(demo, "free"))  # a warm cache: only a look at the index
     assert again["report"] == [0, 2, 0]
-    assert again["misses"] == {"add": 0, "scale": 0}
-    assert again["loaded"] == {"add": 0, "scale": 0}  # loaded when called, not before
+    assert again["misses"] == {"add": 0, "scale": 0, "inner": 0, "outer": 0}
+    assert again["loaded"]["add"] == again["loaded"]["scale"] == 0  # loaded when called
+
+
+def test_a_called_kernel_is_compiled_once_and_first(demo):
+    """``outer`` calls ``inner`` (listed under ``*``): two processes compile each once,
+    ``inner`` on its own, not inside ``outer``."""
+    a, b = _share(demo, "free", "nest"), _share(demo, "free", "nest")
+    ra, rb = _result(a), _result(b)
+    _pair(ra, rb, ("inner", "outer"))
+    events = ra["order"] + rb["order"]
+    assert ["inner", 1] in events and ["outer", 1] in events and len(events) == 2
+
+
+def test_a_called_kernel_claimed_elsewhere_is_waited_for_before_its_caller(demo):
+    r = _result(_share(demo, "held", "nest"))
+    assert r["seconds"] >= 0.45
+    assert r["order"] == [["inner", 1], ["outer", 1]]  # not inner inside outer
+    assert r["report"] == [2, 0, 1]
 
 
 def test_a_kernel_another_process_compiles_is_waited_for(demo):
     r = _result(_share(demo, "held"))
-    assert r["report"] == [1, 0, 1]  # scale compiled here, add waited for
+    assert r["report"] == [2, 0, 1]  # scale compiled here; add waited for, then compiled
     assert r["seconds"] >= 0.45
     # the holder never saved it (it is this test's stand-in): compiled after the wait
-    assert r["misses"] == {"add": 1, "scale": 1} and r["loaded"] == {"add": 1, "scale": 1}
+    assert r["misses"]["add"] == 1 and r["misses"]["scale"] == 1
+    assert r["loaded"]["add"] == 1 and r["loaded"]["scale"] == 1
 
 
 def test_a_kernel_this_process_does_not_need_is_not_waited_for(demo):
     r = _result(_share(demo, "held-not-mine"))
     assert r["report"] == [1, 0, 0]
     assert r["lock_left"]  # returned while the other process still compiles it
-    assert r["loaded"] == {"add": 0, "scale": 1}
+    assert r["loaded"]["add"] == 0 and r["loaded"]["scale"] == 1
 
 
 def test_a_stale_lock_is_taken_over(demo):
     r = _result(_share(demo, "stale"))
     assert r["report"] == [2, 0, 0]
     assert not r["lock_left"]
-    assert r["misses"] == {"add": 1, "scale": 1}
+    assert r["misses"]["add"] == 1 and r["misses"]["scale"] == 1
+
+
+def test_callees_are_the_dispatchers_a_kernel_names():
+    got = warm.callees("orchardnav.kernels.pipeline_nb.encoder_step")
+    assert "orchardnav.kernels.pipeline_nb._predict_into" in got
+    assert "orchardnav.kernels.pipeline_nb.encoder_step" not in got
+    assert warm.callees("orchardnav.kernels.imm_nb.wrap") == set()  # calls no kernel
+
+
+def test_plan_adds_the_listed_kernels_the_entries_reach():
+    p = warm.plan(["proposed"])
+    inner = {e.kernel for e in p if e.method == warm.CALLEE}
+    assert "orchardnav.kernels.pipeline_nb._predict_into" in inner  # via encoder_step
+    assert "orchardnav.kernels.imm_nb.predict_range" in inner  # two calls deeper
+    tops = {e.kernel for e in p if e.method != warm.CALLEE}
+    assert inner and not inner & tops
+    assert [e.cost_s for e in p] == sorted((e.cost_s for e in p), reverse=True)
 
 
 def test_numpy_backend_does_nothing(monkeypatch):

@@ -625,9 +625,9 @@ def command_compiled(
     x0, y0, ds, length = fp[0], fp[1], fp[2], fp[3]
     w, m = ip[0], ip[1]
     front = ip[9] == 1
-    # the projections' unbounded calls, typed as the bounded ones' (no literal arguments:
-    # one compiled copy of the window search and the refinement serves every caller)
-    k0, unbounded = np.int64(0), np.bool_(False)
+    # constant arguments typed as variables, not literals: one compiled copy of the window
+    # search, the refinement, the controller and the track mapping serves every caller
+    k0, unbounded, yes, no = np.int64(0), np.bool_(False), np.bool_(True), np.bool_(False)
     fo = np.empty((16, n))
     io = np.empty((5, n), dtype=np.int64)
     bo = np.zeros((3, n), dtype=np.bool_)
@@ -752,14 +752,14 @@ def command_compiled(
         else:
             ka = curv_at(C, ds, length, sp + fp[33] * abs(v))
             delta = improved_one(
-                e_y, e_th, v, ka, sig, True, fp[25], fp[26], fp[27], ip[7], fp[28], fp[29],
+                e_y, e_th, v, ka, sig, yes, fp[25], fp[26], fp[27], ip[7], fp[28], fp[29],
                 fp[30], fp[31], fp[24], ip[8], fp[32],
             )  # fmt: skip
         delta = min(max(delta, -fp[19]), fp[19])
         om = v * math.tan(delta) / fp[24]
         om = om if math.isfinite(om) else 0.0
         vi, wi = track_one(
-            i, om, omega_prev[i], v, False, 1.0, sl, ip[5] != 0, act[i], t[i], cmd_t, cmd_u,
+            i, om, omega_prev[i], v, no, 1.0, sl, ip[5] != 0, act[i], t[i], cmd_t, cmd_u,
             fp[18] * dt_cmd, fp[17], fp[21], fp[22], fp[20], fp[23], u,
         )  # fmt: skip
         if not act[i]:

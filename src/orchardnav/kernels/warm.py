@@ -3,11 +3,13 @@
 On a machine whose kernel cache is empty (a fresh install), every process of a parallel
 run would compile the same kernels: the default run's two processes each spent ~30 s on
 it, side by side. Before simulating, each process of such a run goes through the kernels
-the run's methods call (``signatures.txt``: the entry kernels and their argument types,
-recorded per method, most expensive first) and compiles the ones no other process has
-claimed: a claim is a lock file next to numba's cache index, created exclusively. A
-kernel another process is compiling is skipped; at the end the process waits for the
-ones its own methods need and loads them from the cache. Compiling is all it does: the
+the run's methods call (``signatures.txt``: per method the entry kernels, the ones called
+from Python, and their argument types; under ``*`` the kernels those call, with the
+types they were compiled for) and compiles the ones no other process has claimed: a claim
+is a lock file next to numba's cache index, created exclusively. A kernel is taken once
+the listed kernels it calls are in the cache, so that it loads them instead of compiling
+them again inside itself; among those ready, the most expensive first. A process returns
+when the kernels its own methods need are in the cache. Compiling is all it does: the
 compiled code is the same, and so are the results.
 
 A kernel already in the cache costs one look at its index (a warm run loses nothing); a
@@ -26,6 +28,7 @@ import hashlib
 import importlib
 import os
 import time
+import types
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -134,16 +137,50 @@ def write_entries(entries: Sequence[Entry], path: Path = SIGNATURES) -> None:
     path.write_text("\n".join(head + rows) + "\n")
 
 
+#: the method of a kernel that the entry kernels call (compiled first, once, by one process)
+CALLEE = "*"
+
+
 def plan(methods: Sequence[str], entries: Sequence[Entry] | None = None) -> list[Entry]:
     """The distinct kernels and signatures ``methods`` call, most expensive first (the
-    first method's entry where several list one)."""
+    first method's entry where several list one): their entry kernels and the listed
+    kernels those call (``CALLEE`` entries of the kernels they reach, :func:`callees`)."""
     entries = read_entries() if entries is None else entries
     seen: dict[tuple[str, str], Entry] = {}
     for name in methods:
         for e in entries:
             if e.method == name:
                 seen.setdefault((e.kernel, e.types), e)
+    inner = [e for e in entries if e.method == CALLEE]
+    if inner and seen:
+        reach, todo = set(), [e.kernel for e in seen.values()]
+        while todo:
+            for c in callees(todo.pop()):
+                if c not in reach:
+                    reach.add(c)
+                    todo.append(c)
+        for e in inner:
+            if e.kernel in reach:
+                seen.setdefault((e.kernel, e.types), e)
     return sorted(seen.values(), key=lambda e: -e.cost_s)
+
+
+def callees(kernel: str) -> set[str]:
+    """The compiled kernels ``kernel`` calls by name (``module.function``; its globals
+    that are numba dispatchers, also through a module it imports)."""
+    f = _dispatcher(kernel).py_func
+    g = f.__globals__
+    out = set()
+    for name in f.__code__.co_names:
+        obj = g.get(name)
+        objs = [obj]
+        if isinstance(obj, types.ModuleType):
+            objs = [getattr(obj, n, None) for n in f.__code__.co_names]
+        for o in objs:
+            py = getattr(o, "py_func", None)
+            if py is not None and hasattr(o, "compile") and py is not f:
+                out.add(f"{py.__module__}.{py.__name__}")
+    return out
 
 
 def _dispatcher(kernel: str) -> Any:
@@ -206,16 +243,27 @@ def _release(lock: str) -> None:
         pass
 
 
+@dataclass
+class _Item:
+    entry: Entry
+    disp: Any
+    sig: tuple[Any, ...]
+    lock: str | None
+    deps: list[int]  # the items of the kernels it calls
+
+
 def share_compile(
     run_methods: Sequence[str],
     mine: Sequence[str] | None = None,
     entries: Sequence[Entry] | None = None,
 ) -> WarmReport:
     """Compile the kernels of ``run_methods`` (every method of the run, in all its
-    processes) that are neither in the cache nor claimed by another process; then wait
-    for the kernels of ``mine`` (this process's methods; default all) that another
-    process compiles, and load them. ``entries``: default ``signatures.txt``'s. Nothing
-    is done without the compiled kernels."""
+    processes) that are not in the cache, each once among the processes: a kernel when
+    the listed kernels it calls are in the cache (so that it loads them, not compiles
+    them again), the most expensive first, unless another process has claimed it. Returns
+    when the kernels of ``mine`` (this process's methods; default all) are in the cache
+    (compiled here, or by another process: waited for). ``entries``: default
+    ``signatures.txt``'s. Nothing is done without the compiled kernels."""
     from orchardnav.kernels import use_numba
 
     if not use_numba():
@@ -223,40 +271,64 @@ def share_compile(
     entries = read_entries() if entries is None else entries
     todo = plan(run_methods, entries)
     need = {(e.kernel, e.types) for e in plan(run_methods if mine is None else mine, entries)}
-    compiled = cached = 0
-    others: list[tuple[Any, tuple[Any, ...], str]] = []
+    items = []
     for e in todo:
         disp = _dispatcher(e.kernel)
-        sig = parse_types(e.types)
-        if sig in disp.overloads or _cached(disp, sig):
-            cached += 1
-            continue
-        lock = _lock_path(disp, e)
-        if lock is None or _claim(lock):
-            try:
-                disp.compile(sig)  # loads it instead if it was saved meanwhile
-            finally:
-                if lock is not None:
-                    _release(lock)
-            compiled += 1
-        elif (e.kernel, e.types) in need:
-            others.append((disp, sig, lock))
-    for disp, sig, lock in others:  # another process compiles them: wait, then load
-        while os.path.exists(lock) and not _stale(lock):
+        items.append(_Item(e, disp, parse_types(e.types), _lock_path(disp, e), []))
+    index: dict[str, list[int]] = {}
+    for i, it in enumerate(items):
+        index.setdefault(it.entry.kernel, []).append(i)
+    for it in items:
+        it.deps = [j for c in callees(it.entry.kernel) for j in index.get(c, ())]
+    done: set[int] = set()
+    held: set[int] = set()  # seen claimed by another process
+    compiled = cached = 0
+    last = time.monotonic()
+    while any(
+        (it.entry.kernel, it.entry.types) in need and i not in done for i, it in enumerate(items)
+    ):
+        moved = False
+        for i, it in enumerate(items):
+            if i in done:
+                continue
+            if it.sig in it.disp.overloads or _cached(it.disp, it.sig):
+                done.add(i)
+                cached += i not in held
+                moved = True
+                continue
+            if any(j not in done for j in it.deps):
+                continue
+            if it.lock is None or _claim(it.lock):
+                try:
+                    it.disp.compile(it.sig)  # loads it instead if it was saved meanwhile
+                finally:
+                    if it.lock is not None:
+                        _release(it.lock)
+                done.add(i)
+                compiled += 1
+                moved = True
+                break  # from the most expensive again: this one may have unblocked it
+            held.add(i)
+        if moved:
+            last = time.monotonic()
+        elif time.monotonic() - last > LOCK_STALE_S:  # a cycle, or numba changed: give up
+            break
+        else:
             time.sleep(POLL_S)
-        disp.compile(sig)
-    return WarmReport(compiled, cached, len(others))
+    return WarmReport(compiled, cached, len(held & done))
 
 
 __all__ = [
+    "CALLEE",
     "LOCK_STALE_S",
     "SIGNATURES",
     "Entry",
     "WarmReport",
+    "callees",
     "format_types",
     "parse_types",
     "plan",
     "read_entries",
     "share_compile",
-        "write_entries",
+    "write_entries",
 ]  # fmt: skip
