@@ -148,7 +148,12 @@ E = [warm.Entry("demo", "warmdemo.add", 2.0, "float64 float64"),
      warm.Entry("demo", "warmdemo.scale", 1.0, "float64:1C float64"),
      warm.Entry("solo", "warmdemo.scale", 1.0, "float64:1C float64"),
      warm.Entry("nest", "warmdemo.outer", 3.0, "float64"),
-     warm.Entry(warm.CALLEE, "warmdemo.inner", 0.5, "float64")]
+     warm.Entry(warm.CALLEE, "warmdemo.inner", 0.5, "float64"),
+     # stale lines: a kernel gone, types it does not take, types that do not parse
+     warm.Entry("broken", "warmdemo.gone", 9.0, "float64"),
+     warm.Entry("broken", "warmdemo.add", 8.0, "float64"),
+     warm.Entry("broken", "warmdemo.scale", 7.0, "float64:9X"),
+     warm.Entry("broken", "warmdemo.add", 1.0, "float64 float64")]
 import warmdemo
 mode = sys.argv[2]
 held = {"nest": E[4]}.get(sys.argv[3], E[0])
@@ -180,7 +185,7 @@ print(json.dumps({
     "loaded": {n: len(d.overloads) for n, d in f.items()},
     "lock_left": os.path.exists(lock),
     "in_cache": {e.kernel.split(".")[1]: warm._cached(f[e.kernel.split(".")[1]],
-                 warm.parse_types(e.types)) for e in E},
+                 warm.parse_types(e.types)) for e in E[:5]},
 }))
 """
 
@@ -258,6 +263,12 @@ def test_a_stale_lock_is_taken_over(demo):
     assert r["report"] == [2, 0, 0]
     assert not r["lock_left"]
     assert r["misses"]["add"] == 1 and r["misses"]["scale"] == 1
+
+
+def test_stale_lines_are_passed_over(demo):
+    r = _result(_share(demo, "free", "broken"))
+    assert r["report"] == [1, 0, 0]  # add (two arguments) compiled, nothing raised
+    assert r["loaded"]["add"] == 1 and r["in_cache"]["add"]  # the one with its types
 
 
 def test_callees_are_the_dispatchers_a_kernel_names():

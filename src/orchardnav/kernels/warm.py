@@ -14,7 +14,10 @@ compiled code is the same, and so are the results.
 
 A kernel already in the cache costs one look at its index (a warm run loses nothing); a
 kernel or signature that is not listed (another method, a route with stops, a changed
-argument type) is compiled when it is first called, as without this module. A lock older
+argument type) is compiled when it is first called, as without this module, and a line
+that no longer resolves or compiles is passed over: this only ever saves time. Methods
+are listed by name: one redefined by a methods file may call other kernels (the listed
+ones are compiled all the same). A lock older
 than ``LOCK_STALE_S`` (a process killed while compiling) is taken over.
 
 ``signatures.txt`` is written by ``python benchmarks/kernel_signatures.py`` (with
@@ -167,8 +170,12 @@ def plan(methods: Sequence[str], entries: Sequence[Entry] | None = None) -> list
 
 def callees(kernel: str) -> set[str]:
     """The compiled kernels ``kernel`` calls by name (``module.function``; its globals
-    that are numba dispatchers, also through a module it imports)."""
-    f = _dispatcher(kernel).py_func
+    that are numba dispatchers, also through a module it imports); none for a name that
+    does not resolve to one."""
+    try:
+        f = _dispatcher(kernel).py_func
+    except (ImportError, AttributeError):
+        return set()
     g = f.__globals__
     out = set()
     for name in f.__code__.co_names:
@@ -273,8 +280,11 @@ def share_compile(
     need = {(e.kernel, e.types) for e in plan(run_methods if mine is None else mine, entries)}
     items = []
     for e in todo:
-        disp = _dispatcher(e.kernel)
-        items.append(_Item(e, disp, parse_types(e.types), _lock_path(disp, e), []))
+        try:
+            disp = _dispatcher(e.kernel)
+            items.append(_Item(e, disp, parse_types(e.types), _lock_path(disp, e), []))
+        except (ImportError, AttributeError, ValueError):  # a stale line: not shared
+            need.discard((e.kernel, e.types))
     index: dict[str, list[int]] = {}
     for i, it in enumerate(items):
         index.setdefault(it.entry.kernel, []).append(i)
@@ -301,11 +311,13 @@ def share_compile(
             if it.lock is None or _claim(it.lock):
                 try:
                     it.disp.compile(it.sig)  # loads it instead if it was saved meanwhile
+                    compiled += 1
+                except Exception:  # types the kernel no longer takes: compiled when called
+                    pass
                 finally:
                     if it.lock is not None:
                         _release(it.lock)
                 done.add(i)
-                compiled += 1
                 moved = True
                 break  # from the most expensive again: this one may have unblocked it
             held.add(i)
