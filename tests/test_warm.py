@@ -137,6 +137,16 @@ def inner(x):
 @njit(cache=True)
 def outer(x):
     return inner(x) + 1.0
+
+
+@njit(cache=True)
+def ping(x):
+    return pong(x - 1.0) if x > 0.0 else x
+
+
+@njit(cache=True)
+def pong(x):
+    return ping(x - 1.0) if x > 0.0 else x
 """
 
 _SHARE = """
@@ -153,7 +163,10 @@ E = [warm.Entry("demo", "warmdemo.add", 2.0, "float64 float64"),
      warm.Entry("broken", "warmdemo.gone", 9.0, "float64"),
      warm.Entry("broken", "warmdemo.add", 8.0, "float64"),
      warm.Entry("broken", "warmdemo.scale", 7.0, "float64:9X"),
-     warm.Entry("broken", "warmdemo.add", 1.0, "float64 float64")]
+     warm.Entry("broken", "warmdemo.add", 1.0, "float64 float64"),
+     # two kernels calling each other: neither is ever ready
+     warm.Entry("cycle", "warmdemo.ping", 1.0, "float64"),
+     warm.Entry(warm.CALLEE, "warmdemo.pong", 1.0, "float64")]
 import warmdemo
 mode = sys.argv[2]
 held = {"nest": E[4]}.get(sys.argv[3], E[0])
@@ -269,6 +282,12 @@ def test_stale_lines_are_passed_over(demo):
     r = _result(_share(demo, "free", "broken"))
     assert r["report"] == [1, 0, 0]  # add (two arguments) compiled, nothing raised
     assert r["loaded"]["add"] == 1 and r["in_cache"]["add"]  # the one with its types
+
+
+def test_kernels_calling_each_other_end_the_sharing_at_once(demo):
+    r = _result(_share(demo, "free", "cycle"))
+    assert r["report"] == [0, 0, 0] and r["seconds"] < 60.0  # no wait for the stale lock
+    assert r["order"] == []  # left to the run (compiled when called)
 
 
 def test_callees_are_the_dispatchers_a_kernel_names():

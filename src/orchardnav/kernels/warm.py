@@ -297,7 +297,7 @@ def share_compile(
     while any(
         (it.entry.kernel, it.entry.types) in need and i not in done for i, it in enumerate(items)
     ):
-        moved = False
+        moved = waiting = False
         for i, it in enumerate(items):
             if i in done:
                 continue
@@ -321,10 +321,11 @@ def share_compile(
                 moved = True
                 break  # from the most expensive again: this one may have unblocked it
             held.add(i)
+            waiting = True
         if moved:
             last = time.monotonic()
-        elif time.monotonic() - last > LOCK_STALE_S:  # a cycle, or numba changed: give up
-            break
+        elif not waiting or time.monotonic() - last > LOCK_STALE_S:
+            break  # nothing another process compiles (kernels calling each other): done
         else:
             time.sleep(POLL_S)
     return WarmReport(compiled, cached, len(held & done))
