@@ -3,6 +3,12 @@
 Janosi-Hanamoto inverse is the same table lookup, as ``np.interp``, plus one Newton step),
 and the whole control period of ``world.truth.advance`` (OU noise, soil lookup, actuator,
 slip, kinematics) per vehicle.
+
+The slip of a step, the inverse and its table lookup are ``forceinline`` (LLVM inlines
+them into their callers): a call of a compiled function increments and decrements the
+reference count of every array argument (atomic operations, a quarter of the world
+step's time in ``perf``), which numba's reference-count pruning removes once the body is
+inlined. The same operations, 12 % less time for the world step (docs/speed.md).
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ MIN_SLIP = -0.5
 MAX_SLIP_ANGLE = 0.5
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _interp(x, xp, fp, xb):
     """np.interp for one x strictly inside (xp[0], xp[-1]) (xp increasing, inside [0, 1):
     the Janosi-Hanamoto fractions; the caller takes the ends). ``xb`` (nb + 1,): for each
@@ -42,7 +48,7 @@ def _interp(x, xp, fp, xb):
     return slope * (x - xp[lo]) + fp[lo]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _inverse(rho, tab_f, tab_x, tab_b):
     f_last = tab_f[tab_f.size - 1]
     r = min(max(rho, 0.0), f_last) if not math.isnan(rho) else rho
@@ -78,7 +84,7 @@ def _sign(a):
     return 1.0 if a > 0.0 else (-1.0 if a < 0.0 else a)  # np.sign (0 and NaN kept)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _slip_one(
     v, w, a, slope_lat, slope_lon, c_kpa, tan_phi, K, f_r, mu_max, s0, s1, mass, gauge,
     contact_length, track_width, cg_height, cos_slope, tab_f, tab_x, tab_b,
