@@ -5,6 +5,10 @@ Loops over vehicles ``k`` and models ``j`` of the same quantities as the numpy r
 ``estimation.tracked.PoseEstimator``): state ``x`` (N, r, 3) [m, m, rad], covariance
 ``P`` (N, r, 3, 3), mode probabilities ``mu`` (N, r). Component 2 (heading) is the only
 angle. Each function allocates its outputs and never modifies its inputs.
+
+The helpers called once per vehicle (or query) inside another kernel's loop are
+``forceinline``: a call that LLVM does not inline counts references of each array
+argument (atomic operations; ``kernels/world_nb.py``, docs/speed.md).
 """
 
 from __future__ import annotations
@@ -536,7 +540,7 @@ def combine_into(x, P, mu, n, xo, Po, d, M):
     mixture_into(x[n], P[n], mu[n], xo, Po, d, M)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def combine_row(x, P, mu, k, xc, Pc, d, M):
     """:func:`combine` for vehicle k, into xc[k], Pc[k] (d (r, 3), M (3, 3): scratch)."""
     combine_into(x, P, mu, k, xc[k], Pc[k], d, M)
@@ -567,7 +571,7 @@ def mixed_slip_into(mu, u, n, slip, skid, turn, turn_a, rs, B, e, out):
         out[c] = acc
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def mixed_slip_row(mu, u, k, slip, skid, turn, turn_a, rs, B, e, out):
     """:func:`mixed_slip` for vehicle k, into out[k] (e (r, 3): scratch)."""
     mixed_slip_into(mu, u, k, slip, skid, turn, turn_a, rs, B, e, out[k])

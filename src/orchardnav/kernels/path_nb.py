@@ -5,6 +5,10 @@ foot-point refinement and interpolation of ``paths.path.Path.project``, and
 Same operations as the numpy reference, element by element: the window search runs in
 float32 relative to the path's centre (as ``Path._windows``) and keeps the first minimum
 (a NaN distance wins, as ``np.argmin``); the refinement is ``Path._refine``.
+
+The helpers called once per vehicle (or query) inside another kernel's loop are
+``forceinline``: a call that LLVM does not inline counts references of each array
+argument (atomic operations; ``kernels/world_nb.py``, docs/speed.md).
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from numba import njit
 from orchardnav.kernels.imm_nb import wrap
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def window_one(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, khi, bounded):
     """:func:`window_nearest` for one query (scalars; ``klo``, ``khi`` its leg bounds)."""
     g = sg if math.isfinite(sg) else 0.0
@@ -108,7 +112,7 @@ def global_nearest(axis, key, xs, ys, order, qx, qy):
     return idx, ask
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def fallback_one(X, Y, axis, key, xs, ys, order, k, qx, qy, sg, fallback_distance):
     """``Path.project``'s global fallback for one query whose window's nearest sample is
     ``k``: where ``sg`` is not finite, or ``k`` is farther than ``fallback_distance``, the
@@ -159,7 +163,7 @@ def window_nearest(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, k
     return idx
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def refine_one(X, Y, H, C, S, direction, cx, cy, i0, qx, qy, qth, klo, khi, bounded):
     """:func:`refine` for one query: (s, e_y, e_theta, curvature, x_p, y_p, heading_p,
     distance, index)."""
@@ -244,7 +248,7 @@ def curvature_ahead(C, ds, length, s, dist):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def curvature_limit_one(C, ds, length, v, s, max_yaw_rate, margin, horizon):
     """:func:`curvature_speed_limit` for one speed v [m/s] at s [m]."""
     kmax = 0.0

@@ -4,6 +4,10 @@ drive model (``NavigationPipeline._drive_expected``), the end of the command
 (``_track_command``) and the whole command of the improved Stanley controller on a path
 without stops (``command_improved``), one vehicle at a time with the same operations as
 the numpy reference.
+
+The helpers called once per vehicle (or query) inside another kernel's loop are
+``forceinline``: a call that LLVM does not inline counts references of each array
+argument (atomic operations; ``kernels/world_nb.py``, docs/speed.md).
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ def _level(x, has_slow, slow, stop, prev, k):
     return lvl
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def integrity_one(
     prev, t_last_fix, t, sigma_lat, fix_used, e_y, e_theta, slow_sigma3, stop_sigma3,
     slow_fix_age, stop_fix_age, stop_lateral, stop_heading, k,
@@ -115,7 +119,7 @@ def _ramp(om, tgt, left):
     return tgt + sg * max(abs(gap) - left, 0.0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def drive_row(t0, t1, cmd_t, cmd_u, omega0, k, latency, max_accel, max_speed, mean, end):
     """:func:`drive_expected` for one vehicle: ``cmd_t`` (H,), ``cmd_u`` (H, 2), ``omega0``
     (2,) its rows; k sub-steps; writes mean (2,) and end (2,)."""
@@ -244,7 +248,7 @@ def _uniform_steps(go, dt, max_step):
     return math.ceil(dt[0] / max_step - 1e-9)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _advance_one(i, ti, t_filter, hes, max_gap, ok, go, jump, dt, cnt):
     """The first part of ``NavigationPipeline._advance`` for vehicle i with time stamp ti:
     False (counted) when ti is older than the filter time, else sets ok, dt, go and, for
@@ -498,7 +502,7 @@ def speed_factor(status, slow):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def track_one(
     i, w, omega_prev, v, pivot_go, dirn, slip, has_slip, act, t, cmd_t, cmd_u, step,
     max_yaw_rate, r, gauge, cap, max_speed, u,
