@@ -17,8 +17,8 @@ kernel or signature that is not listed (another method, a route with stops, a ch
 argument type) is compiled when it is first called, as without this module, and a line
 that no longer resolves or compiles is passed over: this only ever saves time. Methods
 are listed by name: one redefined by a methods file may call other kernels (the listed
-ones are compiled all the same). A lock older
-than ``LOCK_STALE_S`` (a process killed while compiling) is taken over.
+ones are compiled all the same). A lock older than ``LOCK_STALE_S`` (a process killed
+while compiling) is taken over.
 
 ``signatures.txt`` is written by ``python benchmarks/kernel_signatures.py`` (with
 ``sim.kernel_calls``); tests/test_warm.py checks that it lists what the default run's
@@ -64,7 +64,7 @@ class Entry:
 @dataclass(frozen=True)
 class WarmReport:
     """What :func:`share_compile` did: kernels compiled here, found in the cache, and
-    compiled by another process (waited for and loaded)."""
+    claimed by another process (waited for until they were in the cache)."""
 
     compiled: int = 0
     cached: int = 0
@@ -277,7 +277,7 @@ def share_compile(
         return WarmReport()
     entries = read_entries() if entries is None else entries
     todo = plan(run_methods, entries)
-    need = {(e.kernel, e.types) for e in plan(run_methods if mine is None else mine, entries)}
+    need = {(e.kernel, e.types) for e in (todo if mine is None else plan(mine, entries))}
     items = []
     for e in todo:
         try:
