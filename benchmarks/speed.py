@@ -46,6 +46,15 @@ def _best(fn, repeat: int, number: int) -> float:
     return best
 
 
+def _best_pair(fn_a, fn_b, repeat: int, number: int) -> tuple[float, float]:
+    """Best-of-`repeat` mean times per call [s] of two functions timed in turns."""
+    best_a = best_b = np.inf
+    for _ in range(repeat):
+        best_a = min(best_a, _best(fn_a, 1, number))
+        best_b = min(best_b, _best(fn_b, 1, number))
+    return best_a, best_b
+
+
 def bench_imm(n_steps: int) -> dict:
     from filterpy.kalman import IMMEstimator, KalmanFilter
 
@@ -91,8 +100,9 @@ def bench_imm(n_steps: int) -> dict:
         imm.predict()
         imm.update(z)
 
-    t_fp = _best(fp_step, 5, n_steps)
-    t_one = _best(ours_factory(1), 5, n_steps)
+    # side by side: the two alternate, so a change of the machine's speed between them
+    # (this machine's speed drifts by up to 2x within minutes) shows in both best times
+    t_fp, t_one = _best_pair(fp_step, ours_factory(1), 7, n_steps)
     t_1000 = _best(ours_factory(1000), 3, max(10, n_steps // 20))
     return {
         "filterpy_step_us": t_fp * 1e6,

@@ -24,9 +24,10 @@ class CompiledEstimator:
 
     def __init__(self, est: PoseEstimator) -> None:
         from orchardnav.estimation.tracked import UpdateCounts
-        from orchardnav.kernels import imm_nb
+        from orchardnav.kernels import imm_nb, pipeline_nb
 
         self._nb = imm_nb
+        self._pl = pipeline_nb
         self._counts = UpdateCounts
         bank, cfg = est.bank, est.config
         self._rates = est.imm.transition
@@ -45,12 +46,28 @@ class CompiledEstimator:
             gate is not None, float(gate[0]) if gate else 0.0, float(gate[1]) if gate else 0.0,
             -1 if cfg.reacquire_after is None else int(cfg.reacquire_after), self._mu_floor,
         )  # fmt: skip
+        # the same constants packed in float arrays (pipeline_nb.bank_views, gnss_step):
+        # a kernel call costs about 80 ns per argument, more than one vehicle's update
+        r = bank._slip.size
+        rates = self._markov
+        lam = np.zeros(0) if r == 1 else np.asarray(rates._lam, float)
+        left = np.ones((1, 1)) if r == 1 else np.asarray(rates._left, float)
+        right = np.ones((1, 1)) if r == 1 else np.asarray(rates._right, float)
+        b = self._bank
+        head = [b[6], b[7], self._mu_floor, r, lam.size]
+        parts = [np.asarray(head, float), lam, left, right, *b[:6]]
+        self.pred = np.ascontiguousarray(np.concatenate([np.ravel(a) for a in parts]))
+        fa, sp, sh, fpos, infl, fhead, inflate, gate_on, thr_p, thr_h, reacq, _ = self._upd
+        self.upd = np.array([fa, sp, sh, inflate, gate_on, thr_p, thr_h, reacq], dtype=float)
+        self.tab = np.ascontiguousarray(np.stack([fpos, infl, fhead]).astype(float))
 
     def predict(self, state: EstimatorState, u: np.ndarray, dt: float) -> EstimatorState:
         imm = state.imm
-        x, P, mu = self._nb.predict(
-            imm.x, imm.P, imm.mu, np.asarray(u, float), float(dt), self._rates(dt),
-            *self._bank, self._mu_floor,
+        # np.empty of a shape: about 70 ns less than np.empty_like at one vehicle
+        x, P, mu = np.empty(imm.x.shape), np.empty(imm.P.shape), np.empty(imm.mu.shape)
+        self._pl.estimator_predict(
+            imm.x, imm.P, imm.mu, np.asarray(u, float), float(dt), self._rates(dt), self.pred,
+            x, P, mu,
         )  # fmt: skip
         # EstimatorState(IMMState(...), ...) by position: _replace costs more than the kernel's math
         return type(state)(type(imm)(x, P, mu), state.reject_run, state.last_fix)
@@ -59,15 +76,22 @@ class CompiledEstimator:
         self, state: EstimatorState, batch: GnssBatch
     ) -> tuple[EstimatorState, UpdateCounts]:
         imm = state.imm
-        x, P, mu, run, last, rp, rh, inv, nis, dof = self._nb.update(
-            imm.x, imm.P, imm.mu, np.asarray(state.reject_run, np.int64),
-            np.asarray(state.last_fix, np.int64),
-            np.asarray(batch.z, float), np.asarray(batch.fix, np.int64),
-            np.asarray(batch.h_acc, float), np.asarray(batch.heading_acc, float),
-            np.asarray(batch.arrived, np.bool_), *self._upd,
+        run = np.asarray(state.reject_run, np.int64)
+        last = np.asarray(state.last_fix, np.int64)
+        n = last.shape[0]
+        out = (
+            np.empty(imm.x.shape), np.empty(imm.P.shape), np.empty(imm.mu.shape),
+            np.empty(run.shape, np.int64), np.empty(n, np.int64), np.empty(n, np.bool_),
+            np.empty(n, np.bool_), np.empty(n, np.bool_), np.empty(n), np.empty(n),
         )  # fmt: skip
-        new = type(state)(type(imm)(x, P, mu), run, last)
-        return new, self._counts(rp, rh, inv, nis, dof)
+        self._pl.estimator_update(
+            imm.x, imm.P, imm.mu, run, last, np.asarray(batch.z, float),
+            np.asarray(batch.fix, np.int64), np.asarray(batch.h_acc, float),
+            np.asarray(batch.heading_acc, float), np.asarray(batch.arrived, np.bool_),
+            self.pred, self.upd, self.tab, *out,
+        )  # fmt: skip
+        x, P, mu, run, last, rp, rh, inv, nis, dof = out
+        return type(state)(type(imm)(x, P, mu), run, last), self._counts(rp, rh, inv, nis, dof)
 
     def slip(self, state: EstimatorState, u: np.ndarray) -> np.ndarray:
         b = self._bank
@@ -114,18 +138,7 @@ class FusedEvents:
         from orchardnav.kernels import pipeline_nb
 
         self.nb = pipeline_nb
-        b = comp._bank
-        r = b[0].size
-        rates = comp._markov
-        lam = np.zeros(0) if r == 1 else np.asarray(rates._lam, float)
-        left = np.ones((1, 1)) if r == 1 else np.asarray(rates._left, float)
-        right = np.ones((1, 1)) if r == 1 else np.asarray(rates._right, float)
-        head = [b[6], b[7], comp._mu_floor, r, lam.size]
-        parts = [np.asarray(head, float), lam, left, right, *b[:6]]
-        self.pred = np.ascontiguousarray(np.concatenate([np.ravel(a) for a in parts]))
-        fa, sp, sh, fpos, infl, fhead, inflate, gate_on, thr_p, thr_h, reacq, _ = comp._upd
-        self.upd = np.array([fa, sp, sh, inflate, gate_on, thr_p, thr_h, reacq], dtype=float)
-        self.tab = np.ascontiguousarray(np.stack([fpos, infl, fhead]).astype(float))
+        self.pred, self.upd, self.tab = comp.pred, comp.upd, comp.tab
         tol = config.encoder_tolerance
         self.enc = np.array([
             tol is not None, 0.0 if tol is None else tol, params.drive_latency,

@@ -19,8 +19,10 @@ from numba import njit
 
 from orchardnav.kernels.control_nb import improved_one
 from orchardnav.kernels.imm_nb import (
+    _scratch,
     combine_row,
     mixed_slip_row,
+    predict_range,
     predict_steps_into,
     update_flags,
     update_into,
@@ -382,6 +384,48 @@ def _predict_into(x, P, mu, u, dt, go, max_step, cf):
     predict_steps_into(
         x, P, mu, u, dt, go, max_step, lam, left, right, slip, skid, turn, turn_a, sigu2,
         q_add, rs, B, floor,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def estimator_predict(x, P, mu, u, dt, Pi, cf, xo, Po, muo):
+    """``PoseEstimator.predict``'s kernel: one IMM prediction over dt [s] with the
+    transition matrix Pi (r, r), the constants packed in cf (:func:`bank_views`), into
+    xo, Po, muo (shaped as x, P, mu).
+
+    It returns nothing: numba boxes each returned array through a call into Python
+    (about 0.4 us), more than one vehicle's prediction costs; the caller allocates."""
+    rs, B, floor, _, _, _, slip, skid, turn, turn_a, sigu2, q_add = bank_views(cf)
+    x0, P0, w, c, e, A, G, FP, Q, M = _scratch(x.shape[1])
+    predict_range(
+        np.int64(0), x.shape[0], x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2,
+        q_add, rs, B, floor, xo, Po, muo, x0, P0, w, c, e, A, G, FP, Q, M,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def estimator_update(
+    x, P, mu, run, last_fix, z, fix, h_acc, heading_acc, arrived, cf, cu, tab,
+    xo, Po, muo, runo, lfo, rej_p, rej_h, invalid, nis, dof,
+):  # fmt: skip
+    """``PoseEstimator.update``'s kernel (``imm_nb.update``) with the constants packed
+    as for :func:`gnss_step` (``cf``: the mode floor, ``cu`` and ``tab``), into the
+    caller's arrays (shaped as x ... last_fix and as ``imm_nb.update_flags``' outputs,
+    any contents); returns nothing, as :func:`estimator_predict`."""
+    xo[...] = x
+    Po[...] = P
+    muo[...] = mu
+    runo[...] = run
+    lfo[...] = last_fix
+    rej_p[:] = False
+    rej_h[:] = False
+    invalid[:] = False
+    nis[:] = np.nan
+    dof[:] = 0.0
+    update_into(
+        x, P, mu, run, last_fix, z, fix, h_acc, heading_acc, arrived, cu[0] != 0.0, cu[1],
+        cu[2], tab[0], tab[1], tab[2], cu[3] != 0.0, cu[4] != 0.0, cu[5], cu[6], int(cu[7]),
+        cf[2], xo, Po, muo, runo, lfo, rej_p, rej_h, invalid, nis, dof,
     )  # fmt: skip
 
 
