@@ -142,7 +142,32 @@ def _control_flow_types() -> tuple[type[BaseException], ...]:
 
 def main() -> None:
     """Console-script entry point: user and usage errors become one line and exit code 2, a bug
-    one line and exit code 1 (:func:`report_failure`)."""
+    one line and exit code 1 (:func:`report_failure`). It ends the process
+    (:func:`_before_exit`)."""
+    try:
+        _main()
+    finally:
+        _before_exit()
+
+
+def _before_exit() -> None:
+    """Make the interpreter's exit quick (about 0.1 s instead of 1 s after ``orchardnav
+    run``, docs/speed.md): stop the idle local worker processes at once (loky's reusable
+    executor; a graceful stop waits for each worker's own interpreter exit), and
+    ``gc.freeze()``: the final collection at exit would traverse every object numba,
+    matplotlib and the run made, which the process does not need collected. Every output
+    is written and closed when a command returns; ``main`` ends the process."""
+    import gc
+
+    reusable = sys.modules.get("joblib.externals.loky.reusable_executor")
+    pool = getattr(reusable, "_executor", None)  # None: no worker was started
+    if pool is not None:
+        with contextlib.suppress(Exception):  # stopped already
+            pool.shutdown(wait=True, kill_workers=True)
+    gc.freeze()
+
+
+def _main() -> None:
     errors = _usage_error_types()
     try:
         rv = app(standalone_mode=False)
