@@ -86,3 +86,33 @@ def test_an_unmodified_builtin_is_recorded_by_its_own_text(run):
     res, _ = run
     assert bm.scenario_source(load_scenario("vineyard")) == builtin_text("vineyard")
     assert bm.scenario_source(res.scenario) is None  # duration changed
+
+
+def test_plain_log_ticks_label_the_same_ticks_as_plain_numbers():
+    """The log axes of the report label the ticks matplotlib labels, as plain numbers."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from orchardnav.report.layout import plain_log_ticks
+
+    def labels(plain: bool) -> list[tuple[float, str]]:
+        fig, ax = plt.subplots()
+        ax.plot([0.013, 0.57], [0, 1])
+        ax.set_xscale("log")
+        if plain:
+            plain_log_ticks(ax.xaxis)
+        fig.canvas.draw()
+        ticks = ax.xaxis.get_major_ticks() + ax.xaxis.get_minor_ticks()
+        out = [(t.get_loc(), t.label1.get_text()) for t in ticks if t.label1.get_visible()]
+        plt.close(fig)
+        return sorted(out)
+
+    default, plain = labels(False), labels(True)
+    assert [loc for loc, _ in default] == [loc for loc, _ in plain]
+    shown = [(loc, text) for loc, text in plain if text]
+    assert [loc for loc, t in default if t] == [loc for loc, _ in shown]
+    assert len(shown) >= 3
+    for loc, text in shown:
+        assert "$" not in text and float(text) == pytest.approx(loc, rel=1e-6)

@@ -24,7 +24,7 @@ import numpy as np
 
 from orchardnav.report import markdown as md
 from orchardnav.report.colours import SIM_FIX_COLOURS
-from orchardnav.report.layout import set_margins
+from orchardnav.report.layout import plain_log_ticks, set_margins
 from orchardnav.sim.loop import LoopResult
 
 MAX_LINES = 7  # methods drawn in the line plots (all appear in the tables and box plots)
@@ -89,6 +89,7 @@ def fig_boxplots(summary: dict[str, Any]) -> str:
         for i, d in enumerate(data):
             ax.scatter(d, np.full(len(d), i + 1), s=10, color="k", alpha=0.5, zorder=3)
         ax.set_xscale("log")
+        plain_log_ticks(ax.xaxis)
         ax.set_xlabel(lab)
         ax.grid(alpha=0.3, which="both")
         ax.invert_yaxis()
@@ -251,6 +252,7 @@ def fig_nees(res: LoopResult) -> str | None:
     lo, hi = chi2_bounds(2, n_runs)
     ax.axhspan(lo, hi, color="g", alpha=0.15, label=f"95 % band ({n_runs} runs)")
     ax.set_yscale("log")
+    plain_log_ticks(ax.yaxis)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("position NEES (2 dof)")
     ax.grid(alpha=0.3, which="both")

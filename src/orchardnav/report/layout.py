@@ -37,4 +37,19 @@ def set_margins(
     )  # fmt: skip
 
 
-__all__ = ["set_margins"]
+def plain_log_ticks(axis: Any) -> None:
+    """Tick labels of a log-scale ``axis`` (``ax.xaxis``, ``ax.yaxis``) as plain numbers
+    ("0.02", "0.1"), on the ticks matplotlib labels. Its default labels ("10^-2" as
+    mathtext) build matplotlib's mathtext parser, 0.3-0.4 s once per process, a sixth of
+    the default run's figures (docs/speed.md)."""
+    from matplotlib import ticker
+
+    class _Plain(ticker.LogFormatter):
+        def __call__(self, x: float, pos: Any = None) -> str:
+            return f"{x:g}" if super().__call__(x, pos) else ""
+
+    axis.set_major_formatter(_Plain())
+    axis.set_minor_formatter(_Plain(labelOnlyBase=False))  # as LogScale sets its own
+
+
+__all__ = ["plain_log_ticks", "set_margins"]
