@@ -16,7 +16,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from orchardnav.kernels._jit import njit
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
