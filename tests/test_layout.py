@@ -56,3 +56,25 @@ def test_titles_labels_and_tick_labels_stay_inside_the_figure():
         e = ax.get_tightbbox(renderer)
         assert box.x0 + 5 <= e.x0 and e.x1 <= box.x1 and box.y0 <= e.y0 and e.y1 <= box.y1
     plt.close(fig)
+
+
+@pytest.mark.parametrize("size", [8, 10])
+def test_text_width_is_the_drawn_width_of_the_widest_label(size):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from orchardnav.report.layout import text_width
+
+    names = ["paper", "proposed+slip+imu", "baseline"]
+    fig, ax = plt.subplots(figsize=(6, 3))
+    ax.barh(range(3), [1.0, 2.0, 3.0])
+    ax.set_yticks(range(3), names, fontsize=size)
+    w = text_width(fig, names, size)
+    fig.canvas.draw()
+    drawn = max(t.get_window_extent().width for t in ax.get_yticklabels()) / fig.dpi
+    assert w == pytest.approx(drawn, abs=0.02)  # within 1.4 pt: the same font metrics
+    assert w > text_width(fig, ["paper"], size) > 0.0
+    assert text_width(fig, [], size) == 0.0
+    plt.close(fig)

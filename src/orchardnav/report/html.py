@@ -24,7 +24,7 @@ import numpy as np
 
 from orchardnav.report import markdown as md
 from orchardnav.report.colours import SIM_FIX_COLOURS
-from orchardnav.report.layout import plain_log_ticks, set_margins
+from orchardnav.report.layout import plain_log_ticks, set_margins, text_width
 from orchardnav.sim.loop import LoopResult
 
 MAX_LINES = 7  # methods drawn in the line plots (all appear in the tables and box plots)
@@ -95,7 +95,7 @@ def fig_boxplots(summary: dict[str, Any]) -> str:
         ax.invert_yaxis()
     axes[1].set_yticklabels([])
     fig.suptitle(f"{summary['scenario']}: per-trial statistics ({summary['trials']} trials)")
-    fig.tight_layout()
+    set_margins(fig, left=text_width(fig, names) + 0.25, top=0.45, wgap=0.3)
     return _png(fig)
 
 
@@ -223,7 +223,7 @@ def fig_control(res: LoopResult, summary: dict[str, Any], trial: int) -> str:
     a2.invert_yaxis()
     a2.legend(fontsize=7)
     a2.set_title("control effort and smoothness", fontsize=9)
-    fig.tight_layout()
+    set_margins(fig, top=0.35, right=0.3, wgap=text_width(fig, names, 8) + 0.25)
     return _png(fig)
 
 

@@ -1,8 +1,8 @@
 """Fixed figure margins in inches: what ``tight_layout`` gives the time-series and path
 figures (one-line titles and axis labels, numeric tick labels) without its extra pass
 over every text, which cost 0.05-0.15 s a figure, a third of drawing them (docs/speed.md).
-Figures whose tick labels are names (methods on a box plot or a bar chart) keep
-``tight_layout``: the names' widths vary."""
+Where tick labels are names (methods on a box plot or a bar chart), :func:`text_width`
+measures the widest one for its margin (the font's metrics, nothing drawn)."""
 
 from __future__ import annotations
 
@@ -37,6 +37,19 @@ def set_margins(
     )  # fmt: skip
 
 
+def text_width(fig: Any, texts: Any, fontsize: float | str | None = None) -> float:
+    """Width [in] of the widest of ``texts`` in the font of ``fig`` (an Agg figure) at
+    ``fontsize`` (points, a size name such as "small", or None: the default), from the
+    font's metrics: what ``tight_layout`` would measure, without drawing the figure (0
+    for no texts)."""
+    from matplotlib.font_manager import FontProperties
+
+    renderer = fig.canvas.get_renderer()
+    prop = FontProperties(size=fontsize)
+    widths = [renderer.get_text_width_height_descent(str(t), prop, ismath=False)[0] for t in texts]
+    return max(widths, default=0.0) / fig.dpi
+
+
 def plain_log_ticks(axis: Any) -> None:
     """Tick labels of a log-scale ``axis`` (``ax.xaxis``, ``ax.yaxis``) as plain numbers
     ("0.02", "0.1"), on the ticks matplotlib labels. Its default labels ("10^-2" as
@@ -52,4 +65,4 @@ def plain_log_ticks(axis: Any) -> None:
     axis.set_minor_formatter(_Plain(labelOnlyBase=False))  # as LogScale sets its own
 
 
-__all__ = ["plain_log_ticks", "set_margins"]
+__all__ = ["plain_log_ticks", "set_margins", "text_width"]
