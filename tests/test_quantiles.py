@@ -41,10 +41,11 @@ def test_mean_ci_uses_the_t_quantile():
     assert r["ci"] == [v.mean() - half, v.mean() + half]
 
 
-def test_a_run_does_not_import_scipy_stats():
+def test_a_run_and_its_report_do_not_import_scipy_stats():
     """Nor scipy.interpolate (waypoint paths only): 0.4-0.9 s each to import. A fresh
-    interpreter with the numpy reference (no kernels to compile here); that the compiled
-    search builds no KD tree is tests/test_kernels.py's."""
+    interpreter with the numpy reference (no kernels to compile here), the report's
+    paired tests included (evaluation.paired_tests); that the compiled search builds no
+    KD tree is tests/test_kernels.py's."""
     code = (
         "import sys\n"
         "from orchardnav.sim.scenario import load_scenario\n"
@@ -55,7 +56,10 @@ def test_a_run_does_not_import_scipy_stats():
         "sc = load_scenario('vineyard')\n"
         "sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=1.0))\n"
         "res = run_closed_loop(sc, get_methods(['proposed', 'baseline'], sc.methods), [0, 1])\n"
-        "build_summary(res, 0)\n"
+        "summary = build_summary(res, 0)\n"
+        "import tempfile\n"
+        "from orchardnav.report.html import write_report\n"
+        "write_report(res, summary, tempfile.mkdtemp())\n"
         "print(sorted(m for m in sys.modules if m.startswith(('scipy.stats', "
         "'scipy.interpolate'))))\n"
     )

@@ -108,7 +108,7 @@ def paired_comparison(base: Sequence[float], new: Sequence[float]) -> dict[str, 
     reductions; ``p_value``: two-sided paired t-test (NaN for < 2 trials or no spread);
     ``wilcoxon_p``: the signed-rank test, robust to one catastrophic trial.
     """
-    from scipy import stats
+    from orchardnav.evaluation.paired_tests import ttest_rel_p, wilcoxon_p
 
     b = np.asarray(base, dtype=float)
     n = np.asarray(new, dtype=float)
@@ -118,9 +118,9 @@ def paired_comparison(base: Sequence[float], new: Sequence[float]) -> dict[str, 
     mb = float(b.mean())
     p = w = float("nan")
     if d.size > 1 and np.std(d) > 0:
-        p = float(stats.ttest_rel(b, n).pvalue)
+        p = ttest_rel_p(b, n)
     if d.size > 1 and np.any(d != 0):
-        w = float(stats.wilcoxon(b, n).pvalue)
+        w = wilcoxon_p(b, n)
     return dict(
         rmse_base=mb,
         rmse_new=float(n.mean()),

@@ -20,14 +20,15 @@ def _plt():
     return plt
 
 
-def _import_stats() -> None:
-    import scipy.stats  # noqa: F401
+def _import_report() -> None:
+    import orchardnav.report.html  # noqa: F401
 
 
-#: what the plots and the HTML report import (matplotlib with Agg, then scipy.stats for
-#: the report's paired tests; about 0.5 and 0.9 s): ``orchardnav run`` takes these steps
-#: while it waits for its workers instead of after them (``run_trials(idle=...)``)
-PREPARE = (_plt, _import_stats)
+#: what the plots and the HTML report import (matplotlib with Agg, about 0.5 s, then the
+#: report's modules): ``orchardnav run`` takes these steps while it waits for its workers
+#: instead of after them (``run_trials(idle=...)``). The report's paired tests need no
+#: ``scipy.stats`` (``evaluation.paired_tests``).
+PREPARE = (_plt, _import_report)
 
 
 def plot_path(res: LoopResult, trial: int, out: FsPath) -> FsPath:
