@@ -18,9 +18,7 @@
   dask[distributed] is not installed);
 - `orchardnav run` with defaults: the first run in a fresh numba cache (compile included,
   `first_run_wall_s`) and the second one (`default_run_wall_s`).
-The kernels in use (`ORCHARDNAV_KERNELS`, numba when installed) are reported as `kernels`,
-their reference counts as `refcount`: plain, as the `orchardnav` command sets them
-(`ORCHARDNAV_NRT_REFCOUNT`, `kernels._jit`), unless the environment says otherwise.
+The kernels in use (`ORCHARDNAV_KERNELS`, numba when installed) are reported as `kernels`.
 Absolute times depend on the machine and its load; the ratios are what to compare.
 """
 
@@ -35,8 +33,6 @@ import tempfile
 import time
 
 import numpy as np
-
-os.environ.setdefault("ORCHARDNAV_NRT_REFCOUNT", "plain")  # as the orchardnav command
 
 
 def _best(fn, repeat: int, number: int) -> float:
@@ -297,12 +293,6 @@ def main() -> None:
     res.update(bench_mc(100 if q else 500, 30.0 if q else 60.0))
     res.update(bench_cli(100 if q else 1000))
     res.update(bench_dask(100 if q else 1000))
-    try:
-        from orchardnav.kernels._jit import refcount_mode
-
-        res["refcount"] = refcount_mode()
-    except ImportError:  # numba absent, or a checkout before kernels._jit
-        res["refcount"] = None
     if a.json:
         print(json.dumps(res, indent=2))
     else:

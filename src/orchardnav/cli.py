@@ -16,7 +16,6 @@ import typer
 import typer.core
 
 from orchardnav.errors import DEBUG_ENV, UserError, bug_message, debug_enabled, one_line
-from orchardnav.kernels import REFCOUNT_ENV
 
 
 class _Group(typer.core.TyperGroup):
@@ -144,9 +143,7 @@ def _control_flow_types() -> tuple[type[BaseException], ...]:
 def main() -> None:
     """Console-script entry point: user and usage errors become one line and exit code 2, a bug
     one line and exit code 1 (:func:`report_failure`). It ends the process
-    (:func:`_before_exit`). Its compiled code counts references without atomic
-    instructions (``kernels._jit``; inherited by the workers it starts)."""
-    os.environ.setdefault(REFCOUNT_ENV, "plain")
+    (:func:`_before_exit`)."""
     try:
         _main()
     finally:

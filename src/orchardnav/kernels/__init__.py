@@ -26,9 +26,6 @@ import os
 
 ENV = "ORCHARDNAV_KERNELS"
 CHOICES = ("numpy", "numba")
-#: "plain": the reference counts of this process's compiled code without atomic
-#: instructions (``kernels._jit``; the ``orchardnav`` command sets it)
-REFCOUNT_ENV = "ORCHARDNAV_NRT_REFCOUNT"
 
 
 @functools.cache
@@ -72,4 +69,4 @@ def use_numba() -> bool:
     return backend() == "numba"
 
 
-__all__ = ["CHOICES", "ENV", "REFCOUNT_ENV", "backend", "use_numba"]
+__all__ = ["CHOICES", "ENV", "backend", "use_numba"]

@@ -6,8 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from orchardnav.kernels._jit import njit
+from numba import njit
 
 
 @njit(cache=True, error_model="numpy")

@@ -16,8 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from orchardnav.kernels._jit import njit
+from numba import njit
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi

@@ -7,8 +7,7 @@ operations as the numpy reference (tests/test_kernels.py, tests/test_bit_identit
 from __future__ import annotations
 
 import numpy as np
-
-from orchardnav.kernels._jit import njit
+from numba import njit
 
 
 @njit(cache=True, error_model="numpy")
