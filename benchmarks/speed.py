@@ -223,11 +223,33 @@ def _cli(args: list[str], cwd: str, env: dict[str, str]) -> tuple[float, str]:
     return time.perf_counter() - t0, r.stdout
 
 
+#: runs ``orchardnav ARGS`` and then prints the largest resident set of it and its
+#: workers [kB] on stderr: a small interpreter of its own, because a child forked by this
+#: process (``subprocess`` uses vfork) starts out with this process's resident set, which
+#: ``RUSAGE_CHILDREN`` would report instead (it did: the benchmark's own 370-440 MB)
+_RSS_WRAPPER = (
+    "import resource, subprocess, sys\n"
+    "r = subprocess.run([sys.executable, '-m', 'orchardnav', *sys.argv[1:]])\n"
+    "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr)\n"
+    "sys.exit(r.returncode)\n"
+)
+
+
+def _cli_rss(args: list[str], cwd: str, env: dict[str, str]) -> tuple[float, str, float]:
+    """Wall time [s], stdout and peak resident set [MB] (the command and its workers) of
+    one ``orchardnav`` command."""
+    t0 = time.perf_counter()
+    r = subprocess.run(
+        [sys.executable, "-c", _RSS_WRAPPER, *args],
+        cwd=cwd, env=env, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    wall = time.perf_counter() - t0
+    return wall, r.stdout, int(r.stderr.strip().splitlines()[-1]) / 1024
+
+
 def bench_cli(trials: int) -> dict:
     """Full-route Monte Carlo with --jobs 2 (kernels compiled already), then the default
     run twice in a fresh numba cache (the first one compiles)."""
-    import resource
-
     with tempfile.TemporaryDirectory() as tmp:
         args = ["run", "vineyard", "--trials", str(trials), "--methods", "proposed"]
         args += ["--series", "0", "--no-plots", "--jobs", "2", "--json", "--out", "mc"]
@@ -236,8 +258,7 @@ def bench_cli(trials: int) -> dict:
             tmp,
             dict(os.environ),
         )
-        wall, out = _cli(args, tmp, dict(os.environ))
-        peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        wall, out, peak_mb = _cli_rss(args, tmp, dict(os.environ))
         env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba-cache"))
         first, _ = _cli(["run"], tmp, env)  # empty compile cache: compile included
         second, _ = _cli(["run"], tmp, env)
