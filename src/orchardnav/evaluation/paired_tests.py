@@ -1,7 +1,7 @@
 """The two-sided paired t-test and Wilcoxon signed-rank test p-values of
 ``scipy.stats.ttest_rel(b, n).pvalue`` and ``scipy.stats.wilcoxon(b, n).pvalue``
 (defaults: ``zero_method="wilcox"``, ``method="auto"``), bit for bit, without importing
-``scipy.stats`` (0.7-0.9 s, a sixth of the default run; docs/speed.md) where the
+``scipy.stats`` (0.7-0.9 s in every run that writes its report; docs/speed.md) where the
 arithmetic is short:
 
 - the t-test: scipy's operations in its order (mean of the differences, their second
