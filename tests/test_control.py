@@ -68,7 +68,7 @@ finite = st.floats(-1e6, 1e6, allow_nan=False)
 anyf = st.floats(allow_nan=True, allow_infinity=True)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True, database=None)  # reproducible
 @given(anyf, anyf, st.floats(-5, 5), anyf, st.floats(0, 10))
 def test_controllers_never_output_nan(ey, eth, v, kappa, sig):
     d1 = stanley(ey, eth, v, StanleyGains())

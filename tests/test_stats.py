@@ -64,7 +64,7 @@ def test_channels_accumulate_like_separate_accumulators():
     assert both.result((0, 0))["n"] < 300  # masked and NaN samples were left out
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)  # reproducible
 @given(st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=1, max_size=50))
 def test_min_mean_rmse_max_ordering_always_holds(vals):
     r = abs_error_stats(np.array(vals))
