@@ -7,7 +7,8 @@ with Jacobians, process noise, covariance propagation) timed for N = 1 and N = 1
 vehicles with: the numpy reference (``PoseEstimator.predict``, stacked (N, r, 3, 3)
 arrays, ``einsum`` / ``matmul``), a struct-of-arrays numpy rewrite below (every matrix
 entry its own (N, r) array, no small-matrix calls) and the numba kernel
-(``orchardnav.kernels.imm_nb.predict``). The three agree to 1e-12 (checked here).
+(``orchardnav.kernels.pipeline_nb.estimator_predict``). The three agree to 1e-12
+(checked here).
 """
 
 from __future__ import annotations

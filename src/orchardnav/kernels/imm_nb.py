@@ -4,7 +4,8 @@ Loops over vehicles ``k`` and models ``j`` of the same quantities as the numpy r
 (``estimation.imm``, ``estimation.kalman``, ``estimation.gating``,
 ``estimation.tracked.PoseEstimator``): state ``x`` (N, r, 3) [m, m, rad], covariance
 ``P`` (N, r, 3, 3), mode probabilities ``mu`` (N, r). Component 2 (heading) is the only
-angle. Each function allocates its outputs and never modifies its inputs.
+angle. A function allocates its outputs and never modifies its inputs, but for the
+``_into`` ones, which write into arrays the caller gives.
 
 The helpers called once per vehicle (or query) inside another kernel's loop are
 ``forceinline``: a call that LLVM does not inline counts references of each array
@@ -64,7 +65,10 @@ def predict_range(
     k0, k1, x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, mu_floor,
     xo, Po, muo, x0, P0, w, c, e, A, G, FP, Q, M,
 ):  # fmt: skip
-    """:func:`predict` of vehicles k0 .. k1 - 1 (non-finite sprocket speeds: 0) into
+    """``PoseEstimator.predict`` of vehicles k0 .. k1 - 1 over dt with the transition
+    matrix Pi: IMM interaction (mixing, about model 0 as chart origin), model-conditioned
+    EKF prediction (kinematics + Jacobians, Q = G diag(sigma_u^2) G^T + diag(q_add) dt),
+    floored predicted mode probabilities (non-finite sprocket speeds: 0), into
     xo, Po, muo (which may be x, P, mu: each vehicle is read before it is written;
     x0 ... M: scratch, ``A`` zero off its diagonal and its third column). One call per
     run of vehicles, not per vehicle: a call passes 30 arrays, with their reference
@@ -149,23 +153,6 @@ def _scratch(r):
 
 
 @njit(cache=True, error_model="numpy")
-def predict(x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B, mu_floor):
-    """IMM interaction (mixing, about model 0 as chart origin), model-conditioned EKF
-    prediction (kinematics + Jacobians, Q = G diag(sigma_u^2) G^T + diag(q_add) dt),
-    floored predicted mode probabilities. Returns (x, P, mu)."""
-    N, r, _ = x.shape
-    xo = np.empty_like(x)
-    Po = np.empty_like(P)
-    muo = np.empty_like(mu)
-    x0, P0, w, c, e, A, G, FP, Q, M = _scratch(r)
-    predict_range(
-        np.int64(0), N, x, P, mu, u, dt, Pi, slip, skid, turn, turn_a, sigu2, q_add, rs, B,
-        mu_floor, xo, Po, muo, x0, P0, w, c, e, A, G, FP, Q, M,
-    )  # fmt: skip
-    return xo, Po, muo
-
-
-@njit(cache=True, error_model="numpy")
 def transition(lam, left, right, h, Pi):
     """``estimation.imm.MarkovRates.matrix(h)`` into Pi (r, r): the eigen-decomposition's
     (left * exp(lam h)) @ right, clipped at 0, rows normalised (one mode: lam empty, 1)."""
@@ -190,29 +177,14 @@ def transition(lam, left, right, h, Pi):
 
 
 @njit(cache=True, error_model="numpy")
-def predict_steps(
-    x, P, mu, u, dt, go, max_step, lam, left, right, slip, skid, turn, turn_a, sigu2, q_add,
-    rs, B, mu_floor,
-):  # fmt: skip
-    """``NavigationPipeline._predict_rows``: the vehicles ``go`` predicted over dt (N,) [s]
-    in ceil(dt / max_step - 1e-9) equal steps each, the transition matrix of each step
-    length formed here (:func:`transition`). Returns (x, P, mu) (copies)."""
-    xo = x.copy()
-    Po = P.copy()
-    muo = mu.copy()
-    predict_steps_into(
-        xo, Po, muo, u, dt, go, max_step, lam, left, right, slip, skid, turn, turn_a, sigu2,
-        q_add, rs, B, mu_floor,
-    )  # fmt: skip
-    return xo, Po, muo
-
-
-@njit(cache=True, error_model="numpy")
 def predict_steps_into(
     x, P, mu, u, dt, go, max_step, lam, left, right, slip, skid, turn, turn_a, sigu2, q_add,
     rs, B, mu_floor,
 ):  # fmt: skip
-    """:func:`predict_steps` in place (x, P, mu of the vehicles ``go`` are overwritten)."""
+    """``NavigationPipeline._predict_rows`` in place: the vehicles ``go`` predicted over
+    dt (N,) [s] in ceil(dt / max_step - 1e-9) equal steps each, the transition matrix of
+    each step length formed here (:func:`transition`); x, P, mu of those vehicles are
+    overwritten."""
     N, r, _ = x.shape
     x0, P0, w, c, e, A, G, FP, Q, M = _scratch(r)
     Pi = np.empty((r, r))
@@ -259,33 +231,6 @@ def _inv3(S, Si) -> float:
 
 
 @njit(cache=True, error_model="numpy")
-def update(
-    x, P, mu, run, last_fix, z, fix, h_acc, heading_acc, arrived,
-    fix_aware, sigma_pos, sigma_heading, floor_pos, inflation, floor_heading,
-    inflate_upgrade, gate_on, thr_pos, thr_head, reacquire_after, mu_floor,
-):  # fmt: skip
-    """GNSS update of ``PoseEstimator.update``: partial (position / heading present),
-    fix-aware noise, variance inflation on a fix upgrade, two-block chi-square gate with
-    re-acquisition after ``reacquire_after`` rejected epochs (< 0: never), masked Joseph
-    EKF update of every model, log-space mode probabilities. Returns
-    (x, P, mu, run, last_fix, rej_pos, rej_head, invalid, nis, dof)."""
-    N = x.shape[0]
-    xo = x.copy()
-    Po = P.copy()
-    muo = mu.copy()
-    runo = run.copy()
-    lfo = last_fix.copy()
-    rej_p, rej_h, invalid, nis_out, dof_out = update_flags(N)
-    update_into(
-        x, P, mu, run, last_fix, z, fix, h_acc, heading_acc, arrived, fix_aware, sigma_pos,
-        sigma_heading, floor_pos, inflation, floor_heading, inflate_upgrade, gate_on, thr_pos,
-        thr_head, reacquire_after, mu_floor, xo, Po, muo, runo, lfo, rej_p, rej_h, invalid,
-        nis_out, dof_out,
-    )  # fmt: skip
-    return xo, Po, muo, runo, lfo, rej_p, rej_h, invalid, nis_out, dof_out
-
-
-@njit(cache=True, error_model="numpy")
 def update_flags(N):
     """The per-vehicle outputs :func:`update_into` starts from: rejected position, rejected
     heading, invalid (N,) False, NIS (N,) NaN, its degrees of freedom (N,) 0."""
@@ -300,9 +245,13 @@ def update_into(
     inflate_upgrade, gate_on, thr_pos, thr_head, reacquire_after, mu_floor,
     xo, Po, muo, runo, lfo, rej_p, rej_h, invalid, nis_out, dof_out,
 ):  # fmt: skip
-    """:func:`update` into outputs the caller gives: xo ... lfo equal to x ... last_fix
-    (copies, or the inputs themselves: each vehicle is read before it is written), rej_p,
-    rej_h, invalid False, nis_out NaN, dof_out 0."""
+    """GNSS update of ``PoseEstimator.update``: partial (position / heading present),
+    fix-aware noise, variance inflation on a fix upgrade, two-block chi-square gate with
+    re-acquisition after ``reacquire_after`` rejected epochs (< 0: never), masked Joseph
+    EKF update of every model, log-space mode probabilities; into outputs the caller
+    gives: xo ... lfo equal to x ... last_fix (copies, or the inputs themselves: each
+    vehicle is read before it is written), rej_p, rej_h, invalid False, nis_out NaN,
+    dof_out 0."""
     N, r, _ = x.shape
     nu = np.empty((r, 3))
     zc = np.empty(3)

@@ -408,7 +408,7 @@ def estimator_update(
     x, P, mu, run, last_fix, z, fix, h_acc, heading_acc, arrived, cf, cu, tab,
     xo, Po, muo, runo, lfo, rej_p, rej_h, invalid, nis, dof,
 ):  # fmt: skip
-    """``PoseEstimator.update``'s kernel (``imm_nb.update``) with the constants packed
+    """``PoseEstimator.update``'s kernel (``imm_nb.update_into``) with the constants packed
     as for :func:`gnss_step` (``cf``: the mode floor, ``cu`` and ``tab``), into the
     caller's arrays (shaped as x ... last_fix and as ``imm_nb.update_flags``' outputs,
     any contents); returns nothing, as :func:`estimator_predict`."""

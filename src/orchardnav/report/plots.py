@@ -20,15 +20,11 @@ def _plt():
     return plt
 
 
-def _import_report() -> None:
-    import orchardnav.report.html  # noqa: F401
-
-
-#: what the plots and the HTML report import (matplotlib with Agg, about 0.5 s, then the
-#: report's modules): ``orchardnav run`` takes these steps while it waits for its workers
-#: instead of after them (``run_trials(idle=...)``). The report's paired tests need no
-#: ``scipy.stats`` (``evaluation.paired_tests``).
-PREPARE = (_plt, _import_report)
+#: what the plots and the HTML report import (matplotlib with Agg, about 0.5 s):
+#: ``orchardnav run`` takes these steps while it waits for its workers instead of after
+#: them (``run_trials(idle=...)``). The report's paired tests need no ``scipy.stats``
+#: (``evaluation.paired_tests``).
+PREPARE = (_plt,)
 
 
 def plot_path(res: LoopResult, trial: int, out: FsPath) -> FsPath:
