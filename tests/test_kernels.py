@@ -755,3 +755,35 @@ def test_compiled_command_takes_the_kd_trees_choice_between_equally_near_samples
             np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
     at_corner = np.array([r[2][:2] for r in out["numpy"][3:]])  # outside the corner
     assert np.all((at_corner == 0) | (at_corner == len(loop) - 1))  # one of the two ends
+
+
+def test_kernels_free_every_array_they_allocate(monkeypatch):
+    """numba's allocation counters: after a closed loop (kernels loaded, caches warm) and
+    a second one whose results are dropped, the live blocks are back where they were, so
+    the reference counts balance. The per-vehicle helpers are compiled without reference
+    counting (``_nrt=False``, docs/speed.md): one that handed an array back would free
+    it early; numba's non-atomic counts (its ``_disable_atomicity``) leak."""
+    import gc
+
+    from numba.core.runtime import _nrt_python, rtsys
+
+    monkeypatch.setenv(ENV, "numba")
+    sc = load_scenario("vineyard")
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=10.0))
+    meths = get_methods(["proposed", "baseline"])
+    _nrt_python.memsys_enable_stats()
+    try:
+        run_closed_loop(sc, meths, [0, 1])
+        gc.collect()
+        s0 = rtsys.get_allocation_stats()
+        res = run_closed_loop(sc, meths, list(range(8)), record={0})
+        s1 = rtsys.get_allocation_stats()
+        assert s1.mi_alloc - s0.mi_alloc > 1000  # the kernels did allocate
+        assert len(res.runs["proposed"].trials) == 8
+        del res
+        gc.collect()
+        s2 = rtsys.get_allocation_stats()
+    finally:
+        _nrt_python.memsys_disable_stats()
+    assert s2.mi_alloc - s2.mi_free == s0.mi_alloc - s0.mi_free
+    assert s2.alloc - s2.free == s0.alloc - s0.free

@@ -9,12 +9,12 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _fin(a):
     return a if math.isfinite(a) else 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def improved_one(
     e_y, e_theta, v, kappa, sigma, has_sigma, k_e0, k_theta0, k_soft, dynamic, v_ref,
     sigma_ref2, gain_min, c_kappa, wheelbase_eq, feedforward, k_psi,

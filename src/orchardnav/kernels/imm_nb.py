@@ -7,9 +7,11 @@ Loops over vehicles ``k`` and models ``j`` of the same quantities as the numpy r
 angle. A function allocates its outputs and never modifies its inputs, but for the
 ``_into`` ones, which write into arrays the caller gives.
 
-The helpers called once per vehicle (or query) inside another kernel's loop are
-``forceinline``: a call that LLVM does not inline counts references of each array
-argument (atomic operations; ``kernels/world_nb.py``, docs/speed.md).
+The helpers called once per vehicle (or query) inside another kernel's loop allocate
+nothing and return no array; they are compiled without reference counting
+(``_nrt=False``) and most are ``forceinline``: numba counts a reference of every array
+argument on entry and releases it on exit (atomic operations), and once inlined into a
+loop those pairs were no longer pruned (``kernels/world_nb.py``, docs/speed.md).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ def wrap(a: float) -> float:
     return w
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _floor_probs(mu: np.ndarray, floor: float) -> None:
     if floor <= 0.0:
         return
@@ -46,7 +48,7 @@ def _floor_probs(mu: np.ndarray, floor: float) -> None:
         mu[j] /= s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def eta(u0: float, u1: float, slip, skid, turn, turn_a, rs: float, B: float, out) -> None:
     """Slip [i_l, i_r, alpha] of every model (r, 3) for sprocket speeds u0, u1 [rad/s]."""
     wn = rs * (u1 - u0) / B
@@ -210,7 +212,7 @@ def predict_steps_into(
         k = j
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _inv3(S, Si) -> float:
     """Inverse of the 3x3 S into Si; returns det(S)."""
     c00 = S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1]
@@ -441,7 +443,7 @@ def update_into(
             lfo[k] = fx
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always", _nrt=False)
 def mixture_into(xs, Ps, wts, xm, Pm, d, M):
     """Moments of the Gaussian mixture of the r poses xs (r, 3), covariances Ps (r, 3, 3)
     with weights wts (r,), into xm (3,) and Pm (3, 3): the mean about model 0 (headings
@@ -476,7 +478,7 @@ def mixture_into(xs, Ps, wts, xm, Pm, d, M):
             Pm[a, b] = 0.5 * (M[a, b] + M[b, a])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def combine_into(x, P, mu, n, xo, Po, d, M):
     """:func:`combine` for vehicle n, into xo (3,), Po (3, 3) (d (r, 3), M (3, 3):
     scratch)."""
@@ -489,7 +491,7 @@ def combine_into(x, P, mu, n, xo, Po, d, M):
     mixture_into(x[n], P[n], mu[n], xo, Po, d, M)
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def combine_row(x, P, mu, k, xc, Pc, d, M):
     """:func:`combine` for vehicle k, into xc[k], Pc[k] (d (r, 3), M (3, 3): scratch)."""
     combine_into(x, P, mu, k, xc[k], Pc[k], d, M)
@@ -508,7 +510,7 @@ def combine(x, P, mu):
     return xc, Pc
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def mixed_slip_into(mu, u, n, slip, skid, turn, turn_a, rs, B, e, out):
     """:func:`mixed_slip` for vehicle n, into out (3,) (e (r, 3): scratch)."""
     r = mu.shape[1]
@@ -520,7 +522,7 @@ def mixed_slip_into(mu, u, n, slip, skid, turn, turn_a, rs, B, e, out):
         out[c] = acc
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def mixed_slip_row(mu, u, k, slip, skid, turn, turn_a, rs, B, e, out):
     """:func:`mixed_slip` for vehicle k, into out[k] (e (r, 3): scratch)."""
     mixed_slip_into(mu, u, k, slip, skid, turn, turn_a, rs, B, e, out[k])

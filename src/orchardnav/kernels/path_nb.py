@@ -6,9 +6,11 @@ Same operations as the numpy reference, element by element: the window search ru
 float32 relative to the path's centre (as ``Path._windows``) and keeps the first minimum
 (a NaN distance wins, as ``np.argmin``); the refinement is ``Path._refine``.
 
-The helpers called once per vehicle (or query) inside another kernel's loop are
-``forceinline``: a call that LLVM does not inline counts references of each array
-argument (atomic operations; ``kernels/world_nb.py``, docs/speed.md).
+The helpers called once per vehicle (or query) inside another kernel's loop allocate
+nothing and return no array; they are compiled without reference counting
+(``_nrt=False``) and most are ``forceinline``: numba counts a reference of every array
+argument on entry and releases it on exit (atomic operations), and once inlined into a
+loop those pairs were no longer pruned (``kernels/world_nb.py``, docs/speed.md).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from numba import njit
 from orchardnav.kernels.imm_nb import wrap
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def window_one(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, khi, bounded):
     """:func:`window_nearest` for one query (scalars; ``klo``, ``khi`` its leg bounds)."""
     g = sg if math.isfinite(sg) else 0.0
@@ -49,7 +51,7 @@ def window_one(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, khi, 
     return min(max(i_lo - w + j, 0), m - 1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def nearest_sweep(axis, key, xs, ys, order, qx, qy):
     """The path sample nearest to (qx, qy) over all samples, exactly (the KD-tree query of
     ``Path.project``'s global search): a sweep outwards from the query along the samples
@@ -112,7 +114,7 @@ def global_nearest(axis, key, xs, ys, order, qx, qy):
     return idx, ask
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def fallback_one(X, Y, axis, key, xs, ys, order, k, qx, qy, sg, fallback_distance):
     """``Path.project``'s global fallback for one query whose window's nearest sample is
     ``k``: where ``sg`` is not finite, or ``k`` is farther than ``fallback_distance``, the
@@ -163,7 +165,7 @@ def window_nearest(xs32, ys32, x0, y0, qx, qy, sg, window_back, ds, w, m, klo, k
     return idx
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def refine_one(X, Y, H, C, S, direction, cx, cy, i0, qx, qy, qth, klo, khi, bounded):
     """:func:`refine` for one query: (s, e_y, e_theta, curvature, x_p, y_p, heading_p,
     distance, index)."""
@@ -227,7 +229,7 @@ def refine(X, Y, H, C, S, direction, cx, cy, idx, qx, qy, qth, klo, khi, bounded
     return out, index
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def curv_at(C, ds, length, s):
     sc = min(max(s, 0.0), length) if not math.isnan(s) else s
     q = sc / ds
@@ -248,7 +250,7 @@ def curvature_ahead(C, ds, length, s, dist):
     return out
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def curvature_limit_one(C, ds, length, v, s, max_yaw_rate, margin, horizon):
     """:func:`curvature_speed_limit` for one speed v [m/s] at s [m]."""
     kmax = 0.0

@@ -5,9 +5,11 @@ drive model (``NavigationPipeline._drive_expected``), the end of the command
 without stops (``command_improved``), one vehicle at a time with the same operations as
 the numpy reference.
 
-The helpers called once per vehicle (or query) inside another kernel's loop are
-``forceinline``: a call that LLVM does not inline counts references of each array
-argument (atomic operations; ``kernels/world_nb.py``, docs/speed.md).
+The helpers called once per vehicle (or query) inside another kernel's loop allocate
+nothing and return no array; they are compiled without reference counting
+(``_nrt=False``) and most are ``forceinline``: numba counts a reference of every array
+argument on entry and releases it on exit (atomic operations), and once inlined into a
+loop those pairs were no longer pruned (``kernels/world_nb.py``, docs/speed.md).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ GO, SLOW, STOP = 0, 1, 2
 REASON_SIGMA, REASON_FIX_AGE, REASON_OFF_PATH, REASON_HEADING = 1, 2, 4, 8
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _level(x, has_slow, slow, stop, prev, k):
     """``safety.integrity._level`` for one value."""
     lvl = GO
@@ -56,7 +58,7 @@ def _level(x, has_slow, slow, stop, prev, k):
     return lvl
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def integrity_one(
     prev, t_last_fix, t, sigma_lat, fix_used, e_y, e_theta, slow_sigma3, stop_sigma3,
     slow_fix_age, stop_fix_age, stop_lateral, stop_heading, k,
@@ -100,7 +102,7 @@ def integrity_step(
     return st_o, re_o, tf_o
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _target(cmd_t, cmd_u, latency, tau, max_speed, side):
     """The command in effect at tau (the newest issued ``latency`` before; 0 before the
     first), non-finite as 0, saturated (``_targets`` + ``DriveModel.response``)."""
@@ -113,7 +115,7 @@ def _target(cmd_t, cmd_u, latency, tau, max_speed, side):
     return 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _ramp(om, tgt, left):
     """One sample of ``DriveModel.response``: ``left`` [rad/s] of ramp done."""
     gap = om - tgt
@@ -121,7 +123,7 @@ def _ramp(om, tgt, left):
     return tgt + sg * max(abs(gap) - left, 0.0)
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def drive_row(t0, t1, cmd_t, cmd_u, omega0, k, latency, max_accel, max_speed, mean, end):
     """:func:`drive_expected` for one vehicle: ``cmd_t`` (H,), ``cmd_u`` (H, 2), ``omega0``
     (2,) its rows; k sub-steps; writes mean (2,) and end (2,)."""
@@ -240,7 +242,7 @@ def encoder_event(
     return uo, ok, go, dt, k_all, cnt, counted, hes, jump, tf_o, uh_o, te_o
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _uniform_steps(go, dt, max_step):
     """The number of prediction steps when every vehicle predicts over one interval (the
     common case: ``_predict_rows`` then makes one call per step), else 0."""
@@ -250,7 +252,7 @@ def _uniform_steps(go, dt, max_step):
     return math.ceil(dt[0] / max_step - 1e-9)
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _advance_one(i, ti, t_filter, hes, max_gap, ok, go, jump, dt, cnt):
     """The first part of ``NavigationPipeline._advance`` for vehicle i with time stamp ti:
     False (counted) when ti is older than the filter time, else sets ok, dt, go and, for
@@ -343,7 +345,7 @@ def gnss_masks(ok, has_est, z, fix, arrived):
 C_GATED_POSITION, C_GATED_HEADING = 3, 4
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _add_counts(counts, cnt, counted):
     """counts[:7] += cnt (the events' counters, in place) when anything was counted."""
     if counted:
@@ -546,7 +548,7 @@ def speed_factor(status, slow):
     return out
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def track_one(
     i, w, omega_prev, v, pivot_go, dirn, slip, has_slip, act, t, cmd_t, cmd_u, step,
     max_yaw_rate, r, gauge, cap, max_speed, u,

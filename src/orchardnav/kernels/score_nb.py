@@ -23,7 +23,7 @@ WINDOW_BACK = 1.0  # sim.loop._project_truth's window [m]
 FALLBACK_DISTANCE = 1.0  # Path.project's default
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _bounds(s_lo, s_hi, ds, m):
     """``Path.project``'s sample bounds of one leg [s_lo, s_hi] [m]."""
     k_lo = int(min(max(np.rint(s_lo / ds), 0.0), float(m - 2)))
@@ -31,7 +31,7 @@ def _bounds(s_lo, s_hi, ds, m):
     return k_lo, max(k_hi, k_lo + 1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _accumulate(acc, c, b, e, mask):
     """``AbsErrorAccumulator.add`` for channel c of trial b; ``acc`` (6, K, B) holds its
     n, s1, s2, ss, mx, mn."""

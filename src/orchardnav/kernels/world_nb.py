@@ -5,10 +5,11 @@ and the whole control period of ``world.truth.advance`` (OU noise, soil lookup, 
 slip, kinematics) per vehicle.
 
 The slip of a step, the inverse and its table lookup are ``forceinline`` (LLVM inlines
-them into their callers): a call of a compiled function increments and decrements the
-reference count of every array argument (atomic operations, a quarter of the world
-step's time in ``perf``), which numba's reference-count pruning removes once the body is
-inlined. The same operations, 12 % less time for the world step (docs/speed.md).
+them into their callers) and compiled without reference counting (``_nrt=False``: they
+allocate nothing and return scalars). A compiled function increments the reference count
+of every array argument on entry and decrements it on exit (atomic operations); inlined
+into the loops of ``advance`` these pairs were not pruned: 99 per vehicle and control
+period, none now (``benchmarks/refcounts.py``, docs/speed.md). The same operations.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ MIN_SLIP = -0.5
 MAX_SLIP_ANGLE = 0.5
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _interp(x, xp, fp, xb):
     """np.interp for one x strictly inside (xp[0], xp[-1]) (xp increasing, inside [0, 1):
     the Janosi-Hanamoto fractions; the caller takes the ends). ``xb`` (nb + 1,): for each
@@ -48,7 +49,7 @@ def _interp(x, xp, fp, xb):
     return slope * (x - xp[lo]) + fp[lo]
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _inverse(rho, tab_f, tab_x, tab_b):
     f_last = tab_f[tab_f.size - 1]
     r = min(max(rho, 0.0), f_last) if not math.isnan(rho) else rho
@@ -73,18 +74,18 @@ def _inverse(rho, tab_f, tab_x, tab_b):
     return min(max(x, 0.0), tab_x[tab_x.size - 1])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _tan_phi(phi_deg):
     """tan of the friction angle ``phi_deg`` [deg] (``np.tan(np.radians(phi))``)."""
     return math.tan(phi_deg * (math.pi / 180.0))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _sign(a):
     return 1.0 if a > 0.0 else (-1.0 if a < 0.0 else a)  # np.sign (0 and NaN kept)
 
 
-@njit(cache=True, error_model="numpy", forceinline=True)
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _slip_one(
     v, w, a, slope_lat, slope_lon, c_kpa, tan_phi, K, f_r, mu_max, s0, s1, mass, gauge,
     contact_length, track_width, cg_height, cos_slope, tab_f, tab_x, tab_b,
@@ -181,8 +182,10 @@ def advance(
         x, y, th = pose[b, 0], pose[b, 1], pose[b, 2]
         ks = 0
         for k in range(n_patch - 1, -1, -1):
-            bx = patch_box[k]
-            if x >= bx[0] and x <= bx[1] and y >= bx[2] and y <= bx[3]:
+            if (
+                x >= patch_box[k, 0] and x <= patch_box[k, 1]
+                and y >= patch_box[k, 2] and y <= patch_box[k, 3]
+            ):  # fmt: skip
                 ks = k + 1
                 break
         rel = downhill - th
