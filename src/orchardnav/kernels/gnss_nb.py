@@ -15,24 +15,24 @@ from orchardnav.kernels.imm_nb import wrap
 NONE, DGPS, RTK_FLOAT, RTK_FIXED = 0, 2, 3, 4
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _next_fix(fix, u, c, dt, n_out, dest, base, slope, min_rate):
     """``sensors.gnss.step_fix_chain`` for one vehicle: the destinations of ``fix`` with
-    rates max(min_rate, base + slope c) partition [0, p_leave); u beyond: stay."""
+    rates max(min_rate, base + slope c) partition [0, p_leave); u beyond: stay. The rates
+    are computed twice (the same operations) instead of kept in an array: no allocation
+    per vehicle, no reference counts (``_nrt=False``, docs/speed.md)."""
     k = n_out[fix]
     if k == 0:
         return fix
-    rates = np.empty(k)
     total = 0.0
     for j in range(k):
-        rates[j] = max(min_rate, base[fix, j] + slope[fix, j] * c)
-        total += rates[j]
+        total += max(min_rate, base[fix, j] + slope[fix, j] * c)
     p_leave = 1.0 - math.exp(-total * dt)
     safe = total if total > 0 else 1.0
     cum = 0.0
     idx = 0
     for j in range(k):
-        cum += rates[j]
+        cum += max(min_rate, base[fix, j] + slope[fix, j] * c)
         if u >= cum / safe * p_leave:
             idx += 1
     return dest[fix, idx] if idx < k else fix

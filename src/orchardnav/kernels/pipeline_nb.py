@@ -655,9 +655,10 @@ def command_compiled(
     distance from the window's nearest sample) is ``path_nb.fallback_one`` over the
     samples sorted by ``sw_axis`` (``kernels.paths.sweep``: the KD tree's nearest sample).
 
-    ``active`` are the vehicles commanded (those with a finite t); code 3 (nothing
-    changed, nothing else returned) when one of them has an estimate older than t
-    (``t_filter``): the caller predicts to t first.
+    ``active`` are the vehicles commanded (those with a finite t); the others are not
+    projected (index -1, NaN), get zero and keep their state. Code 3 (nothing changed,
+    nothing else returned) when one of them has an estimate older than t (``t_filter``):
+    the caller predicts to t first.
 
     Returns (code, float outputs (len(F_OUT), N), integer outputs (len(I_OUT), N),
     boolean outputs (len(B_OUT), N), u (N, 2)). Code 1 or 2 (nothing changed): for some
@@ -696,6 +697,9 @@ def command_compiled(
     # caller's KD tree)
     need = False
     for i in range(n):
+        if not act[i]:  # not commanded: nothing to project (index -1)
+            idx[i] = -1
+            continue
         combine_row(x, P, mu, i, xc, Pc, d_s, M_s)
         k = window_one(
             pad32[0], pad32[1], x0, y0, xc[i, 0], xc[i, 1], s_hint[i], fp[4], ds, w, m, k0, k0,
@@ -718,6 +722,9 @@ def command_compiled(
     pr = np.empty((8, n))  # the projection: s, e_y, e_theta, curvature, x_p, y_p, h_p, dist
     p_idx = np.empty(n, dtype=np.intp)
     for i in range(n):
+        if not act[i]:
+            p_idx[i] = -1
+            continue
         sp, e_y, e_th, kp, xp, yp, hp, dist, index = refine_one(
             X, Y, H, C, S, D, CX, CY, idx[i], xc[i, 0], xc[i, 1], xc[i, 2], k0, k0, unbounded
         )  # fmt: skip
@@ -729,6 +736,8 @@ def command_compiled(
     if front:
         w_f = ip[10]
         for i in range(n):
+            if not act[i]:
+                continue
             qx = xc[i, 0] + d_f * math.cos(xc[i, 2])
             qy = xc[i, 1] + d_f * math.sin(xc[i, 2])
             guess = pr[0, i] + d_f
@@ -758,8 +767,19 @@ def command_compiled(
         dt_cmd = fp[8]
     e_s = np.empty((r_m, 3))
     sl = np.zeros((n, 3))
+    nan = math.nan
     for i in range(n):
-        est = act[i] and has_est[i]
+        if not act[i]:  # zero, the state kept (what the loop below gives, without the work)
+            u[i, 0], u[i, 1] = 0.0, 0.0
+            for j in range(9):
+                fo[j, i] = nan
+            fo[9, i], fo[10, i] = 0.0, 0.0
+            fo[11, i], fo[12, i], fo[13, i] = s_hint[i], s_last[i], omega_prev[i]
+            fo[14, i], fo[15, i] = t_cmd[i], i_tfix[i]
+            io[0, i], io[1, i], io[2, i], io[3, i], io[4, i] = -1, STOP, 0, i_status[i], i_reason[i]
+            bo[0, i], bo[1, i], bo[2, i] = False, False, fix_used[i]
+            continue
+        est = has_est[i]
         sp, e_y, e_th, kp, xp, yp, hp, dist = (
             pr[0, i], pr[1, i], pr[2, i], pr[3, i], pr[4, i], pr[5, i], pr[6, i], pr[7, i]
         )  # fmt: skip
@@ -812,9 +832,6 @@ def command_compiled(
             i, om, omega_prev[i], v, no, 1.0, sl, ip[5] != 0, act[i], t[i], cmd_t, cmd_u,
             fp[18] * dt_cmd, fp[17], fp[21], fp[22], fp[20], fp[23], u,
         )  # fmt: skip
-        if not act[i]:
-            u[i, 0], u[i, 1] = 0.0, 0.0
-        nan = math.nan
         fo[0, i] = sp if est else nan
         fo[1, i] = e_y if est else nan
         fo[2, i] = e_th if est else nan
@@ -828,17 +845,17 @@ def command_compiled(
         fo[10, i] = wi
         fo[11, i] = sp if est else s_hint[i]
         fo[12, i] = sp if est else s_last[i]
-        fo[13, i] = wi if act[i] else omega_prev[i]
-        fo[14, i] = t[i] if act[i] else t_cmd[i]
+        fo[13, i] = wi
+        fo[14, i] = t[i]
         fo[15, i] = tf
         io[0, i] = p_idx[i]
-        io[1, i] = status if act[i] else STOP
+        io[1, i] = status
         io[2, i] = reason
         io[3, i] = st
         io[4, i] = re
         bo[0, i] = est
         bo[1, i] = at_end
-        bo[2, i] = False if act[i] else fix_used[i]
+        bo[2, i] = False
     return 0, fo, io, bo, u
 
 

@@ -757,7 +757,7 @@ class NavigationPipeline:
 
     def command(self, t: float | Array, active: BoolArray | None = None) -> CommandBatch:
         """Commands at t [s] for the vehicles in ``active`` (default all; the others get
-        zero and keep their state)."""
+        zero, keep their state and are not projected: NaN, index -1)."""
         n = self.n
         t = _times(t, n)
         if self.state is not None and self._command_kernel() is not None:
@@ -922,8 +922,11 @@ class NavigationPipeline:
         u, v, w = self._track_command(w, v, pivot_go, dirn, slip, act, t, dt_cmd)
         if est.all():  # every vehicle has an estimate: the projection as it is
             proj = pr
-        else:
-            proj = Projection(*(np.where(est, f, nan) if f.dtype.kind == "f" else f for f in pr))
+        else:  # NaN without an estimate; a vehicle not commanded is not projected (-1)
+            proj = Projection(
+                *(np.where(est, f, nan) if f.dtype.kind == "f" else np.where(act, f, -1)
+                  for f in pr)
+            )  # fmt: skip
         return CommandBatch(
             u=np.where(act[:, None], u, 0.0),
             v=v,
