@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import subprocess
 import sys
 
@@ -787,3 +788,31 @@ def test_kernels_free_every_array_they_allocate(monkeypatch):
         _nrt_python.memsys_disable_stats()
     assert s2.mi_alloc - s2.mi_free == s0.mi_alloc - s0.mi_free
     assert s2.alloc - s2.free == s0.alloc - s0.free
+
+
+def test_kernels_start_numba_without_scipy_linalg_and_np_dot_still_compiles():
+    """``kernels._numba``: numba's start-up BLAS check (an import of scipy.linalg) is
+    skipped once, not disabled: after a closed loop scipy.linalg is not loaded, numba's
+    own ``ensure_blas`` is back, and a kernel calling ``np.dot`` compiles and runs."""
+    code = (
+        "import sys, dataclasses\n"
+        "import numpy as np\n"
+        "from orchardnav.sim.loop import run_closed_loop\n"
+        "from orchardnav.sim.methods import get_methods\n"
+        "from orchardnav.sim.scenario import load_scenario\n"
+        "sc = load_scenario('vineyard')\n"
+        "sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=1.0))\n"
+        "run_closed_loop(sc, get_methods(['proposed', 'baseline']), [0])\n"
+        "import numba, numba.np.arraymath as am, numba.np.linalg as nl\n"
+        "assert 'scipy.linalg' not in sys.modules, 'scipy.linalg loaded'\n"
+        "assert am._HAVE_BLAS and nl.ensure_blas.__module__ == 'numba.np.linalg'\n"
+        "f = numba.njit(lambda a, b: np.dot(a, b))\n"
+        "a = np.arange(6.0).reshape(2, 3)\n"
+        "assert np.array_equal(f(a, a.T), a @ a.T)\n"
+        "assert 'scipy.linalg' in sys.modules\n"
+        "print('ok')\n"
+    )
+    env = {**os.environ, ENV: "numba"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "ok"

@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from orchardnav.kernels._numba import njit
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)

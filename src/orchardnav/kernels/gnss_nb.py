@@ -8,8 +8,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from orchardnav.kernels._numba import njit
 from orchardnav.kernels.imm_nb import wrap
 
 NONE, DGPS, RTK_FLOAT, RTK_FIXED = 0, 2, 3, 4

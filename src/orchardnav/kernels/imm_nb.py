@@ -19,7 +19,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from orchardnav.kernels._numba import njit
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from orchardnav.kernels._numba import njit
 
 #: the channel groups, as indices into ``ch`` (``sim.loop.RECORD_GROUPS`` names them)
 (T, POSE, PROJ, SLIP, ENC, FIX, Z, ACC, XEST, COV, CMD, U, SLIP_EST, STATUS, NIS, EY_M, ACT) = (

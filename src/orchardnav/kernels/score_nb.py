@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from orchardnav.kernels._numba import njit
 from orchardnav.kernels.path_nb import fallback_one, refine_one, window_one
 
 GO, SLOW, STOP = 0, 1, 2  # safety.integrity's levels

@@ -7,7 +7,8 @@ operations as the numpy reference (tests/test_kernels.py, tests/test_bit_identit
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from orchardnav.kernels._numba import njit
 
 
 @njit(cache=True, error_model="numpy")

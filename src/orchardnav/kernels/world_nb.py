@@ -17,8 +17,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from orchardnav.kernels._numba import njit
 from orchardnav.kernels.imm_nb import wrap
 
 G = 9.81
