@@ -141,3 +141,40 @@ def test_idle_steps_change_no_result(setup):
     res = run_trials(sc, methods, [10, 11, 12, 13], record={1, 3}, n_jobs=1, idle=steps)
     assert ran == []
     _same(ref, res)
+
+
+def test_own_share_steps_get_this_process_share_and_change_no_result(setup):
+    """``own_share`` is called with this process's share (its methods, the run's trial
+    numbers) while the worker simulates, its steps before ``idle``; the results are the
+    same bits (none of it in one process)."""
+    sc, methods, ref = setup
+    seen, ran = [], []
+
+    def own(part):
+        seen.append((sorted(part.runs), {n: sorted(r.series) for n, r in part.runs.items()}))
+        yield lambda: ran.append("own")
+
+    res = run_trials(sc, methods, [10, 11, 12, 13], record={1, 3}, n_jobs=2,
+                     idle=(lambda: ran.append("idle"),), own_share=own)  # fmt: skip
+    _same(ref, res)
+    assert len(seen) <= 1 and ran in ([], ["own"], ["own", "idle"])
+    if seen:  # the worker was still running when this share was done
+        names, series = seen[0]
+        assert set(names) < set(ref.runs) and all(v == [1, 3] for v in series.values())
+    seen.clear()
+    ran.clear()
+    res = run_trials(sc, methods, [10, 11, 12, 13], record={1, 3}, n_jobs=1, own_share=own)
+    assert seen == [] and ran == []
+    _same(ref, res)
+
+
+def test_own_share_steps_are_made_lazily_and_stop_with_the_workers():
+    made = []
+
+    def own(part):
+        for i in range(5):
+            made.append(i)
+            yield lambda: None
+
+    par._while_waiting(par._steps(object(), own, ()), [_Future(2)])
+    assert made == [0, 1, 2]  # the third is made, the workers are done before it runs

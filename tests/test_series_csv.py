@@ -68,3 +68,33 @@ def test_the_files_are_the_bytes_of_numpy_savetxt(tmp_path, shape):
     sc.write_csv(str(tmp_path / "a.csv"), header, v)
     np.savetxt(tmp_path / "b.csv", v, delimiter=",", header=header, comments="", fmt="%.17g")
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+def test_series_written_early_are_not_written_again_and_are_the_same_bytes(tmp_path):
+    """``cli_sim.SeriesFiles``: the files of a share written while waiting are skipped by
+    ``write_outputs``; every file has the bytes of a run that wrote them all at the end."""
+    import dataclasses
+
+    from orchardnav.cli_sim import SeriesFiles, write_outputs
+    from orchardnav.sim.loop import run_closed_loop
+    from orchardnav.sim.methods import get_methods
+    from orchardnav.sim.scenario import load_scenario
+
+    scn = load_scenario("vineyard")
+    scn = dataclasses.replace(scn, sim=dataclasses.replace(scn.sim, duration=3.0))
+    res = run_closed_loop(scn, get_methods(["proposed", "baseline"]), [0, 1, 2], record={0, 2})
+    early = dataclasses.replace(res, runs={"proposed": res.runs["proposed"]})
+    files = SeriesFiles(tmp_path / "a")
+    for step in files.steps(early):
+        step()
+    assert sorted(p.name for p in files.done) == ["proposed_trial0.csv", "proposed_trial2.csv"]
+    mark = tmp_path / "a" / "series" / "proposed_trial2.csv"
+    kept = mark.read_bytes()
+    mark.write_bytes(b"written early\n")  # write_outputs must leave it
+    out_a = write_outputs(res, {}, tmp_path / "a", plots=False, files=files)
+    out_b = write_outputs(res, {}, tmp_path / "b", plots=False)
+    assert mark.read_bytes() == b"written early\n"
+    mark.write_bytes(kept)
+    assert [p.name for p in out_a] == [p.name for p in out_b] and len(out_a) == 5
+    for pa, pb in zip(out_a, out_b, strict=True):
+        assert pa.read_bytes() == pb.read_bytes(), pa.name

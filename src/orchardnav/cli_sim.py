@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path as FsPath
 from typing import Annotated, Any
 
@@ -137,15 +139,48 @@ def print_tables(summary: dict[str, Any]) -> None:
         )
 
 
+class SeriesFiles:
+    """The recorded series' CSV files of a run in ``out/series``, each written once: those
+    of this process's own share while the run's workers finish (:meth:`steps`), the
+    others with the outputs (:func:`write_outputs` skips the ones in ``done``)."""
+
+    def __init__(self, out: FsPath) -> None:
+        self.out = out
+        self.done: set[FsPath] = set()
+
+    def path(self, name: str, trial: int) -> FsPath:
+        return self.out / "series" / f"{name.replace('+', '_')}_trial{trial}.csv"
+
+    def steps(self, part: Any) -> Iterator[Callable[[], None]]:
+        """One step per recorded series of ``part`` (a LoopResult), each writing its file."""
+        for name, run in part.runs.items():
+            for n in sorted(run.series):
+                yield functools.partial(self._write, name, n, run.series[n])
+
+    def _write(self, name: str, trial: int, ser: Any) -> None:
+        from orchardnav.io.series_csv import write_csv
+
+        p = self.path(name, trial)
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            write_csv(str(p), *ser.csv_table())
+        except OSError:
+            return  # written (or reported) again with the outputs
+        self.done.add(p)
+
+
 def write_outputs(
-    res: Any, summary: dict[str, Any], out: FsPath, plots: bool = True, report: Any = None
-) -> list[FsPath]:
+    res: Any, summary: dict[str, Any], out: FsPath, plots: bool = True, report: Any = None,
+    files: SeriesFiles | None = None,
+) -> list[FsPath]:  # fmt: skip
     """summary.json, per-trial CSV series and PNG plots into ``out``, then ``report()``
     (the HTML report) if given. The CSV files are written by one worker process meanwhile
-    when there are several (``io.series_csv``); they are complete when this returns."""
+    when there are several (``io.series_csv``); they are complete when this returns.
+    ``files``: the series files, of which those in ``files.done`` are written already."""
     from orchardnav.io.series_csv import start
     from orchardnav.report import plots as pl
 
+    files = SeriesFiles(out) if files is None else files
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "series").mkdir(exist_ok=True)
@@ -158,8 +193,9 @@ def write_outputs(
     jobs = []
     for name, run in res.runs.items():
         for n, ser in run.series.items():
-            p = out / "series" / f"{name.replace('+', '_')}_trial{n}.csv"
-            jobs.append((str(p), *ser.csv_table()))
+            p = files.path(name, n)
+            if p not in files.done:
+                jobs.append((str(p), *ser.csv_table()))
             written.append(p)
     pending = start(jobs, background=plots or report is not None)  # else: nothing to overlap
     try:  # the CSV worker is waited for also when a plot or the report fails
@@ -283,6 +319,7 @@ def run(
     prog = _Progress(
         f"{sc.name}: {trials} trials x {len(meths)} methods", enabled=sys.stderr.isatty()
     )
+    files = SeriesFiles(out)
     t0 = time.perf_counter()
     try:
         res = run_trials(
@@ -294,6 +331,7 @@ def run(
             scheduler=scheduler,
             progress=prog,
             idle=_plot_imports() if plots else (),
+            own_share=files.steps,
         )
     finally:
         prog.close()
@@ -311,7 +349,7 @@ def run(
         def report() -> None:
             write_report(res, summary, out, scenario_text=text)
 
-    write_outputs(res, summary, out, plots=plots, report=report)
+    write_outputs(res, summary, out, plots=plots, report=report, files=files)
     if bag:
         from orchardnav.sim.record import write_run_bags
 

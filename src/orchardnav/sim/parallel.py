@@ -7,7 +7,7 @@ a single-process run whatever the number of workers or chunks.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -19,6 +19,10 @@ from orchardnav.sim.scenario import Scenario
 
 #: largest number of trials simulated in one batch (bounds the noise buffers' memory)
 MAX_CHUNK = 500
+
+#: ``run_trials``' ``own_share``: this process's share of the run -> steps to run while
+#: the workers finish
+OwnShare = Callable[[LoopResult], Iterable[Callable[[], object]]]
 
 #: below this many trials, several methods are split over the local workers instead of
 #: the trials: a control period's cost hardly depends on the number of trials, so a
@@ -141,6 +145,7 @@ def run_trials(
     chunk_trials: int | None = None,
     progress: Callable[[float], None] | None = None,
     idle: Sequence[Callable[[], object]] = (),
+    own_share: OwnShare | None = None,
 ) -> LoopResult:
     """Run every method on every seed, in parallel.
 
@@ -156,6 +161,10 @@ def run_trials(
         idle: steps called in this process, one after the other, when its own share is
             done and as long as local workers are still running (the CLI imports its
             plotting libraries there instead of after the run).
+        own_share: called with this process's own share (a LoopResult: the first group
+            of methods, or the first chunk of trials, whose trial numbers are the run's)
+            when it is done while local workers are still running; the steps it yields
+            run before ``idle`` (the CLI writes that share's CSV files there).
     """
     record = set() if record is None else set(record)
     n = len(seeds)
@@ -180,7 +189,9 @@ def run_trials(
     if workers > 1 and n < METHOD_SPLIT_BELOW and chunk_trials is None:
         plan = _few_trials_plan(scenario, len(methods), n_jobs)
         if plan == "methods":
-            return _run_method_groups(scenario, methods, seeds, record, workers, progress, idle)
+            return _run_method_groups(
+                scenario, methods, seeds, record, workers, progress, idle, own_share
+            )
         if plan == "one":
             workers = 1
     ranges = _ranges(n, workers, chunk_trials)
@@ -202,12 +213,22 @@ def run_trials(
     futures = [pool.submit(_run_chunk, *a, names) for a in args[1:]]
     _share_compile(scenario, names, methods)
     first = run_closed_loop(scenario, methods, args[0][2], record=args[0][3], progress=progress)
-    _while_waiting(idle, futures)
+    _while_waiting(_steps(first, own_share, idle), futures)
     rest = [f.result() for f in futures]
     return _merge(list(zip(ranges, [first, *rest], strict=True)), seeds)
 
 
-def _while_waiting(idle: Sequence[Callable[[], object]], futures: list[Any]) -> None:
+def _steps(
+    first: LoopResult, own_share: OwnShare | None, idle: Sequence[Callable[[], object]]
+) -> Iterator[Callable[[], object]]:
+    """The steps to run while waiting: ``own_share``'s of ``first`` (made lazily), then
+    ``idle``."""
+    if own_share is not None:
+        yield from own_share(first)
+    yield from idle
+
+
+def _while_waiting(idle: Iterable[Callable[[], object]], futures: list[Any]) -> None:
     """The ``idle`` steps, one after the other, while some of ``futures`` are still
     running (this process would only wait)."""
     for step in idle:
@@ -224,6 +245,7 @@ def _run_method_groups(
     workers: int,
     progress: Callable[[float], None] | None,
     idle: Sequence[Callable[[], object]] = (),
+    own_share: OwnShare | None = None,
 ) -> LoopResult:
     """Every seed, the methods split in groups over the workers (the first group here,
     with progress). Bit-identical to one process: trial n of every method draws from
@@ -236,5 +258,5 @@ def _run_method_groups(
     futures = [pool.submit(_run_chunk, scenario, g, seeds, record, names) for g in groups[1:]]
     _share_compile(scenario, names, groups[0])
     first = run_closed_loop(scenario, groups[0], seeds, record=record, progress=progress)
-    _while_waiting(idle, futures)
+    _while_waiting(_steps(first, own_share, idle), futures)
     return _merge_methods(methods, [first, *(f.result() for f in futures)])
