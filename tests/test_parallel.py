@@ -145,7 +145,7 @@ def test_idle_steps_change_no_result(setup):
 
 def test_own_share_steps_get_this_process_share_and_change_no_result(setup):
     """``own_share`` is called with this process's share (its methods, the run's trial
-    numbers) while the worker simulates, its steps before ``idle``; the results are the
+    numbers) while the worker simulates, its steps after ``idle``; the results are the
     same bits (none of it in one process)."""
     sc, methods, ref = setup
     seen, ran = [], []
@@ -157,7 +157,7 @@ def test_own_share_steps_get_this_process_share_and_change_no_result(setup):
     res = run_trials(sc, methods, [10, 11, 12, 13], record={1, 3}, n_jobs=2,
                      idle=(lambda: ran.append("idle"),), own_share=own)  # fmt: skip
     _same(ref, res)
-    assert len(seen) <= 1 and ran in ([], ["own"], ["own", "idle"])
+    assert len(seen) <= 1 and ran in ([], ["idle"], ["idle", "own"])
     if seen:  # the worker was still running when this share was done
         names, series = seen[0]
         assert set(names) < set(ref.runs) and all(v == [1, 3] for v in series.values())
@@ -176,5 +176,8 @@ def test_own_share_steps_are_made_lazily_and_stop_with_the_workers():
             made.append(i)
             yield lambda: None
 
-    par._while_waiting(par._steps(object(), own, ()), [_Future(2)])
+    ran = []
+    idle = (lambda: ran.append("idle"),)
+    par._while_waiting(par._steps(object(), own, idle), [_Future(3)])
+    assert ran == ["idle"]  # the idle steps first
     assert made == [0, 1, 2]  # the third is made, the workers are done before it runs

@@ -20,15 +20,15 @@ from orchardnav.sim.scenario import Scenario
 #: largest number of trials simulated in one batch (bounds the noise buffers' memory)
 MAX_CHUNK = 500
 
-#: ``run_trials``' ``own_share``: this process's share of the run -> steps to run while
-#: the workers finish
-OwnShare = Callable[[LoopResult], Iterable[Callable[[], object]]]
-
 #: below this many trials, several methods are split over the local workers instead of
 #: the trials: a control period's cost hardly depends on the number of trials, so a
 #: share of the trials saves nothing (measured slower than one process), while a share of
 #: the methods halves the navigators' part (docs/speed.md)
 METHOD_SPLIT_BELOW = 50
+
+#: ``run_trials``' ``own_share``: this process's share of the run -> steps to run while
+#: the workers finish
+OwnShare = Callable[[LoopResult], Iterable[Callable[[], object]]]
 
 #: below METHOD_SPLIT_BELOW trials and with ``n_jobs=-1``, the smallest run (methods x
 #: control periods) given a worker: a worker needs about 1.5 s to start (interpreter,
@@ -164,7 +164,7 @@ def run_trials(
         own_share: called with this process's own share (a LoopResult: the first group
             of methods, or the first chunk of trials, whose trial numbers are the run's)
             when it is done while local workers are still running; the steps it yields
-            run before ``idle`` (the CLI writes that share's CSV files there).
+            run after ``idle`` (the CLI writes that share's CSV files there).
     """
     record = set() if record is None else set(record)
     n = len(seeds)
@@ -221,11 +221,13 @@ def run_trials(
 def _steps(
     first: LoopResult, own_share: OwnShare | None, idle: Sequence[Callable[[], object]]
 ) -> Iterator[Callable[[], object]]:
-    """The steps to run while waiting: ``own_share``'s of ``first`` (made lazily), then
-    ``idle``."""
+    """The steps to run while waiting: ``idle``, then ``own_share``'s of ``first`` (made
+    lazily). The CLI's idle steps are work only this process can do (its plotting
+    imports), its own share's are files that a worker would write otherwise: that order
+    leaves the least for after the run (docs/speed.md)."""
+    yield from idle
     if own_share is not None:
         yield from own_share(first)
-    yield from idle
 
 
 def _while_waiting(idle: Iterable[Callable[[], object]], futures: list[Any]) -> None:
