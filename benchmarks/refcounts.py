@@ -20,22 +20,14 @@ import collections
 import ctypes
 import dataclasses
 import importlib
+import pkgutil
 import subprocess
 import sys
 import time
 
 N_BUF = 1 << 22
-MODULES = ("world_nb", "vehicle_nb", "gnss_nb", "score_nb", "pipeline_nb", "record_nb",
-           "imm_nb", "path_nb", "control_nb")  # fmt: skip
-_WARM = (
-    "import dataclasses\n"
-    "from orchardnav.sim.loop import run_closed_loop\n"
-    "from orchardnav.sim.methods import get_methods\n"
-    "from orchardnav.sim.scenario import load_scenario\n"
-    "sc = load_scenario('vineyard')\n"
-    "sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=2.0))\n"
-    "run_closed_loop(sc, get_methods(['proposed']), [0, 1])\n"
-)
+#: a short closed loop in a child process: the kernels into numba's cache
+_WARM = "from orchardnav.sim import kernel_calls as kc; kc.short_run(['proposed'], 2.0)"
 
 
 def _instrument() -> None:
@@ -109,9 +101,14 @@ def main() -> None:
         eng.get_global_value_address("rc_buf")), dtype=np.uint64)  # fmt: skip
     kept = min(calls, N_BUF)
     last = (count.value - 1 - np.arange(kept)) & (N_BUF - 1)
+    import orchardnav.kernels as pkg
+
     entries = []
-    for name in MODULES:
-        mod = importlib.import_module(f"orchardnav.kernels.{name}")
+    for info in pkgutil.iter_modules(pkg.__path__):
+        if not info.name.endswith("_nb"):
+            continue
+        name = info.name
+        mod = importlib.import_module(f"{pkg.__name__}.{name}")
         for attr, f in vars(mod).items():
             if isinstance(f, CPUDispatcher):
                 for cres in f.overloads.values():
