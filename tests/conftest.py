@@ -1,10 +1,8 @@
-"""Shared fixtures: the real receiver logs in ``<checkout parent>/shared/data/gnss``, and
-a path that runs over itself (``reverse_route``).
+"""Shared fixtures: the real receiver logs in ``tests/data/gnss`` (their sources and
+licences: ``tests/data/README.md``), and a path that runs over itself (``reverse_route``).
 
-CI clones the repository next to a copy of ``shared/`` (``<dir>/p`` and ``<dir>/shared``),
-so from ``tests/`` the folder is ``parents[2] / "shared" / "data" / "gnss"``. Tests that
-use it are skipped only when that folder is absent; a missing file inside an existing
-folder is a failure, not a skip.
+The logs are part of the repository, so a test that uses one never skips: a missing
+file is a failure.
 """
 
 from __future__ import annotations
@@ -14,24 +12,23 @@ from pathlib import Path
 
 import pytest
 
-GNSS_DATA_DIR = Path(__file__).resolve().parents[2] / "shared" / "data" / "gnss"
+GNSS_DATA_DIR = Path(__file__).resolve().parent / "data" / "gnss"
 
 
 @pytest.fixture(scope="session")
 def gnss_dir() -> Path:
-    """The shared folder of real GNSS logs (skips the test if it does not exist)."""
-    if not GNSS_DATA_DIR.is_dir():
-        pytest.skip(f"shared GNSS data folder not found: {GNSS_DATA_DIR}")
+    """The folder of real GNSS logs in the repository."""
+    assert GNSS_DATA_DIR.is_dir(), f"test data folder is missing: {GNSS_DATA_DIR}"
     return GNSS_DATA_DIR
 
 
 @pytest.fixture(scope="session")
 def gnss_file(gnss_dir: Path) -> Callable[[str], Path]:
-    """``gnss_file(name)`` -> path of a log in the shared folder; fails if it is missing."""
+    """``gnss_file(name)`` -> path of a real log in ``tests/data/gnss``; fails if missing."""
 
     def get(name: str) -> Path:
         path = gnss_dir / name
-        assert path.is_file(), f"expected shared GNSS log is missing: {path}"
+        assert path.is_file(), f"expected test GNSS log is missing: {path}"
         return path
 
     return get

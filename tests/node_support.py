@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data" / "gnss"
+DATA = ROOT / "tests" / "data" / "gnss"
 DATUM = (46.0, 11.0, 200.0)
 
 
