@@ -1,4 +1,4 @@
-"""Speed benchmarks: ratios measured side by side in one process (SPEC section 8).
+"""Speed benchmarks: ratios measured side by side in one process (specification §8).
 
     python benchmarks/speed.py [--json] [--quick]
 

@@ -54,6 +54,7 @@ def _method_halves() -> list[str]:
     return [",".join(names[: len(names) // 2]), ",".join(names[len(names) // 2 :])]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("methods", _method_halves())
 def test_closed_loop_of_every_method_is_bit_identical(methods):
     report = _run("loop", "vineyard", "20", methods)

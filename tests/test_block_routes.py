@@ -119,6 +119,7 @@ def test_each_turn_type_builds_a_feasible_route(turn: str) -> None:
             assert min(t.chosen.radius for t in br.turns) > 2.5
 
 
+@pytest.mark.slow
 def test_acceptance_block_auto_turns_and_the_strict_omega(tmp_path: FsPath) -> None:
     """30 rows of 80-120 m, 3.5 m apart, 2 degrees off parallel; boundary 6 m, then 2 m."""
     rows, poly6 = synthetic_block(margin=6.0)

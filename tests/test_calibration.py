@@ -160,6 +160,7 @@ def test_recovery_on_the_calibration_route(drives, seed: int) -> None:
 
 
 # ------------------------------------------------------------------ acceptance 3
+@pytest.mark.slow
 def test_straight_drive_reports_lever_arm_and_gauge_unobservable(drives) -> None:
     g, e, c = drives["straight"]
     data = load_drive(g, e, c)
@@ -244,6 +245,7 @@ def test_vehicle_file_round_trip_and_errors(drives, tmp_path: Path) -> None:
         assert where in str(info.value) and "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_check_reports_agreement_of_a_second_drive(drives, tmp_path: Path) -> None:
     g, e, c = drives[SEEDS[0]]
     v = tmp_path / "vehicle.toml"

@@ -302,6 +302,7 @@ def test_cli_evaluate_json_and_outputs(tmp_path, route):
         assert text in proc.stdout
 
 
+@pytest.mark.slow
 def test_cli_evaluate_errors(tmp_path, route):
     ref = write_route_csv(route, tmp_path / "route.csv", DATUM)
     ref_xy = write_route_csv(route, tmp_path / "route_xy.csv", None)

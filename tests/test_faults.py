@@ -128,6 +128,7 @@ def _world(n):
     return terrain, truth.init_world(np.zeros((n, 3)), soil)
 
 
+@pytest.mark.slow
 def test_the_world_drives_its_own_actuator_and_the_encoders_read_it():
     """The world's sprockets follow world.actuator (lag, rate limit, saturation)."""
     rng = np.random.default_rng(3)
@@ -245,6 +246,7 @@ FAULTS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", list(FAULTS))
 def test_proposed_estimator_survives_encoder_faults_and_reconverges(kind):
     e = _turning_drive(PROPOSED_IMM, (FAULTS[kind],), check=False)
@@ -364,6 +366,7 @@ def _short_straight(length=40.0, duration=30.0, **gnss):
     return sc
 
 
+@pytest.mark.slow
 def test_closed_loop_gates_frequent_multipath_jumps():
     sc = _short_straight(multipath_prob=(0.05, 0.0), multipath_jump=(1.0, 5.0))
     res = run_closed_loop(sc, get_methods(["proposed", "baseline"]), [0, 1])

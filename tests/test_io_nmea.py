@@ -166,7 +166,7 @@ def test_static_rtk_fixed_scatter(gnss_file):
     assert s["time_span_s"] == pytest.approx(59.5)
     e, n, u = log.to_enu(float(log.lat.mean()), float(log.lon.mean()), float(log.height.mean()))
     # Epoch-to-epoch jitter of a fixed RTK solution is millimetres (measured 1.3 / 1.1 mm);
-    # 5 mm is well above that and far below the 1 cm per-axis sigma of the SPEC's model.
+    # 5 mm is well above that and far below the 1 cm per-axis sigma of the receiver model.
     assert np.diff(e).std() / np.sqrt(2) < 0.005
     assert np.diff(n).std() / np.sqrt(2) < 0.005
     # The antenna is not quite still: the solution creeps ~0.34 m in 60 s, and the

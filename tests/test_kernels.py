@@ -50,6 +50,7 @@ def _assert_states(a, b):
     np.testing.assert_array_equal(a.last_fix, b.last_fix)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", [PROPOSED_IMM, BASELINE_EKF], ids=["imm", "ekf"])
 @pytest.mark.parametrize("n", [1, 64])
 def test_estimator_kernels_equal_the_numpy_reference(monkeypatch, config, n):
@@ -124,6 +125,7 @@ def _navigator_run(monkeypatch, kind: str):
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_navigator_cycle_is_the_same_with_both_kernels(monkeypatch):
     a = _navigator_run(monkeypatch, "numpy")
     b = _navigator_run(monkeypatch, "numba")

@@ -159,6 +159,7 @@ def test_bag_of_many_tiny_messages_finishes_under_the_cap(tmp_path):
     assert json.loads(out)["epochs"] == 20_000
 
 
+@pytest.mark.slow
 def test_longest_allowed_route_generate_completes_under_the_cap(tmp_path):
     # 390 rows x 100 m: about 49 km, just inside the path limit
     args = ["--rows", "390", "--length", "100", "--spacing", "3.75", "--r-min", "2.5"]

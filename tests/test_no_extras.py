@@ -63,6 +63,7 @@ def test_the_blocker_blocks(work):
     assert probe.returncode != 0 and "No module named 'pyproj'" in probe.stderr
 
 
+@pytest.mark.slow
 def test_simulation_and_field_commands_work_without_extras(work):
     _ok(_cli("scenarios", cwd=work))
     _ok(_cli("scenario", "show", "straight", cwd=work))
@@ -95,6 +96,7 @@ def test_benchmark_small_without_extras(work):
     assert (work / "bench" / "benchmark.json").is_file()
 
 
+@pytest.mark.slow
 def test_extras_are_named_in_one_line(work):
     _needs(_cli("run", "short.toml", "--trials", "1", "--scheduler", "tcp://127.0.0.1:1",
                 "--no-plots", "--out", "r2", cwd=work), "cluster")  # fmt: skip

@@ -1,6 +1,6 @@
 """Two DDS processes on loopback: a test peer and ``orchardnav node --transport dds``.
 
-Cyclone is pinned to 127.0.0.1 with multicast off in both (SPEC section 11). The peer
+Cyclone is pinned to 127.0.0.1 with multicast off in both (specification §11). The peer
 publishes ``gnss/fix``, ``gnss/heading``, ``joint_states`` and the enable; it receives
 ``odometry/filtered``, ``track_controller/commands`` and ``diagnostics`` and decodes them
 with rosbags' types.
@@ -243,6 +243,7 @@ def test_zz_shutdown_recording_opens(live) -> None:
     assert list(msgs["/track_controller/commands"][-1][1].data) == [0.0, 0.0]
 
 
+@pytest.mark.slow
 def test_killing_the_gnss_source_zeroes_commands_within_the_age(tmp_path) -> None:
     """GNSS from a TCP receiver stream, encoders/enable/commands over DDS. The stream
     dies: commands are zero within ``fix_max_age`` (measured from the last sentence

@@ -31,6 +31,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_every_tpv_gpsd_emits_reaches_the_node(tmp_path) -> None:
     port = _free_port()
     log = DATA / "nmea_navsat_driver-static-rtk.log"

@@ -81,6 +81,7 @@ def test_few_trials_use_a_worker_for_a_share_of_the_methods_of_a_long_run(setup)
     assert par._few_trials_plan(sc, 1, 2) == "trials"
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_one_process(setup):
     distributed = pytest.importorskip("dask.distributed")
     sc, methods, ref = setup

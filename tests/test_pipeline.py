@@ -128,6 +128,7 @@ def test_encoder_check_without_commands_keeps_both_readings_in_a_slow_pivot():
     assert nav.counters.extra.get("implausible_encoder", 0) == 0
 
 
+@pytest.mark.slow
 def test_mpc_memory_stays_bounded_with_jittering_period_and_speed():
     """10^4 MPC cycles of one navigator's memory, the period jittering by +-4 ms every
     cycle and the speed changing every 20: the solver and the cost-matrix cache (one

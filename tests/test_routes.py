@@ -158,6 +158,7 @@ def test_first_turn_right_mirrors_left() -> None:
     assert np.allclose(right.curvature, -left.curvature)
 
 
+@pytest.mark.slow
 def test_e_y_sign_on_the_vineyard_rows() -> None:
     path = row_route()
     rows = row_segments(path)

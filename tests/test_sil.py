@@ -191,6 +191,7 @@ def _straight(tmp_path, duration: float = 70.0) -> str:
     return str(f)
 
 
+@pytest.mark.slow
 def test_sil_straight_lockstep_equals_the_in_process_run_and_a_ros_peer_listens(tmp_path):
     peer = RosPeer(DOMAIN)
     sc = _straight(tmp_path)
@@ -214,7 +215,9 @@ def test_sil_straight_lockstep_equals_the_in_process_run_and_a_ros_peer_listens(
     t = sil["sil"]
     assert t["mode"] == "lockstep" and t["periods"] == round(a["time_s"] / 0.05) + 1
     assert t["commands_received"] == t["periods"]
-    assert t["overhead_ms"]["median"] <= 3.0, t["overhead_ms"]  # measured ~1.2-1.6 ms
+    # an order of magnitude only: the measurement itself (1.2-1.6 ms on an idle machine) is
+    # benchmarks/sil_realtime.py's; a loaded machine must not fail this test
+    assert 0 < t["overhead_ms"]["median"] < 50.0, t["overhead_ms"]
     assert 0 < t["node_input_to_command_ms"]["median"] < t["exchange_ms"]["median"]
     # the independent peer: well-formed odometry and commands while the SIL ran
     odo, cmd = peer.got["odometry/filtered"], peer.got["track_controller/commands"]
@@ -231,6 +234,7 @@ def test_sil_straight_lockstep_equals_the_in_process_run_and_a_ros_peer_listens(
     assert list(cmd[-1].data) == [0.0, 0.0]  # the node's final command
 
 
+@pytest.mark.slow
 def test_sil_lockstep_with_the_gyro_equals_the_in_process_run(tmp_path):
     """proposed+imu: the vehicle publishes imu/data, the node fuses it (one pipeline)."""
     sc = _straight(tmp_path)
@@ -266,6 +270,7 @@ def _pids(proc: subprocess.Popen, lines: list[str]) -> tuple[int, int]:
 @pytest.mark.parametrize(
     ("victim", "sig"), [("sim-vehicle", signal.SIGKILL), ("node", signal.SIGTERM)]
 )
+@pytest.mark.slow
 def test_killing_either_process_stops_the_other_and_the_tracks(tmp_path, victim, sig):
     peer = RosPeer(DOMAIN)
     proc = subprocess.Popen(

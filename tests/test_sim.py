@@ -32,6 +32,7 @@ def test_same_seed_gives_identical_results_whatever_the_batch():
     assert _rmse(a, "proposed") != _rmse(a, "baseline")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kernels", ["numpy", "numba"])
 def test_trials_finishing_early_give_the_same_results_as_alone(monkeypatch, kernels):
     """A finished trial stops moving (only the trials still driving take a world step): the

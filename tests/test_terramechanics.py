@@ -123,7 +123,8 @@ def test_soil_classes_order_by_slip_and_very_soft_is_severe():
     assert mid["firm"] < mid["loose"] < mid["very-soft"]
     assert mid["firm"] < mid["wet"] < mid["very-soft"]
     assert mid["very-soft"] >= 0.1
-    assert tm.cruise_slip_range(SOIL_CLASSES["very-soft"], VEH)[1] >= 0.3  # SPEC: severe >= 0.3
+    # specification §3: severe slip >= 0.3
+    assert tm.cruise_slip_range(SOIL_CLASSES["very-soft"], VEH)[1] >= 0.3
 
 
 def _side_slip(name: str, slope: float) -> float:

@@ -49,6 +49,7 @@ def test_evaluation_seeds_are_refused_with_one_line():
     assert r.returncode == 2 and "seed 99999" in r.stderr
 
 
+@pytest.mark.slow
 def test_sqlite_study_resumes_and_continues_the_trial_count(tiny, tmp_path):
     url = f"sqlite:///{tmp_path / 's.db'}"
     r1 = _tune(tiny, tmp_path, "--budget", "2", "--storage", url)

@@ -95,6 +95,7 @@ def _result(p: subprocess.Popen, timeout: float = 600) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["proposed", "baseline"])
 def test_shipped_file_lists_what_the_default_methods_call(method):
     """A fresh process (its kernels loaded from the cache, which a first process fills)

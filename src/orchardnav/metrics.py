@@ -1,7 +1,7 @@
 """Error statistics of one trial (streaming over B trials at once, or over one array) and
 the mean with its confidence interval across trials.
 
-SPEC section 7. For |e|: max, min, mean, std (population, ddof = 0), RMSE and the signed
+specification §7. For |e|: max, min, mean, std (population, ddof = 0), RMSE and the signed
 mean of e; min <= mean <= RMSE <= max always holds (mean <= RMSE by Cauchy-Schwarz). A
 leaf module (numpy only): the simulator records with it (:mod:`orchardnav.sim.loop`) and
 the evaluation of logs and trials reads the same numbers (:mod:`orchardnav.evaluation`).

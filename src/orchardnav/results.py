@@ -51,7 +51,7 @@ def _plain(v: Any) -> Any:
 
 @dataclass(frozen=True)
 class ErrorStats(_Record):
-    """Statistics of |e| over one trial (SPEC section 7); NaN and n = 0 without samples."""
+    """Statistics of |e| over one trial (specification §7); NaN and n = 0 without samples."""
 
     max: float
     min: float

@@ -9,11 +9,11 @@
 * Commands: ``--commands`` CSV (``t, left, right`` [s, rad/s]), or the bag's
   ``track_controller/commands`` (Float64MultiArray ``[left, right]``, stamped with the bag
   receive time: the message has no header).
-* Bags (SPEC section 11 names, each an option): ``/gnss/fix`` (NavSatFix), ``/gnss/heading``
+* Bags (specification §11 names, each an option): ``/gnss/fix`` (NavSatFix), ``/gnss/heading``
   (QuaternionStamped or Imu, ENU yaw), ``/joint_states`` (``left_sprocket_joint``,
   ``right_sprocket_joint`` velocities), ``/track_controller/commands``. A topic is found by
   its exact name, else as the single topic ending in that name (a namespace), else under
-  its legacy ``/orchardnav/...`` name (bags written before SPEC section 11).
+  its legacy ``/orchardnav/...`` name (bags written before specification §11).
 
 :func:`check_drive` turns what makes a drive useless into one-line :class:`UserError`\\ s:
 no encoders, mismatched clocks, too short, no turns.
@@ -45,7 +45,7 @@ MAX_CLOCK_OFFSET = 0.25  # [s] largest tolerated lag between GNSS and encoder sp
 
 @dataclass(frozen=True)
 class BagTopics:
-    """Topic and joint names of a calibration bag (SPEC section 11 defaults)."""
+    """Topic and joint names of a calibration bag (specification §11 defaults)."""
 
     fix: str = "/gnss/fix"
     heading: str = "/gnss/heading"

@@ -1,4 +1,4 @@
-"""Batch kinematic calibration: pure functions on arrays (SPEC section 2 kinematics).
+"""Batch kinematic calibration: pure functions on arrays (specification §2 kinematics).
 
 Model (``docs/calibration.md``). Encoder reading ``k`` at ``t_k`` is the mean sprocket speed
 over ``(t_{k-1}, t_k]`` (what a count difference gives). With the effective rolling radii
@@ -13,7 +13,7 @@ encoder integration never runs longer than one window and its drift stays small.
 window the antenna and the receiver heading are predicted as
 
     antenna(t) = ref(t - dt_g) + R(th(t - dt_g)) [l_f, l_l]
-    heading_raw(t) = th(t - dt_g) - psi          (SPEC: th = raw + mounting offset psi)
+    heading_raw(t) = th(t - dt_g) - psi          (specification §1: th = raw + offset psi)
 
 with the GNSS latency ``dt_g`` [s]. Residuals are whitened by the fix's own sigma and fitted
 with ``scipy.optimize.least_squares`` (soft-L1 loss). Standard errors come from the Jacobian

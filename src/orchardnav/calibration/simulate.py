@@ -1,7 +1,7 @@
 """A small, seeded calibration-drive simulator (for tests and the recovery benchmark).
 
 Independent of :mod:`orchardnav.sim` on purpose: it drives a route with a pure-pursuit law
-on the TRUE pose and writes what a real vehicle logs. World: SPEC section 2 kinematics
+on the TRUE pose and writes what a real vehicle logs. World: specification §2 kinematics
 (:func:`orchardnav.vehicle.kinematics.step`, taken along the mid-step heading) at
 ``world_hz`` with the true radius and
 gauge and a random firm-ground slip (0.03 plus slowly varying Ornstein-Uhlenbeck parts, a
@@ -11,7 +11,7 @@ command takes effect one control period later and the sprocket speed follows it 
 first-order lag ``tau``. Sensors: encoders at ``control_hz`` (count difference of a
 ``cpr`` counts-per-revolution encoder over the period, plus white noise); dual-antenna GNSS
 at ``gnss_hz`` (RTK fixed, antenna at reference + R(theta) [l_f, l_l], white noise per axis;
-raw heading theta - psi + noise, so that theta = raw + psi as in SPEC section 1).
+raw heading theta - psi + noise, so that theta = raw + psi as in specification §1).
 
 All draws come from ``numpy.random.default_rng(seed)``.
 """
@@ -227,7 +227,7 @@ def simulate_drive(
         ou = a_ou * ou + b_ou * rng.normal(size=3)
         slip = truth.slip + ou[0] + ou[1:]
         eta = np.array([slip[0], slip[1], 0.0])
-        # SPEC section 2 step, taken along the mid-step heading: the plain Euler form moves
+        # specification §2 step, taken along the mid-step heading: the plain Euler form moves
         # along the heading at the start of the step, a lag of T/2 that looks exactly like
         # a forward lever-arm shift of v T/2 (5 mm at 1 m/s and 100 Hz) in the fit
         _, yaw_rate = body_velocity(w_mean, eta, truth.radius, truth.gauge)

@@ -1,6 +1,6 @@
 """Offset-free improved Stanley: slip-angle feed-forward and integral action with anti-windup.
 
-Under a constant side slip alpha the vehicle's course is theta + alpha (SPEC section 2:
+Under a constant side slip alpha the vehicle's course is theta + alpha (specification §2:
 the velocity points along theta + alpha). The improved Stanley law
 delta = -k_theta e_theta - atan(k_e e_y / (k_s + v)) + ff settles on a straight where
 delta = 0 and the course is along the path, e_theta = -alpha, so

@@ -1,6 +1,6 @@
 """Stanley (the baseline) and the improved Stanley of the paper, batched.
 
-Sign conventions (SPEC section 1): e_y > 0 when the vehicle is left of the path,
+Sign conventions (specification §1): e_y > 0 when the vehicle is left of the path,
 e_theta = wrap(theta - theta_path). Both controllers return a steering angle delta
 [rad] (positive turns left); ``control.tracks`` maps it to sprocket speeds.
 
@@ -164,7 +164,7 @@ def front_axle_stanley(
     yaw_rate_path: Array | None = None,
 ) -> Array:
     """Hoffmann et al. (2007) steering angle [rad] from the front point's cross-track error
-    e_fa [m] and the heading error at its foot point e_theta_fa [rad], signs of SPEC s. 1:
+    e_fa [m] and the heading error at its foot point e_theta_fa [rad], signs of specification §1:
     delta = -e_theta_fa - atan(k e_fa / (k_s + v)) - k_d (yaw_rate - yaw_rate_path)."""
     e, th, v = _finite(e_fa), _finite(e_theta_fa), np.abs(_finite(v))
     delta = -th - np.arctan(gains.k * e / (gains.k_soft + v))
@@ -175,7 +175,7 @@ def front_axle_stanley(
 
 def pose_compensation(e_y_hat: Array, e_theta_hat: Array, k1: float, k2: float) -> Array:
     """The paper's eq. (19), delta = k1 e_y + k2 e_theta on the filter-corrected errors of
-    eq. (17)-(18), with the signs of SPEC section 1 (both terms oppose the error):
+    eq. (17)-(18), with the signs of specification §1 (both terms oppose the error):
     delta = -k1 e_y - k2 e_theta."""
     return -k1 * _finite(e_y_hat) - k2 * _finite(e_theta_hat)
 
@@ -192,7 +192,7 @@ def paper_law(
 
         delta = arctan(k_e e_y / v) + k_theta e_theta + psi,   psi = arctan(k_psi / g),
 
-    mapped to SPEC section 1 (e_y > 0 left of the path, e_theta = theta - theta_path,
+    mapped to specification §1 (e_y > 0 left of the path, e_theta = theta - theta_path,
     delta > 0 turns left): both feedback terms change sign so that they oppose the error,
     and 1 / g is the signed curvature kappa at the foot point (g the radius of curvature,
     + for a left turn), so delta = -arctan(k_e e_y / v) - k_theta e_theta +

@@ -1,6 +1,6 @@
 """Steering angle -> yaw rate -> sprocket speeds for a tracked chassis, with limits.
 
-SPEC section 6: omega_cmd = v tan(delta) / L_eq, then
+specification §6: omega_cmd = v tan(delta) / L_eq, then
 omega_l,r = (v -/+ omega_cmd B / 2) / r, optionally divided by (1 - i_hat) with the
 estimated slip ("pose compensation"). All functions are batched over leading axes.
 """

@@ -1,7 +1,7 @@
 """An EKF with slip and GNSS bias as states (method ``proposed+slip``), numpy only.
 
-State (N, 8): [x, y, theta, i_l, i_r, alpha, b_x, b_y] — the pose, the slip eta of SPEC
-section 2 as a Gauss-Markov process (``estimation.slip_state``) and the position bias of
+State (N, 8): [x, y, theta, i_l, i_r, alpha, b_x, b_y] — the pose, the slip eta of
+specification §2 as a Gauss-Markov process (``estimation.slip_state``) and the position bias of
 float / DGPS / single fixes as a Gauss-Markov process per fix type
 (``estimation.gnss_bias``). One model instead of the IMM's fixed hypotheses: the slip is
 learned, not selected (docs/estimation.md, "Slip and GNSS bias as states").

@@ -8,8 +8,8 @@ unresolved ambiguities, atmosphere); an RTK-fixed one does not. The bias b = (b_
     z_pos = p + b + v   (float, DGPS, single)      z_pos = p + v   (RTK fixed)
 
 Time constants: docs/world-parameters.md (float 30 s, DGPS 60 s), as the brief of issue 13
-asks; the stationary sigmas are a user's figures for a receiver of this class (SPEC
-section 3: float 0.1-0.3 m with bias, DGPS ~0.5 m), tunable as ``bias_scale``.
+asks; the stationary sigmas are a user's figures for a receiver of this class (specification
+§3: float 0.1-0.3 m with bias, DGPS ~0.5 m), tunable as ``bias_scale``.
 
 Fix-type changes (the bias belongs to one solution, ``regime``):
 - into float / DGPS / single from any other type: a new solution with its own error, so

@@ -1,7 +1,7 @@
 """Slip as a state: the tracked-vehicle kinematics with eta = (i_l, i_r, alpha) estimated.
 
 Augmented state s = [x, y, theta, i_l, i_r, alpha] (ENU m, m, rad; slip ratios [-]; slip
-angle [rad]). The pose follows SPEC section 2 with the *state's* slip; the slip is a
+angle [rad]). The pose follows specification §2 with the *state's* slip; the slip is a
 first-order Gauss-Markov process about a prior mean (what a user knows: firm-ground slip
 about 0.03, no side slip):
 

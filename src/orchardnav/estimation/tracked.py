@@ -66,7 +66,7 @@ class SlipHypothesis:
 #: The default bank, from what a user can know about a tracked vehicle (docs/estimation.md,
 #: "Where the hypotheses come from"), never from the simulated world's model or values:
 #: firm ground slip 0.02-0.05 and wet or loose ground 0.10-0.20 (field ranges of tracked
-#: vehicles, SPEC section 3) give the middles 0.03 and 0.15; a skid-steer turn loses yaw
+#: vehicles, specification §3) give the middles 0.03 and 0.15; a skid-steer turn loses yaw
 #: rate, steering efficiency 0.8 (an effective gauge B / 0.8, as a calibration circle
 #: measures it). Process noise: benchmarks/tune_gains.py stage 2 (0.3 x the initial
 #: guesses sigma_u 0.1/0.3/0.3 rad/s and q_add 1e-4.../4e-4...).

@@ -15,7 +15,7 @@ numbers) summarised by :func:`orchardnav.evaluation.summary.build_summary`, plus
   (:mod:`orchardnav.evaluation.consistency`);
 - ``scenario_toml`` and ``seeds``: what regenerates every number and figure.
 
-The paper's published numbers (SPEC section 7) are in :data:`PAPER`.
+The paper's published numbers (specification §7) are in :data:`PAPER`.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from orchardnav.sim.methods import ABLATION_NAMES, get_methods
 from orchardnav.sim.parallel import run_trials
 from orchardnav.sim.scenario import Scenario, builtin_names, builtin_text, load_scenario
 
-#: The paper's numbers (all at 1.0 m/s), SPEC section 7. For the vineyard, "sd 0.017" is
+#: The paper's numbers (all at 1.0 m/s), specification §7. For the vineyard, "sd 0.017" is
 #: the paper's within-trial sd of |e_y| (compare ``lateral.std_within_mean``).
 PAPER: dict[str, dict[str, Any]] = {
     "straight": {

@@ -1,6 +1,6 @@
 """Field-trial evaluation: a recorded GNSS track against a surveyed reference path.
 
-SPEC sections 5 and 7: every epoch with a fix is projected onto the reference (windowed
+specification §5 and 7: every epoch with a fix is projected onto the reference (windowed
 along the drive, global fallback), giving the signed lateral error e_y (left positive) and,
 where the receiver gives a heading, e_theta = wrap(heading - path heading). Statistics of
 |e_y| (max, min, mean, std, RMSE, signed mean) and |e_theta| (mean, std, max) come from

@@ -1,6 +1,6 @@
 """Per-trial error statistics (streaming), aggregates across trials, paired comparisons.
 
-SPEC section 7. For |e_y|: max, min, mean, std (population, ddof = 0), RMSE; for
+specification §7. For |e_y|: max, min, mean, std (population, ddof = 0), RMSE; for
 |e_theta|: mean, std, max. min <= mean <= RMSE <= max always holds for absolute errors
 (mean <= RMSE by Cauchy-Schwarz); the accumulator returns exactly these quantities.
 Across trials: mean, sample sd (ddof = 1) and the 95 % Student-t confidence interval of

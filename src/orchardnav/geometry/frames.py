@@ -14,7 +14,7 @@ from orchardnav.geometry.angles import wrap_angle
 def azimuth_deg_to_yaw(azimuth_deg: ArrayLike, mounting_offset: float = 0.0) -> NDArray[np.float64]:
     """Dual-antenna azimuth [deg, clockwise from true north] to ENU yaw [rad, CCW from east].
 
-    theta = wrap(pi/2 - radians(azimuth) + mounting_offset)  (SPEC section 1).
+    theta = wrap(pi/2 - radians(azimuth) + mounting_offset)  (specification §1).
     """
     return wrap_angle(
         np.pi / 2 - np.radians(np.asarray(azimuth_deg, dtype=float)) + mounting_offset

@@ -1,6 +1,6 @@
 """Write what a navigator received and sent as a ROS 2 bag (MCAP storage) with rosbags.
 
-Topics are those of the vehicle (SPEC section 11), one naming for ``run --bag``, ``replay``
+Topics are those of the vehicle (specification §11), one naming for ``run --bag``, ``replay``
 and the node:
 
 ===============================  =================================  ==========================

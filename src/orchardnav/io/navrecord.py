@@ -1,7 +1,7 @@
 """Read a navigation record: a bag of what a navigator received and sent.
 
 Written by ``orchardnav run --bag`` (and the vehicle node's ``--record``) with the topics
-of SPEC section 11 (:mod:`orchardnav.io.bagwriter`); bags of earlier versions with the
+of specification §11 (:mod:`orchardnav.io.bagwriter`); bags of earlier versions with the
 ``/orchardnav/*`` names read too (:data:`~orchardnav.io.bagwriter.LEGACY_TOPICS`).
 
 What a replay needs, at full precision: the encoder readings (``/joint_states``), the
@@ -72,7 +72,7 @@ def _yaw(q: Any) -> float:
 
 
 def is_nav_record(path: str | os.PathLike[str]) -> bool:
-    """True when the bag holds navigator inputs with SPEC topic names (or the old ones)."""
+    """True when the bag holds navigator inputs with the vehicle's topic names (or the old ones)."""
     try:
         topics = set(bw.bag_topics(path))
     except Exception:

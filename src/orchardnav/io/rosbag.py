@@ -29,7 +29,7 @@ heading topic is left out and noted in ``skipped["heading_topic_ambiguous"]``):
   ``h_acc = sqrt(cov_xx + cov_yy)`` when the covariance is known, else NaN; ``height``
   is ``altitude`` (above the WGS-84 ellipsoid per the message definition). A
   ``std_msgs/msg/UInt8`` topic named ``<fix topic>_type`` (orchardnav's ``/gnss/fix_type``,
-  SPEC section 11) gives the exact FixType code of the fix with the same time stamp.
+  specification §11) gives the exact FixType code of the fix with the same time stamp.
 * heading: ``geometry_msgs/msg/QuaternionStamped`` (preferred when auto-detecting) or
   ``sensor_msgs/msg/Imu`` orientation, taken as ENU (REP-103/REP-145): yaw =
   atan2(2(wz + xy), 1 - 2(y^2 + z^2)), plus ``heading_offset``. An Imu whose

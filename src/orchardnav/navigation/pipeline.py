@@ -116,7 +116,7 @@ class PipelineParams:
         lever_arm: the GNSS antenna's position ahead of and left of the vehicle's
             reference point (forward, left) [m]; fixes are moved to the reference point.
         heading_offset: dual-antenna mounting offset [rad] added to the receiver's heading
-            (SPEC section 1); ``orchardnav calibrate`` measures both.
+            (specification §1); ``orchardnav calibrate`` measures both.
         pivot_yaw_rate, pivot_gain, pivot_tolerance: a pivot (turn in place, a heading jump
             of the path) is driven at v = 0 with yaw rate clip(gain x heading error,
             +/- pivot_yaw_rate) [rad/s, 1/s] until the error is below the tolerance [rad].

@@ -7,7 +7,7 @@ error statistics and summary — with its in-process navigation pipeline replace
 :class:`RemotePipeline`, which turns each call into what a vehicle's drivers do:
 
 ====================  =====================================================================
-pipeline call          on the wire (SPEC section 11 names, ROS 2 Humble types)
+pipeline call          on the wire (specification §11 names, ROS 2 Humble types)
 ====================  =====================================================================
 ``encoders(t, u)``     ``joint_states`` (sprocket velocities [rad/s], stamp t)
 ``imu(t, rate)``       ``imu/data`` (Imu angular_velocity.z [rad/s], stamp t; only for a

@@ -1,4 +1,4 @@
-"""Simulated dual-antenna GNSS-RTK receiver under canopy (SPEC section 3).
+"""Simulated dual-antenna GNSS-RTK receiver under canopy (specification §3).
 
 The fix type follows a continuous-time Markov chain over {RTK fixed, RTK float, DGPS,
 none} whose rates are linear in the canopy density c at the antenna,
@@ -215,7 +215,7 @@ def gnss_epoch(
     )
     has_head = h_ok & (fix != FixType.NONE) & ~forced_head
     # the antenna baseline sits heading_offset [rad] off the vehicle axis: the receiver
-    # reports theta - heading_offset (SPEC section 1: theta = raw + mounting_offset)
+    # reports theta - heading_offset (specification §1: theta = raw + mounting_offset)
     zth = np.where(has_head, wrap_angle(th - p.heading_offset + hsig * normals[:, 6]), np.nan)
     nominal = np.select(
         [is_fixed, is_float, is_dgps],

@@ -1,4 +1,4 @@
-"""``orchardnav run --bag``: one navigation record (ROS 2 bag, SPEC section 11 topics) per
+"""``orchardnav run --bag``: one navigation record (ROS 2 bag, specification §11 topics) per
 recorded trial, with the metadata a bit-for-bit replay needs (``/orchardnav/meta``)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Tracked-vehicle kinematics with slip (SPEC section 2), pure and batched.
+"""Tracked-vehicle kinematics with slip (specification §2), pure and batched.
 
 State x = [x, y, theta] (ENU m, m, rad), input u = [omega_l, omega_r] (sprocket
 angular velocities, rad/s), slip eta = [i_l, i_r, alpha] (longitudinal slip ratios,
@@ -48,7 +48,7 @@ def step(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> Array:
 
 def jac_state(x: Array, u: Array, eta: Array, T: float, r: float, B: float) -> Array:
     """A = df/dx (..., 3, 3): identity with A[0,2] = -T v (sin th + cos th tan a),
-    A[1,2] = T v (cos th - sin th tan a) (SPEC section 2)."""
+    A[1,2] = T v (cos th - sin th tan a) (specification §2)."""
     return step_with_jacobians(x, u, eta, T, r, B)[1]
 
 

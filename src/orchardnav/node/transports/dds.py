@@ -5,7 +5,7 @@ Kilted). From its field definitions :func:`idl_type` builds a Cyclone IDL struct
 ROS 2 wire name (``<pkg>::msg::dds_::<Type>_``, ``@final`` = XCDR1); that struct only
 registers the topic (name, type name, type information). Samples are never converted
 through it: a writer sends ``Typestore.serialize_cdr`` bytes as they are and a reader
-takes raw CDR bytes and decodes them with ``Typestore.deserialize_cdr`` (SPEC section 11
+takes raw CDR bytes and decodes them with ``Typestore.deserialize_cdr`` (specification §11
 measured the bytes to be equal). Topic names are ``rt/<namespace>/<name>``.
 
 :func:`cyclone_xml` builds the participant's configuration from the node's ``[dds]``
@@ -65,7 +65,7 @@ def cyclone_xml(
 
 
 def loopback_xml() -> str:
-    """127.0.0.1 only, multicast off: what every test uses (SPEC section 11)."""
+    """127.0.0.1 only, multicast off: what every test uses (specification §11)."""
     return cyclone_xml(["127.0.0.1"], False, ["127.0.0.1"])
 
 

@@ -1,6 +1,6 @@
 """A small gpsd JSON client (``gpsd://HOST:2947``): ``?WATCH`` then TPV and ATT reports.
 
-The PyPI ``gps`` client is broken on Python >= 3.9 (SPEC section 11); gpsd's protocol is
+The PyPI ``gps`` client is broken on Python >= 3.9 (specification §11); gpsd's protocol is
 one JSON object per line, so this reads lines. TPV reports of one receiver epoch (gpsd
 sends one per NMEA sentence cycle, e.g. after GGA and again after RMC with the same
 ``time``) are merged: an epoch is complete when a TPV of another ``time`` arrives or the
