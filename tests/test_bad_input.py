@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import socket
 import subprocess
 import sys
@@ -566,12 +567,20 @@ def test_scenarios_lists_builtins_and_ignores_stdin():
     assert r.returncode == 0 and "vineyard" in r.stdout and r.stderr == ""
 
 
+def _without_file_override() -> list[str]:
+    """A command prefix under which chmod 000 stops this process from reading: none for a
+    normal user; for root (CI runs as root) util-linux's setpriv dropping the two
+    capabilities that let root read any file."""
+    if os.geteuid() != 0:
+        return []
+    setpriv = shutil.which("setpriv")
+    assert setpriv, "running as root needs util-linux's setpriv to drop CAP_DAC_OVERRIDE"
+    caps = "-dac_override,-dac_read_search"
+    return [setpriv, f"--inh-caps={caps}", f"--bounding-set={caps}"]
+
+
 def test_unreadable_file_permissions(tmp_path):
-    if os.geteuid() == 0:
-        pytest.skip(
-            "runs as root: chmod 000 does not stop root from reading (covered by the "
-            "directory and socket cases)"
-        )
+    prefix = _without_file_override()
     f = tmp_path / "locked.toml"
     f.write_text("speed = 1.0\n")
     f.chmod(0)
@@ -582,7 +591,7 @@ def test_unreadable_file_permissions(tmp_path):
             ["route", "fit", str(f), "--out", str(tmp_path / "o")],
         ):
             r = subprocess.run(
-                [sys.executable, "-m", "orchardnav", *args],
+                [*prefix, sys.executable, "-m", "orchardnav", *args],
                 capture_output=True,
                 text=True,
                 timeout=120,
