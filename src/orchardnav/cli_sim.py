@@ -142,14 +142,19 @@ def print_tables(summary: dict[str, Any]) -> None:
 class SeriesFiles:
     """The recorded series' CSV files of a run in ``out/series``, each written once: those
     of this process's own share while the run's workers finish (:meth:`steps`), the
-    others with the outputs (:func:`write_outputs` skips the ones in ``done``)."""
+    others with the outputs (:func:`write_outputs` skips the ones in ``done``). A file
+    holds every ``every``-th control period; ``fmt``: ``csv`` or ``csv.gz``."""
 
-    def __init__(self, out: FsPath) -> None:
-        self.out = out
+    def __init__(self, out: FsPath, every: int = 1, fmt: str = "csv") -> None:
+        self.out, self.every, self.fmt = out, every, fmt
         self.done: set[FsPath] = set()
 
     def path(self, name: str, trial: int) -> FsPath:
-        return self.out / "series" / f"{name.replace('+', '_')}_trial{trial}.csv"
+        return self.out / "series" / f"{name.replace('+', '_')}_trial{trial}.{self.fmt}"
+
+    def job(self, name: str, trial: int, ser: Any) -> tuple[str, str, Any]:
+        """The file of one series (a TrialSeries): (path, header line, values)."""
+        return (str(self.path(name, trial)), *ser.csv_table(self.every))
 
     def steps(self, part: Any) -> Iterator[Callable[[], None]]:
         """One step per recorded series of ``part`` (a LoopResult), each writing its file."""
@@ -163,7 +168,7 @@ class SeriesFiles:
         p = self.path(name, trial)
         try:
             p.parent.mkdir(parents=True, exist_ok=True)
-            write_csv(str(p), *ser.csv_table())
+            write_csv(*self.job(name, trial, ser))
         except OSError:
             return  # written (or reported) again with the outputs
         self.done.add(p)
@@ -195,7 +200,7 @@ def write_outputs(
         for n, ser in run.series.items():
             p = files.path(name, n)
             if p not in files.done:
-                jobs.append((str(p), *ser.csv_table()))
+                jobs.append(files.job(name, n, ser))
             written.append(p)
     pending = start(jobs, background=plots or report is not None)  # else: nothing to overlap
     try:  # the CSV worker is waited for also when a plot or the report fails
@@ -250,6 +255,18 @@ def run(
             help="write time series for the first K trials (default: all, at most 20)",
         ),
     ] = None,
+    series_rate: Annotated[
+        float | None,
+        typer.Option(
+            "--series-rate",
+            help="rows per second of the series files [Hz]: the control rate or a whole "
+            "fraction of it (default: the GNSS rate, 10 Hz in the built-in scenarios)",
+            show_default=False,
+        ),
+    ] = None,
+    series_format: Annotated[
+        str, typer.Option("--series-format", help="series files: csv or csv.gz (gzip)")
+    ] = "csv",
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="write PNG plots")] = True,
     bag: Annotated[
         bool,
@@ -319,7 +336,7 @@ def run(
     prog = _Progress(
         f"{sc.name}: {trials} trials x {len(meths)} methods", enabled=sys.stderr.isatty()
     )
-    files = SeriesFiles(out)
+    files = _series_files(sc, out, series_rate, series_format)
     t0 = time.perf_counter()
     try:
         res = run_trials(
@@ -358,11 +375,22 @@ def run(
         typer.echo(json.dumps(summary, indent=2))
     else:
         print_tables(summary)
+        from orchardnav.elapsed import since_start
+
         typer.echo(
-            f"wrote {out}/summary.json, {out}/series/*.csv"
+            f"wrote {out}/summary.json, {out}/series/*.{files.fmt}"
             + (", PNG plots, report.html" if plots else "")
-            + f"  ({wall:.1f} s)"
+            + f"  ({since_start():.1f} s)"
         )
+
+
+def _series_files(sc: Any, out: FsPath, rate_hz: float | None, fmt: str) -> SeriesFiles:
+    """The series files of ``run``: ``rate_hz`` rows a second (None: the scenario's
+    GNSS rate, which divides its control rate), ``fmt`` csv or csv.gz."""
+    from orchardnav.io.series_csv import check_format, series_every
+
+    rate = sc.gnss.rate_hz if rate_hz is None else rate_hz
+    return SeriesFiles(out, series_every(sc.sim.control_hz, rate), check_format(fmt))
 
 
 def scenarios() -> None:

@@ -124,18 +124,22 @@ class TrialSeries:
     mode_names: list[str]
     mode_probs: Array  # (K, r)
 
-    def csv_table(self) -> tuple[str, Array]:
-        """The CSV header line and the (K, C) values: every channel, then the mode
-        probabilities."""
+    def csv_table(self, every: int = 1) -> tuple[str, Array]:
+        """The CSV header line and the values: every channel, then the mode
+        probabilities, of every ``every``-th control period from the first (rows 0,
+        every, 2 every, ...: samples as recorded, none interpolated)."""
         cols = list(self.data) + [f"mu_{n}" for n in self.mode_names]
-        mat = np.column_stack([self.data[c] for c in self.data] + [self.mode_probs])
+        mat = np.column_stack(
+            [self.data[c][::every] for c in self.data] + [self.mode_probs[::every]]
+        )
         return ",".join(cols), mat
 
-    def to_csv(self, path: str) -> None:
-        """Write every channel and the mode probabilities as one CSV file (full precision)."""
+    def to_csv(self, path: str, every: int = 1) -> None:
+        """Write every channel and the mode probabilities as one CSV file (``.csv.gz``:
+        gzip) of every ``every``-th control period (``io.series_csv.write_csv``)."""
         from orchardnav.io.series_csv import write_csv
 
-        write_csv(path, *self.csv_table())
+        write_csv(path, *self.csv_table(every))
 
 
 @dataclass
