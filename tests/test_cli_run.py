@@ -50,6 +50,9 @@ def test_run_json_summary_and_outputs(tmp_path, short_scenario):
     assert isinstance(s["comparison"]["lateral_rmse_reduction_pct"], float)
     assert json.loads((out / "summary.json").read_text())["seeds"] == [7, 8]
     assert (out / "series" / "proposed_trial0.csv").exists()
+    lines = (out / "series" / "proposed_trial0.csv").read_text().splitlines()
+    t = [float(ln.split(",", 1)[0]) for ln in lines[1:]]
+    assert t == pytest.approx([0.1 * i for i in range(80)], abs=1e-9)  # 8 s at 10 Hz
     assert (out / "path_trial0.png").exists() and (out / "errors_trial0.png").exists()
     assert (out / "modes_proposed_trial0.png").exists()
 
@@ -78,6 +81,8 @@ def test_run_tables(tmp_path, short_scenario):
         ["run", "no-such-scenario"],
         ["run", "--methods", "magic"],
         ["run", "--trials", "0"],
+        ["run", "--series-rate", "7"],
+        ["run", "--series-format", "zip"],
         ["run", "--bogus"],
         ["scenario", "show", "nope"],
     ],
@@ -91,6 +96,35 @@ def test_bad_input_one_line_exit_2(args, tmp_path):
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and r.stderr.startswith("error:")
     assert "Traceback" not in r.stderr
+
+
+def test_series_at_the_control_rate_gzipped_and_the_time_since_the_process_start(
+    tmp_path, short_scenario
+):
+    """--series-rate 20 --series-format csv.gz: every control period, gzip. The printed
+    time counts from the process's start: a process that sleeps 1 s before it imports
+    orchardnav prints at least 1 s more than the simulation's time (Linux: /proc)."""
+    import gzip
+    import os
+    import re
+
+    out = tmp_path / "o"
+    args = ["orchardnav", "run", str(short_scenario), "--trials", "1", "--methods",
+            "proposed", "--no-plots", "--series-rate", "20", "--series-format", "csv.gz",
+            "--out", str(out)]  # fmt: skip
+    code = f"import sys, time; time.sleep(1.0); sys.argv = {args!r}\n"
+    code += "from orchardnav.cli import main\nmain()"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    last = r.stdout.splitlines()[-1]
+    assert f"{out}/series/*.csv.gz" in last
+    if os.path.exists("/proc/self/stat"):  # the sleep, then the simulation and the rest
+        printed = float(re.search(r"\(([0-9.]+) s\)$", last).group(1))
+        wall = json.loads((out / "summary.json").read_text())["wall_time_s"]
+        assert printed + 0.05 >= 1.0 + wall  # printed to 0.1 s
+    lines = gzip.decompress((out / "series" / "proposed_trial0.csv.gz").read_bytes())
+    t = [float(ln.split(b",", 1)[0]) for ln in lines.splitlines()[1:]]
+    assert t == pytest.approx([0.05 * i for i in range(160)], abs=1e-9)  # every period
 
 
 def test_invalid_toml_value_exit_2(tmp_path):

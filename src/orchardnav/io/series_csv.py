@@ -1,12 +1,13 @@
 """Writing the recorded time series as CSV files (``.csv`` or gzip ``.csv.gz``, 10
 significant digits), optionally in one worker process while the caller goes on.
 
-Formatting floats is the cost: the default ``orchardnav run`` records 12 series of 4,843
-rows (10 Hz) x 47 columns (docs/speed.md). :func:`start` hands them to one joblib (loky)
-worker process, a task per file, and returns at once; the caller makes its plots and
-report meanwhile and then calls :meth:`Pending.wait`, which writes the files the worker
-has not started and re-raises what the worker raised (an ``OSError`` such as a full
-disk). The files are the same either way.
+Formatting floats is the cost: the default ``orchardnav run`` writes 12 series of about
+4,800 rows (10 Hz) x 47 columns, 0.07 s a file (0.28 s at 20 Hz and 17 digits).
+:func:`start` hands them to one joblib (loky) worker process, a task per file, and
+returns at once; the caller makes its plots and report meanwhile and then calls
+:meth:`Pending.wait`, which writes the files the worker has not started and re-raises
+what the worker raised (an ``OSError`` such as a full disk). The files are the same
+either way.
 """
 
 from __future__ import annotations
