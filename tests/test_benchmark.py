@@ -193,6 +193,7 @@ def test_cli_benchmark_ablation_on_a_short_scenario(tmp_path):
         assert (out / p).is_file(), p
     md = (out / "benchmark.md").read_text()
     assert "proposed-no-imm" in md and "Δ RMSE" in md
+    assert "(n = 1: no interval)" in md  # one trial: not "x (x–x)"
 
 
 @pytest.mark.parametrize(

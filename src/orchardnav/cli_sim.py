@@ -72,6 +72,8 @@ def print_tables(summary: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.markup import escape
 
+    from orchardnav.report.intervals import REDUCTION_MAX_PCT, ci_phrase, clip_notes
+
     con = Console()
     con.print(
         f"[bold]{escape(summary['scenario'])}[/bold]: {escape(summary['description'])}  "
@@ -115,9 +117,10 @@ def print_tables(summary: dict[str, Any]) -> None:
             style="bold",
         )
         con.print(t)
+        ci_s = ci_phrase(ci, len(m["trials"]), lambda x: _mm(x, 2))
         con.print(
             f"  mean |e_y| {_mm(a['mean'], 2)} mm (sd of trial means {_mm(a['std'], 2)}, "
-            f"95 % CI {_mm(ci[0], 2)} to {_mm(ci[1], 2)}); RMSE per trial "
+            f"{ci_s}); RMSE per trial "
             f"{_mm(a['rmse_range'][0], 2)}-{_mm(a['rmse_range'][1], 2)}, mean "
             f"{_mm(a['rmse'], 2)}; mean max {_mm(a['max_mean'], 2)} mm; mean |e_θ| "
             f"{_mm(h['mean'], 2)} mrad (sd {_mm(h['std'], 2)}). 'all': means over the "
@@ -130,12 +133,13 @@ def print_tables(summary: dict[str, Any]) -> None:
     for name, c in comp.items():
         if not isinstance(c, dict):
             continue
-        ci = c["per_trial_ci95_pct"]
+        pct = "{:.1f} %".format
+        ci_s = ci_phrase(c["per_trial_ci95_pct"], c["trials"], pct, REDUCTION_MAX_PCT)
         con.print(
             f"[bold]{escape(name)} vs {escape(str(ref))}[/bold]: lateral RMSE reduction "
             f"{c['pct']:.1f} % (per-trial mean {c['per_trial_mean_pct']:.1f} %, "
-            f"95 % CI {ci[0]:.1f} to {ci[1]:.1f} %; "
-            f"better in {c['wins']}/{c['trials']} trials)"
+            f"{ci_s}; better in {c['wins']}/{c['trials']} trials)"
+            + "".join(f"\n  {escape(n)}" for n in clip_notes([ci_s]))
         )
 
 

@@ -17,6 +17,18 @@ FIX_COLOURS = {
 #: the fix types a simulated trial plots (no-fix epochs carry no measurement)
 SIM_FIX_COLOURS = {f: c for f, c in FIX_COLOURS.items() if f is not FixType.NONE}
 
+#: matplotlib colours of the methods' lines in the run and benchmark plots, in method
+#: order: none is a fix colour, so a track never looks like the GNSS fixes under it, and
+#: none is black, the true values that estimates are drawn against.
+METHOD_COLOURS = ("tab:blue", "tab:brown", "tab:cyan", "tab:pink", "tab:olive", "navy",
+                  "goldenrod")  # fmt: skip
+
+
+def method_colour(i: int) -> str:
+    """The colour of the ``i``-th method of a run (cycling through :data:`METHOD_COLOURS`)."""
+    return METHOD_COLOURS[i % len(METHOD_COLOURS)]
+
+
 #: matplotlib colour of each path segment kind (``Path.segment_kinds``).
 SEGMENT_COLOURS = {
     "row": "tab:green",
@@ -30,4 +42,11 @@ SEGMENT_COLOURS = {
 STRIP_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
                  "tab:brown", "tab:pink", "tab:olive", "tab:cyan")  # fmt: skip
 
-__all__ = ["FIX_COLOURS", "SEGMENT_COLOURS", "SIM_FIX_COLOURS", "STRIP_COLOURS"]
+__all__ = [
+    "FIX_COLOURS",
+    "METHOD_COLOURS",
+    "SEGMENT_COLOURS",
+    "SIM_FIX_COLOURS",
+    "STRIP_COLOURS",
+    "method_colour",
+]

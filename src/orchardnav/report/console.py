@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from orchardnav.report.intervals import interval
 from orchardnav.report.markdown import paper_comparison, success_cell
 
 
@@ -105,12 +106,12 @@ def _ablation(bench: dict[str, Any]) -> list[Any]:
                 *["-"] * 5,
             )  # fmt: skip
             continue
-        ci = r.get("delta_rmse_ci95") or [None, None]
+        ci = interval(r.get("delta_rmse_ci95"), r.get("trials"), lambda x: _mm(x, 2), "..")
         p_t, p_w = r.get("p_value"), r.get("wilcoxon_p")
         t.add_row(
             r["method"].removeprefix("proposed-"), success_cell(r), _mm(r["rmse_mean"]),
             _mm(r["max_mean"]), _mm(r["delta_rmse"], 2),
-            f"{_mm(ci[0], 2)}..{_mm(ci[1], 2)}", _pct(r["delta_pct"]),
+            ci, _pct(r["delta_pct"]),
             f"{'–' if p_t is None else f'{p_t:.3f}'}/{'–' if p_w is None else f'{p_w:.3f}'}",
             f"{r['worse_in']}/{r['trials']}",
         )  # fmt: skip

@@ -16,15 +16,16 @@ from __future__ import annotations
 import base64
 import html
 import io
-import re
 from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
 
 from orchardnav.report import markdown as md
-from orchardnav.report.colours import SIM_FIX_COLOURS
-from orchardnav.report.layout import plain_log_ticks, set_margins, text_width
+from orchardnav.report.colours import method_colour
+from orchardnav.report.layout import LEGEND_PT, plain_log_ticks, set_margins, text_width
+from orchardnav.report.md_html import split_title, to_html
+from orchardnav.report.plots import path_figure, series_of
 from orchardnav.sim.loop import LoopResult
 
 MAX_LINES = 7  # methods drawn in the line plots (all appear in the tables and box plots)
@@ -71,9 +72,9 @@ def _first_trial(res: LoopResult) -> int | None:
     return trials[0] if trials else None
 
 
-def _line_runs(res: LoopResult, trial: int) -> list[tuple[str, Any]]:
-    out = [(n, r.series[trial]) for n, r in res.runs.items() if trial in r.series]
-    return out[:MAX_LINES]
+def _line_runs(res: LoopResult, trial: int) -> list[tuple[int, str, Any]]:
+    """(method index, name, series) of the methods drawn in the line plots."""
+    return series_of(res, trial)[:MAX_LINES]
 
 
 # --------------------------------------------------------------------------- figures
@@ -115,38 +116,18 @@ def _box_kwargs(names: list[str]) -> dict[str, Any]:
 
 def fig_path(res: LoopResult, trial: int) -> str:
     """Reference, true and estimated paths; GNSS fixes coloured by fix type."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(12, 5))
-    ax.plot(res.path.x, res.path.y, color="0.7", lw=3, label="reference", zorder=1)
-    first = True
-    for name, ser in _line_runs(res, trial):
-        d = ser.data
-        ax.plot(d["x"], d["y"], lw=1.0, label=f"{name}: true", zorder=3)
-        if first:
-            ax.plot(d["x_est"], d["y_est"], lw=0.7, ls="--", label=f"{name}: estimate")
-            for f, c in SIM_FIX_COLOURS.items():
-                m = d["fix"] == f
-                if np.any(m):
-                    ax.scatter(d["z_x"][m], d["z_y"][m], s=2, color=c, label=f"GNSS {f.key}")
-            first = False
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("east x [m]")
-    ax.set_ylabel("north y [m]")
-    ax.set_title(f"{res.scenario.name}: trial {trial} (seed {res.seeds[trial]})")
-    ax.legend(fontsize=7, loc="best", markerscale=4, ncol=2)
-    set_margins(fig, right=0.15, top=0.35)
-    return _png(fig)
+    return _png(path_figure(res, trial, _line_runs(res, trial), all_estimates=False, width=12))
 
 
 def fig_error_distance(res: LoopResult, trial: int, clearance: float | None = None) -> str:
     """Lateral and heading error against the distance travelled along the path."""
     plt = _plt()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(12, 6), sharex=True)
-    for name, ser in _line_runs(res, trial):
-        d = ser.data
+    for i, name, ser in _line_runs(res, trial):
+        d, colour = ser.data, method_colour(i)
         m = d["active"] > 0
-        a1.plot(d["s"][m], d["e_y"][m], lw=0.8, label=name)
-        a2.plot(d["s"][m], d["e_theta"][m], lw=0.8, label=name)
+        a1.plot(d["s"][m], d["e_y"][m], lw=0.8, color=colour, label=name)
+        a2.plot(d["s"][m], d["e_theta"][m], lw=0.8, color=colour, label=name)
     if clearance is not None:
         for sgn in (-1, 1):
             a1.axhline(sgn * clearance, color="r", ls=":", lw=1)
@@ -155,7 +136,7 @@ def fig_error_distance(res: LoopResult, trial: int, clearance: float | None = No
     a2.set_xlabel("distance along the path s [m]")
     for a in (a1, a2):
         a.grid(alpha=0.3)
-    a1.legend(fontsize=7, ncol=4)
+    a1.legend(fontsize=LEGEND_PT, ncol=4)
     a1.set_title(f"{res.scenario.name}: errors against the true pose over distance, trial {trial}")
     set_margins(fig)
     return _png(fig)
@@ -163,7 +144,7 @@ def fig_error_distance(res: LoopResult, trial: int, clearance: float | None = No
 
 def fig_modes(res: LoopResult, trial: int) -> str | None:
     """IMM mode probabilities of the multi-model methods (at most three)."""
-    sers = [(n, s) for n, s in _line_runs(res, trial) if s.mode_probs.shape[1] > 1][:3]
+    sers = [(n, s) for _, n, s in _line_runs(res, trial) if s.mode_probs.shape[1] > 1][:3]
     if not sers:
         return None
     plt = _plt()
@@ -173,7 +154,7 @@ def fig_modes(res: LoopResult, trial: int) -> str | None:
         ax.set_ylim(0, 1)
         ax.set_ylabel("probability")
         ax.set_title(f"{name}: IMM mode probabilities", fontsize=9)
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=LEGEND_PT, loc="upper right")
     axes[-1, 0].set_xlabel("time [s]")
     set_margins(fig, top=0.3, hgap=0.55)
     return _png(fig)
@@ -186,45 +167,71 @@ def fig_slip(res: LoopResult, trial: int) -> str | None:
         return None
     plt = _plt()
     fig, axes = plt.subplots(3, 1, figsize=(12, 7), sharex=True)
-    d0 = sers[0][1].data
+    d0 = sers[0][2].data
     keys = (("slip_left", "left track slip i_l"), ("slip_right", "right track slip i_r"))
     keys = (*keys, ("slip_angle", "slip angle alpha [rad]"))
     for ax, (k, lab) in zip(axes, keys, strict=True):
         ax.plot(d0["t"], d0[k], color="k", lw=1.2, label="true")
-        for name, ser in sers[:3]:
-            ax.plot(ser.data["t"], ser.data[k + "_est"], lw=0.8, label=f"{name} estimate")
+        for i, name, ser in sers[:3]:
+            ax.plot(ser.data["t"], ser.data[k + "_est"], lw=0.8, color=method_colour(i),
+                    label=f"{name} estimate")  # fmt: skip
         ax.set_ylabel(lab, fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, ncol=4)
+    axes[0].legend(fontsize=LEGEND_PT, ncol=4)
     axes[0].set_title(f"{res.scenario.name}: slip, true against estimated, trial {trial}")
     axes[-1].set_xlabel("time [s]")
     set_margins(fig)
     return _png(fig)
 
 
-def fig_control(res: LoopResult, summary: dict[str, Any], trial: int) -> str:
-    """Yaw-rate command over time, and RMS command / RMS command rate per method."""
+def control_figure(res: LoopResult, summary: dict[str, Any], trial: int) -> Any:
+    """Yaw-rate command over time (left), RMS command and RMS command rate per method
+    (one quantity per axes, the unit in its label). Returns the matplotlib figure."""
     plt = _plt()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 3.8), gridspec_kw={"width_ratios": [2, 1]})
-    for name, ser in _line_runs(res, trial):
+    fig, (a1, a2, a3) = plt.subplots(
+        1, 3, figsize=(12, 3.8), gridspec_kw={"width_ratios": [2.2, 1, 1]}
+    )
+    for i, name, ser in _line_runs(res, trial):
         d = ser.data
         m = d["active"] > 0
-        a1.plot(d["t"][m], d["omega_cmd"][m], lw=0.7, label=name)
+        a1.plot(d["t"][m], d["omega_cmd"][m], lw=0.7, color=method_colour(i), label=name)
     a1.set_xlabel("time [s]")
-    a1.set_ylabel("yaw-rate command [rad/s]")
+    a1.set_ylabel("yaw-rate command ω [rad/s]")
     a1.grid(alpha=0.3)
-    a1.legend(fontsize=7, ncol=2)
+    a1.legend(fontsize=LEGEND_PT, ncol=2)
+    a1.set_title(f"trial {trial}", fontsize=9)
     ctl = summary.get("control", {})
     names = list(ctl)
+    order = list(res.runs)
+    colours = [method_colour(order.index(n)) if n in order else "0.5" for n in names]
     y = np.arange(len(names))
-    a2.barh(y - 0.2, [ctl[n]["rms_yaw_accel"] for n in names], 0.4, label="RMS rate [rad/s²]")
-    a2.barh(y + 0.2, [ctl[n]["rms_yaw_rate"] for n in names], 0.4, label="RMS command [rad/s]")
-    a2.set_yticks(y, names, fontsize=8)
-    a2.invert_yaxis()
-    a2.legend(fontsize=7)
-    a2.set_title("control effort and smoothness", fontsize=9)
-    set_margins(fig, top=0.35, right=0.3, wgap=text_width(fig, names, 8) + 0.25)
-    return _png(fig)
+    for ax, key, lab in (
+        (a2, "rms_yaw_rate", "RMS yaw-rate command [rad/s]"),
+        (a3, "rms_yaw_accel", "RMS rate of the command [rad/s²]"),
+    ):
+        ax.barh(y, [ctl[n][key] for n in names], 0.6, color=colours)
+        ax.set_yticks(y, names if ax is a2 else [""] * len(names), fontsize=8)
+        ax.invert_yaxis()
+        ax.set_xlabel(lab)
+        ax.grid(alpha=0.3, axis="x")
+    fig.suptitle("control effort and smoothness", fontsize=10)
+    set_margins(fig, top=0.45, wgap=0.3)
+    _names_gap(fig, a1, a2, names)
+    return fig
+
+
+def _names_gap(fig: Any, left_ax: Any, names_ax: Any, names: list[str]) -> None:
+    """Narrow ``left_ax`` so that it ends left of ``names_ax``'s tick labels (the widest
+    name and 0.35 in); the other gaps of the grid stay as :func:`set_margins` set them."""
+    w = fig.get_size_inches()[0]
+    gap = (text_width(fig, names, 8) + 0.35) / w
+    b1, b2 = left_ax.get_position(), names_ax.get_position()
+    left_ax.set_position([b1.x0, b1.y0, b2.x0 - gap - b1.x0, b1.height])
+
+
+def fig_control(res: LoopResult, summary: dict[str, Any], trial: int) -> str:
+    """:func:`control_figure` as a base64 PNG."""
+    return _png(control_figure(res, summary, trial))
 
 
 def fig_nees(res: LoopResult) -> str | None:
@@ -235,7 +242,7 @@ def fig_nees(res: LoopResult) -> str | None:
     fig, ax = plt.subplots(figsize=(12, 3.5))
     drawn = 0
     n_runs = 0
-    for name, run in list(res.runs.items())[:MAX_LINES]:
+    for i, (name, run) in enumerate(list(res.runs.items())[:MAX_LINES]):
         runs = [series_nees(run.series[k].data)[0] for k in sorted(run.series)]
         runs = [r for r in runs if r.size]
         if not runs:
@@ -243,7 +250,7 @@ def fig_nees(res: LoopResult) -> str | None:
         k = min(r.size for r in runs)
         avg = np.mean(np.stack([r[:k] for r in runs]), axis=0)
         t = run.series[sorted(run.series)[0]].data["t"][:k]
-        ax.plot(t, avg, lw=0.7, label=name)
+        ax.plot(t, avg, lw=0.7, color=method_colour(i), label=name)
         drawn += 1
         n_runs = len(runs)
     if not drawn:
@@ -256,7 +263,7 @@ def fig_nees(res: LoopResult) -> str | None:
     ax.set_xlabel("time [s]")
     ax.set_ylabel("position NEES (2 dof)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=4)
+    ax.legend(fontsize=LEGEND_PT, ncol=4)
     ax.set_title("filter consistency: ensemble-average position NEES against the true pose")
     set_margins(fig)
     return _png(fig)
@@ -265,39 +272,6 @@ def fig_nees(res: LoopResult) -> str | None:
 # --------------------------------------------------------------------------- sections
 def _esc(s: Any) -> str:
     return html.escape(str(s))
-
-
-def _table(headers: list[str], rows: list[list[Any]]) -> str:
-    h = "".join(f"<th>{_esc(c)}</th>" for c in headers)
-    body = "".join("<tr>" + "".join(f"<td>{_esc(c)}</td>" for c in r) + "</tr>" for r in rows)
-    return f"<table><tr>{h}</tr>{body}</table>"
-
-
-def _md_table_to_html(text: str) -> str:
-    """Render the markdown tables of :mod:`orchardnav.report.markdown` as HTML."""
-    out, block = [], []
-
-    def flush() -> None:
-        if block:
-            rows = [
-                [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", ln.strip()[1:-1])]
-                for ln in block
-            ]
-            out.append(_table(rows[0], [r for r in rows[2:]]))
-            block.clear()
-
-    for ln in text.splitlines():
-        if ln.startswith("|"):
-            block.append(ln)
-            continue
-        flush()
-        if ln.startswith("#"):
-            level = min(len(ln) - len(ln.lstrip("#")) + 1, 4)
-            out.append(f"<h{level}>{_esc(ln.lstrip('#').strip())}</h{level}>")
-        elif ln.strip():
-            out.append(f"<p>{_esc(ln)}</p>")
-    flush()
-    return "\n".join(out)
 
 
 def run_section(
@@ -309,7 +283,7 @@ def run_section(
 ) -> str:
     """HTML of one run: tables, figures, the scenario TOML and the seeds."""
     parts = [f"<h2>{_esc(heading or summary['scenario'])}</h2>"]
-    parts.append(_md_table_to_html(md.run_markdown(summary, title=False)))
+    parts.append(to_html(md.run_markdown(summary, title=False), shift=1))
     parts.append(_img(fig_boxplots(summary), "box plots"))
     trial = _first_trial(res)
     if trial is not None:
@@ -383,7 +357,9 @@ def write_benchmark_report(
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     text = md.benchmark_markdown(bench)
-    body = [_md_table_to_html(text)]
+    title, rest = split_title(text)
+    title = title or f"orchardnav benchmark {bench['benchmark']}"
+    body = [to_html(rest)]
     written = []
     for e in experiments:
         clr = CLEARANCE_M if bench["benchmark"] == "stress" else None
@@ -394,7 +370,7 @@ def write_benchmark_report(
         (d / "summary.json").write_text(to_json(e.summary), encoding="utf-8")
         written += [d / "scenario.toml", d / "summary.json"]
     p_html = out / "benchmark.html"
-    p_html.write_text(page(f"orchardnav benchmark {bench['benchmark']}", "\n".join(body)), "utf-8")
+    p_html.write_text(page(title, "\n".join(body)), "utf-8")
     p_md = out / "benchmark.md"
     p_md.write_text(text, encoding="utf-8")
     p_json = out / "benchmark.json"

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 from typing import Any
 
+#: font size [pt] of every legend in the report figures (readable at the report's 90 dpi)
+LEGEND_PT = 8
+
 
 def set_margins(
     fig: Any,
@@ -65,4 +68,4 @@ def plain_log_ticks(axis: Any) -> None:
     axis.set_minor_formatter(_Plain(labelOnlyBase=False))  # as LogScale sets its own
 
 
-__all__ = ["plain_log_ticks", "set_margins", "text_width"]
+__all__ = ["LEGEND_PT", "plain_log_ticks", "set_margins", "text_width"]

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from orchardnav.report.intervals import clip_notes, interval, reduction_interval
+
 
 def _f(v: Any, nd: int = 4) -> str:
     if v is None:
@@ -21,14 +23,33 @@ def _f(v: Any, nd: int = 4) -> str:
     return f"{x:.{nd}f}"
 
 
-def _ci(c: Any, nd: int = 4, unit: str = "") -> str:
+def _range(c: Any, nd: int = 4) -> str:
+    """A range (smallest–largest) with ``nd`` decimals; "–" for none."""
     if not c:
         return "–"
-    return f"{_f(c[0], nd)}–{_f(c[1], nd)}{unit}"
+    return f"{_f(c[0], nd)}–{_f(c[1], nd)}"
+
+
+def _ci(c: Any, n: int | None, nd: int = 4) -> str:
+    """A 95 % CI of ``n`` trials (``n = 1: no interval`` below two)."""
+    return interval(c, n, lambda x: _f(x, nd))
+
+
+def _reduction(pct: Any, ci: Any, n: int | None) -> str:
+    """An RMSE reduction [%] with its 95 % CI, the CI's upper end cut at 100 % (marked)."""
+    if not ci:
+        return _pct(pct)
+    return f"{_pct(pct)} ({reduction_interval(ci, n, lambda x: _f(x, 1))})"
 
 
 def _pct(v: Any) -> str:
     return "–" if v is None else f"{_f(v, 1)} %"
+
+
+def _clip_note(rows: list[list[Any]]) -> list[str]:
+    """A blank line and the note on reductions cut at 100 % when a row has one, else []."""
+    notes = clip_notes(rows)
+    return ["", *notes] if notes else []
 
 
 def _row(cells: list[Any]) -> str:
@@ -97,8 +118,8 @@ def run_markdown(summary: dict[str, Any], title: bool = True) -> str:
         rows.append(
             [
                 name,
-                f"{_f(la['mean'])} ({_f(la['std'])}; {_ci(la['mean_ci95'])})",
-                f"{_f(la['rmse'])} ({_ci(la['rmse_range'])})",
+                f"{_f(la['mean'])} ({_f(la['std'])}; {_ci(la['mean_ci95'], len(m['trials']))})",
+                f"{_f(la['rmse'])} ({_range(la['rmse_range'])})",
                 _f(la["max_mean"], 3),
                 f"{_f(he['mean'])} ({_f(he['std'])})",
                 "–"
@@ -107,7 +128,7 @@ def run_markdown(summary: dict[str, Any], title: bool = True) -> str:
                 "–" if name not in ctl else _f(ctl[name]["rms_yaw_accel"], 3),
                 "–"
                 if c is None
-                else f"{_pct(c['reduction_pct'])} ({_ci(c['reduction_pct_ci95'], 1)})",
+                else _reduction(c["reduction_pct"], c["reduction_pct_ci95"], c["trials"]),
                 _time(m),
             ]
         )
@@ -126,6 +147,7 @@ def run_markdown(summary: dict[str, Any], title: bool = True) -> str:
         ],
         rows,
     )
+    lines += _clip_note(rows)
     vp = summary.get("paired", {}).get("vs_proposed", {})
     if vp:
         lines += ["", "## Paired against proposed (per-trial RMSE, common random numbers)", ""]
@@ -133,7 +155,7 @@ def run_markdown(summary: dict[str, Any], title: bool = True) -> str:
             [
                 n,
                 _f(-c["diff_mean"]),
-                _ci([-c["diff_ci95"][1], -c["diff_ci95"][0]]),
+                _ci([-c["diff_ci95"][1], -c["diff_ci95"][0]], c["trials"]),
                 _f(c["p_value"], 4),
                 f"{c['trials'] - c['wins']}/{c['trials']}",
             ]
@@ -265,18 +287,14 @@ def paper_markdown(bench: dict[str, Any]) -> list[str]:
                 r["trials"],
                 _f(r["lateral_mean"]),
                 sd,
-                _ci(r["lateral_mean_ci95"]),
+                _ci(r["lateral_mean_ci95"], r["trials"]),
                 _f(r["heading_mean"]),
                 _f(r["heading_std"]),
-                _ci(r["rmse_range"]),
+                _range(r["rmse_range"]),
                 _f(r["rmse_mean"]),
                 _f(r["max_mean"], 3),
                 _f(r.get("rmse_measured_mean")),
-                (
-                    f"{_pct(r['reduction_pct'])} ({_ci(r['reduction_pct_ci95'], 1)})"
-                    if r["reduction_pct_ci95"]
-                    else _pct(r["reduction_pct"])
-                ),
+                _reduction(r["reduction_pct"], r["reduction_pct_ci95"], r["trials"]),
             ]
         )
     lines += _table(
@@ -298,6 +316,7 @@ def paper_markdown(bench: dict[str, Any]) -> list[str]:
         ],
         rows,
     )
+    lines += _clip_note(rows)
     lines += ["", "### Proposed method against the paper", ""]
     labels = {
         "max |e_θ|": "max |e_θ| (mean over trials)",
@@ -336,7 +355,7 @@ def stress_markdown(bench: dict[str, Any]) -> list[str]:
                 r["scenario"],
                 r["method"],
                 success_cell(r),
-                f"{_f(r['rmse_mean'])} ({_ci(r['rmse_ci95'])})",
+                f"{_f(r['rmse_mean'])} ({_ci(r['rmse_ci95'], r.get('trials'))})",
                 _f(r.get("rmse_moving")),
                 _f(r["max_mean"], 3),
                 _f(r["max_max"], 3),
@@ -346,7 +365,8 @@ def stress_markdown(bench: dict[str, Any]) -> list[str]:
                 _pct(r["reduction_vs_baseline_pct"]),
                 "–"
                 if r["diff_vs_proposed"] is None
-                else f"{_f(r['diff_vs_proposed'])} ({_ci(r['diff_vs_proposed_ci95'])})",
+                else f"{_f(r['diff_vs_proposed'])} "
+                f"({_ci(r['diff_vs_proposed_ci95'], r.get('trials'))})",
             ]
         )
     lines += _table(
@@ -391,7 +411,7 @@ def ablation_markdown(bench: dict[str, Any]) -> list[str]:
                 success_cell(r),
                 _f(r["rmse_mean"]),
                 _f(r["max_mean"], 3),
-                f"{_f(r['delta_rmse'])} ({_ci(r['delta_rmse_ci95'])})",
+                f"{_f(r['delta_rmse'])} ({_ci(r['delta_rmse_ci95'], r.get('trials'))})",
                 _pct(r["delta_pct"]),
                 f"{_f(r['p_value'], 4)} / {_f(r.get('wilcoxon_p'), 4)}",
                 f"{r['worse_in']}/{r['trials']}",
