@@ -10,6 +10,7 @@ import numpy as np
 from orchardnav.evaluation.drive import DriveErrors
 from orchardnav.io.plan_io import StripPlan
 from orchardnav.report.colours import STRIP_COLOURS
+from orchardnav.report.layout import LEGEND_PT
 
 
 def plot_strips(plan: StripPlan, err: DriveErrors, out_dir: Any, title: str = "") -> list[Any]:
@@ -49,7 +50,7 @@ def plot_strips(plan: StripPlan, err: DriveErrors, out_dir: Any, title: str = ""
     ax.set_xlabel("east x [m]")
     ax.set_ylabel("north y [m]")
     ax.grid(True, lw=0.3)
-    ax.legend(loc="best", fontsize=7, markerscale=3, ncol=2 if len(plan) > 8 else 1)
+    ax.legend(loc="best", fontsize=LEGEND_PT, markerscale=3, ncol=2 if len(plan) > 8 else 1)
     ax.set_title(title or "drive against the coverage plan")
     ax2.axhline(0.0, color="k", lw=0.6)
     ax2.set_xlabel("time from the first epoch [s]")
@@ -57,7 +58,11 @@ def plot_strips(plan: StripPlan, err: DriveErrors, out_dir: Any, title: str = ""
     ax2.grid(True, lw=0.3)
     if err.used.any():
         ax2.legend(
-            loc="best", fontsize=7, markerscale=3, title="strip", ncol=max(1, len(plan) // 8)
+            loc="best",
+            fontsize=LEGEND_PT,
+            markerscale=3,
+            title="strip",
+            ncol=max(1, len(plan) // 8),
         )
     files = [out_dir / "path.png", out_dir / "lateral_error.png"]
     fig.savefig(files[0], dpi=110)
