@@ -5,3 +5,6 @@ stays instant.
 """
 
 __version__ = "0.1.0"
+
+#: the key of the version in every JSON output of ``run`` and ``benchmark``
+VERSION_KEY = "orchardnav_version"

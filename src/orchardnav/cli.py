@@ -44,6 +44,15 @@ app = typer.Typer(
 )
 
 
+def _print_version(value: bool) -> None:
+    """``--version``: print ``orchardnav X.Y.Z`` and end (eager: before any command)."""
+    if value:
+        from orchardnav import __version__
+
+        typer.echo(f"orchardnav {__version__}")
+        raise typer.Exit(0)
+
+
 @app.callback()
 def _global_options(
     debug: Annotated[
@@ -51,6 +60,15 @@ def _global_options(
         typer.Option(
             "--debug",
             help=f"Show the traceback of an error (same as {DEBUG_ENV}=1).",
+        ),
+    ] = False,
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version",
+            help="Print the version (orchardnav X.Y.Z) and exit.",
+            callback=_print_version,
+            is_eager=True,
         ),
     ] = False,
 ) -> None:

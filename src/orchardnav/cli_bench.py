@@ -9,6 +9,8 @@ from typing import Annotated, Any
 
 import typer
 
+from orchardnav import VERSION_KEY, __version__
+from orchardnav.cli_common import JOBS_HELP, check_jobs, clear_earlier_outputs
 from orchardnav.errors import UserError
 
 bench_app = typer.Typer(
@@ -29,7 +31,7 @@ Scale = Annotated[
 Json = Annotated[
     bool, typer.Option("--json", help="print the benchmark JSON to stdout instead of tables")
 ]
-Jobs = Annotated[int, typer.Option("--jobs", "-j", help="local worker processes (-1: all cores)")]
+Jobs = Annotated[int, typer.Option("--jobs", "-j", help=JOBS_HELP, callback=check_jobs)]
 MethodsFile = Annotated[
     FsPath | None,
     typer.Option(
@@ -89,6 +91,32 @@ def _progress_factory(kind: str):
     return make, close
 
 
+#: the files a benchmark writes into its --out directory (globs relative to it; report.html's
+#: write_benchmark_report and _finish), besides <experiment>/summary.json and
+#: <experiment>/scenario.toml per experiment (:func:`_outputs`)
+BENCH_OUTPUTS = ("benchmark.json", "benchmark.md", "benchmark.html")
+EXPERIMENT_OUTPUTS = ("summary.json", "scenario.toml")
+
+
+def _outputs(out: FsPath) -> list[str]:
+    """The globs of what an earlier benchmark wrote in ``out``: :data:`BENCH_OUTPUTS` and
+    the files of the experiments its benchmark.json names (no other folder is touched)."""
+    import glob
+    import json
+
+    try:
+        names = list(json.loads((out / "benchmark.json").read_text())["experiments"])
+    except (OSError, ValueError, KeyError, TypeError):
+        names = []
+    subdirs = [glob.escape(n) for n in names if isinstance(n, str) and _plain_name(n)]
+    return [*BENCH_OUTPUTS, *(f"{d}/{f}" for d in subdirs for f in EXPERIMENT_OUTPUTS)]
+
+
+def _plain_name(name: str) -> bool:
+    """Whether ``name`` is one folder directly in --out (not '.', '..' or a path)."""
+    return name not in ("", ".", "..") and "/" not in name and "\\" not in name
+
+
 def _finish(bench: dict, exps: list, out: FsPath, json_out: bool, report: bool) -> None:
     from orchardnav.evaluation.benchmark import to_json
     from orchardnav.report.html import write_benchmark_report
@@ -98,7 +126,9 @@ def _finish(bench: dict, exps: list, out: FsPath, json_out: bool, report: bool) 
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"--out {out}: cannot create directory: {exc.strerror}") from None
+    clear_earlier_outputs(out, _outputs(out))
     bench["outputs"] = str(out)
+    bench[VERSION_KEY] = __version__
     if report:
         write_benchmark_report(bench, exps, out)
     else:

@@ -12,6 +12,8 @@ from typing import Annotated, Any
 
 import typer
 
+from orchardnav import VERSION_KEY, __version__
+from orchardnav.cli_common import JOBS_HELP, check_jobs, clear_earlier_outputs
 from orchardnav.errors import UserError
 
 scenario_app = typer.Typer(
@@ -169,6 +171,21 @@ class SeriesFiles:
         self.done.add(p)
 
 
+#: every file ``run`` writes into its --out directory, as globs relative to it: a rerun
+#: into the same directory removes these first (``cli_common.clear_earlier_outputs``)
+RUN_OUTPUTS = (
+    "summary.json",  # write_outputs
+    "series/*_trial*.csv",  # SeriesFiles.path
+    "path_trial*.png",  # report.plots.plot_path
+    "errors_trial*.png",  # report.plots.plot_errors
+    "modes_*_trial*.png",  # report.plots.plot_modes
+    "report.html",  # report.html.write_report
+    "report.md",
+    "scenario.toml",
+    "bags/*_trial*.mcap",  # sim.record.write_run_bags (--bag)
+)
+
+
 def write_outputs(
     res: Any, summary: dict[str, Any], out: FsPath, plots: bool = True, report: Any = None,
     files: SeriesFiles | None = None,
@@ -234,7 +251,12 @@ def run(
         int, typer.Option("--seed", "-s", min=0, help="first seed; trials use seed..seed+N-1")
     ] = 0,
     methods: Annotated[
-        str, typer.Option("--methods", "-m", help="comma-separated method names")
+        str,
+        typer.Option(
+            "--methods",
+            "-m",
+            help="comma-separated method names (`orchardnav methods` lists them)",
+        ),
     ] = "proposed,baseline",
     out: Annotated[FsPath, typer.Option("--out", "-o", help="output directory")] = FsPath(
         "orchardnav-out"
@@ -262,8 +284,9 @@ def run(
         typer.Option(
             "--jobs",
             "-j",
-            help="local worker processes (default: all cores where they pay; below 50 "
+            help=f"{JOBS_HELP} (default: all cores where they pay; below 50 "
             "trials only for a long run of several methods)",
+            callback=check_jobs,
         ),
     ] = None,
     scheduler: Annotated[
@@ -316,6 +339,10 @@ def run(
     k, note = check_run_size(sc, trials, len(meths), k, series is not None)
     if note:
         typer.echo(note, err=True)
+    src = FsPath(scenario)
+    text = src.read_text() if plots and src.is_file() else None  # before clearing --out
+    inputs = [p for p in (src, methods_file, vehicle) if p is not None]
+    clear_earlier_outputs(out, RUN_OUTPUTS, keep=inputs)
     prog = _Progress(
         f"{sc.name}: {trials} trials x {len(meths)} methods", enabled=sys.stderr.isatty()
     )
@@ -339,12 +366,10 @@ def run(
     summary = build_summary(res, seed)
     summary["wall_time_s"] = wall
     summary["outputs"] = str(out)
+    summary[VERSION_KEY] = __version__
     report = None
     if plots:
         from orchardnav.report.html import write_report
-
-        src = FsPath(scenario)
-        text = src.read_text() if src.is_file() else None
 
         def report() -> None:
             write_report(res, summary, out, scenario_text=text)
@@ -373,6 +398,26 @@ def scenarios() -> None:
         typer.echo(f"{n:16s} {load_scenario(n).description}")
 
 
+def methods_list(
+    json_out: Annotated[
+        bool, typer.Option("--json", help="print name, summary and description as JSON")
+    ] = False,
+) -> None:
+    """List every method with what it is (for run --methods and the node's method)."""
+    from orchardnav.navigation.methods import METHODS
+
+    if json_out:
+        rows = [
+            {"name": n, "summary": m.brief, "description": m.description}
+            for n, m in METHODS.items()
+        ]
+        typer.echo(json.dumps({"methods": rows, VERSION_KEY: __version__}, indent=2))
+        return
+    width = max(len(n) for n in METHODS)
+    for n, m in METHODS.items():
+        typer.echo(f"{n:{width}s}  {m.brief}")
+
+
 @scenario_app.command("show")
 def scenario_show(name: Annotated[str, typer.Argument(help="built-in scenario name")]) -> None:
     """Print a built-in scenario's TOML (copy it, edit it, pass the file to `run`)."""
@@ -385,4 +430,5 @@ def register(app: typer.Typer) -> None:
     """Add the simulation commands to ``app``."""
     app.command("run")(run)
     app.command("scenarios")(scenarios)
+    app.command("methods")(methods_list)
     app.add_typer(scenario_app, name="scenario")

@@ -115,6 +115,10 @@ STANLEY_GAINS = (
 )
 
 
+#: the longest ``Method.brief``: with a 20-character name, the listing fits 80 columns
+BRIEF_MAX = 56
+
+
 @dataclass(frozen=True)
 class Method:
     """A complete estimator + controller combination."""
@@ -125,6 +129,8 @@ class Method:
     gains: Any  # that controller's gains (a frozen dataclass)
     slip_compensation: bool = False
     description: str = ""
+    #: one line for ``orchardnav methods`` (at most BRIEF_MAX characters)
+    brief: str = ""
     curvature_speed: bool = False  # slow down where the path needs > 70 % of the yaw-rate limit
     integrity_speed: bool = True  # the integrity monitor may slow down (it always may stop)
     tunable: tuple[Tunable, ...] = ()  # what `orchardnav tune` searches, with ranges
@@ -218,24 +224,38 @@ def _ablations(proposed: Method) -> dict[str, Method]:
         "proposed-no-imm": (
             dict(estimator=one),
             "single EKF (the 'firm' model) with the same fix-aware noise and gating",
+            "one EKF instead of the IMM",
         ),
         "proposed-no-ff": (
             dict(gains=replace(g, feedforward=False)),
             "no curvature feed-forward",
+            "without the curvature feed-forward",
         ),
         "proposed-no-preview": (
             dict(gains=replace(g, preview_time=0.0), tunable=no_preview),
             "no preview",
+            "without the preview",
         ),
         "proposed-no-dynamic": (
             dict(gains=replace(g, dynamic=False), tunable=no_dynamic),
             "no dynamic gains",
+            "without the dynamic gains",
         ),
-        "proposed-no-slipcomp": (dict(slip_compensation=False), "no slip compensation"),
+        "proposed-no-slipcomp": (
+            dict(slip_compensation=False),
+            "no slip compensation",
+            "without the slip compensation",
+        ),
     }
     return {
-        name: replace(proposed, name=name, description=f"ablation: proposed, {desc}", **kw)
-        for name, (kw, desc) in variants.items()
+        name: replace(
+            proposed,
+            name=name,
+            description=f"ablation: proposed, {desc}",
+            brief=f"ablation: proposed, {brief}",
+            **kw,
+        )
+        for name, (kw, desc, brief) in variants.items()
     }
 
 
@@ -248,6 +268,7 @@ def _peers() -> dict[str, Method]:
             PEER_PURE_PURSUIT,
             slip_compensation=True,
             description="peer: IMM-EKF + regulated pure pursuit + slip compensation",
+            brief="peer: IMM-EKF + regulated pure pursuit + slip comp.",
             tunable=(
                 Tunable("gains.k_la", 0.05, 3.0, log=True),  # [s]
                 Tunable("gains.l_min", 0.2, 2.0, log=True),  # [m]
@@ -262,6 +283,7 @@ def _peers() -> dict[str, Method]:
             PEER_MPC,
             slip_compensation=True,
             description="peer: IMM-EKF + LTV MPC (OSQP) + slip compensation",
+            brief="peer: IMM-EKF + LTV MPC (OSQP) + slip compensation",
             tunable=(
                 Tunable("gains.q_y", 1.0, 1.0e4, log=True),
                 Tunable("gains.q_theta", 0.1, 300.0, log=True),
@@ -277,6 +299,7 @@ def _peers() -> dict[str, Method]:
             slip_compensation=False,
             description="peer: single EKF with chi-square rejection and fix-aware noise"
             " + improved Stanley",
+            brief="peer: robust EKF (chi-square gate) + improved Stanley",
             tunable=(
                 *IMPROVED_GAINS,
                 Tunable("estimator.inflation", 1.0, 50.0, log=True),
@@ -342,6 +365,7 @@ def _slip_methods() -> dict[str, Method]:
             description="EKF with slip (i_l, i_r, alpha) and GNSS bias as states + offset-free"
             " improved Stanley (slip feed-forward, integral) + slip compensation + traction"
             " control",
+            brief="EKF with slip and GNSS bias states + offset-free Stanley",
             tunable=SLIP_TUNABLE,
         ),
         "proposed+imu": Method(
@@ -354,6 +378,7 @@ def _slip_methods() -> dict[str, Method]:
             curvature_speed=True,
             description="proposed+slip with a yaw-rate gyro: gyro bias and unmodelled yaw"
             " rate as two more states, the gyro reading as a yaw-rate measurement",
+            brief="proposed+slip with a yaw-rate gyro (imu/data)",
             tunable=IMU_TUNABLE,
         ),
     }
@@ -381,6 +406,7 @@ def _registry() -> dict[str, Method]:
             curvature_speed=True,
             description="IMM-EKF + improved Stanley (feed-forward, dynamic gains)"
             " + slip compensation",
+            brief="IMM-EKF + improved Stanley + slip compensation",
             tunable=(*IMPROVED_GAINS, *IMM_NOISE),
         ),
         "paper": Method(
@@ -392,6 +418,7 @@ def _registry() -> dict[str, Method]:
             curvature_speed=False,
             integrity_speed=False,
             description="the paper's method: IMM-EKF + eq. (20)-(21) as printed, constant speed",
+            brief="the paper's method exactly: IMM-EKF + eq. (20)-(21)",
             # only what the paper leaves open: k_e, k_theta (not printed) and R, Q (not
             # given); the structure (no softening, no preview, fixed R, no gating, k_psi =
             # L_eq) stays as printed (docs/paper.md, docs/tuning.md)
@@ -409,6 +436,7 @@ def _registry() -> dict[str, Method]:
             integrity_speed=False,
             description="single-model EKF + Hoffmann et al.'s Stanley on the front-axle point"
             " (the paper's baseline), constant speed",
+            brief="the paper's baseline: EKF + Stanley on the front axle",
             tunable=(*STANLEY_GAINS, *FIXED_NOISE),
         ),
         "baseline-centre": Method(
@@ -418,6 +446,7 @@ def _registry() -> dict[str, Method]:
             BASELINE_STANLEY,
             description="the former 'baseline': single-model EKF + Stanley on the centre's"
             " cross-track error",
+            brief="the former baseline: EKF + Stanley on the centre",
             tunable=(*STANLEY_GAINS, *FIXED_NOISE),
         ),
         "imm+stanley": Method(
@@ -426,6 +455,7 @@ def _registry() -> dict[str, Method]:
             "stanley-front",
             BASELINE_FRONT_STANLEY,
             description="ablation: IMM-EKF + original (front-axle) Stanley",
+            brief="ablation: IMM-EKF + the baseline's Stanley",
             tunable=(*STANLEY_GAINS, *IMM_NOISE),
         ),
         "ekf+improved": Method(
@@ -435,6 +465,7 @@ def _registry() -> dict[str, Method]:
             PROPOSED_STANLEY,
             slip_compensation=False,
             description="ablation: single EKF + improved Stanley",
+            brief="ablation: single EKF + improved Stanley",
             # campaign 2 put k_e and sigma_pos on the low edges of the shared ranges
             # (0.536 of [0.5, 50], 0.0105 m of [0.01, 1]); widened and retuned
             tunable=(
@@ -536,6 +567,7 @@ __all__ = [
     "BASELINE_EKF",
     "BASELINE_FRONT_STANLEY",
     "BASELINE_STANLEY",
+    "BRIEF_MAX",
     "METHODS",
     "PAPER_GAINS",
     "PAPER_IMM",

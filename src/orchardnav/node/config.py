@@ -25,7 +25,9 @@ class _M(BaseModel):
 
 class NodeSection(_M):
     rate_hz: float = Field(20.0, gt=0.0, le=1000.0, description="control rate [Hz]")
-    method: str = Field("proposed", description="navigation method (orchardnav methods)")
+    method: str = Field(
+        "proposed", description="navigation method (`orchardnav methods` lists them)"
+    )
     speed: float = Field(1.0, gt=0.0, le=10.0, description="cruise speed [m/s]")
     estimate_only: bool = Field(False, description="run the filter, never command the tracks")
     path: str = Field(

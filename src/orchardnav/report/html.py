@@ -337,7 +337,8 @@ def page(title: str, body: str) -> str:
     return (
         "<!DOCTYPE html><html><head><meta charset='utf-8'>"
         f"<title>{_esc(title)}</title><style>{_CSS}</style></head>"
-        f"<body><h1>{_esc(title)}</h1>{body}</body></html>"
+        f"<body><h1>{_esc(title)}</h1>{body}"
+        f"<p class='note'>{_esc(md.footer())}</p></body></html>"
     )
 
 
@@ -382,8 +383,7 @@ def write_benchmark_report(
 
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    text = md.benchmark_markdown(bench)
-    body = [_md_table_to_html(text)]
+    body = [_md_table_to_html(md.benchmark_markdown(bench, document=False))]
     written = []
     for e in experiments:
         clr = CLEARANCE_M if bench["benchmark"] == "stress" else None
@@ -396,7 +396,7 @@ def write_benchmark_report(
     p_html = out / "benchmark.html"
     p_html.write_text(page(f"orchardnav benchmark {bench['benchmark']}", "\n".join(body)), "utf-8")
     p_md = out / "benchmark.md"
-    p_md.write_text(text, encoding="utf-8")
+    p_md.write_text(md.benchmark_markdown(bench), encoding="utf-8")
     p_json = out / "benchmark.json"
     p_json.write_text(to_json(bench), encoding="utf-8")
     return [p_html, p_md, p_json, *written]

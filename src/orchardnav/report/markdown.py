@@ -9,6 +9,13 @@ from __future__ import annotations
 from typing import Any
 
 
+def footer() -> str:
+    """The last line of every report (Markdown and HTML): the orchardnav that wrote it."""
+    from orchardnav import __version__
+
+    return f"Written by orchardnav {__version__}."
+
+
 def _f(v: Any, nd: int = 4) -> str:
     if v is None:
         return "–"
@@ -76,7 +83,8 @@ def _time(m: dict[str, Any]) -> str:
 # --------------------------------------------------------------------------- one run
 def run_markdown(summary: dict[str, Any], title: bool = True) -> str:
     """Markdown summary of one run: per-method statistics, paired comparisons,
-    control effort, row clearance and filter consistency."""
+    control effort, row clearance and filter consistency. ``title``: the document form
+    (a heading and the :func:`footer`), else a section of a larger page."""
     lines: list[str] = []
     if title:
         lines += [f"# orchardnav run: {summary['scenario']}", ""]
@@ -191,6 +199,8 @@ def run_markdown(summary: dict[str, Any], title: bool = True) -> str:
             f"{s['mean_wall_us']:.0f} µs, {int(s['failures'])} fallbacks.",
         ]
     lines += ["", f"Reproduce: `{reproduce_command(summary)}`", ""]
+    if title:
+        lines += [footer(), ""]
     return "\n".join(lines)
 
 
@@ -462,8 +472,9 @@ def consistency_markdown(bench: dict[str, Any]) -> list[str]:
     return lines
 
 
-def benchmark_markdown(bench: dict[str, Any]) -> str:
-    """Markdown summary of a benchmark (paper, stress or ablation)."""
+def benchmark_markdown(bench: dict[str, Any], document: bool = True) -> str:
+    """Markdown summary of a benchmark (paper, stress or ablation); ``document``: with
+    the :func:`footer` (else the top of the HTML page, which has its own)."""
     kind = bench["benchmark"]
     lines = [f"# orchardnav benchmark {kind}", ""]
     if kind == "paper":
@@ -477,4 +488,6 @@ def benchmark_markdown(bench: dict[str, Any]) -> str:
     for name, s in bench["experiments"].items():
         lines.append(f"- {name}: `{reproduce_command(s)}` (scenario.toml in `{name}/`)")
     lines.append("")
+    if document:
+        lines += [footer(), ""]
     return "\n".join(lines)

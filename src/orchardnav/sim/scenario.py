@@ -260,4 +260,56 @@ def load_scenario(name_or_path: str) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{source}: invalid TOML: {exc}") from None
-    return parse_scenario(data, source, sdir)
+    sc = parse_scenario(data, source, sdir)
+    return sc if source.startswith("<built-in") else titled_after_file(sc, FsPath(source))
+
+
+def describe(sc: Scenario) -> str:
+    """A one-line description made from ``sc``'s values: the route, the speed and a fixed
+    duration (e.g. "2 rows × 100 m, 3.75 m spacing, R_min 2.5 m, 1 m/s")."""
+    r = sc.route
+    if r.kind == "rows":
+        turns = "" if r.turn == "auto" else f" {r.turn} turns"
+        route = (
+            f"{r.n_rows} rows × {r.row_length:g} m, {r.spacing:g} m spacing, "
+            f"R_min {r.r_min:g} m{turns}"
+        )
+    elif r.kind == "straight":
+        route = f"straight line of {r.length:g} m"
+    elif r.kind == "circle":
+        route = f"circle of radius {r.radius:g} m, {r.laps:g} laps"
+    elif r.kind == "waypoints":
+        route = f"waypoints of {FsPath(r.file or '').name}"
+    else:
+        route = f"rows of {FsPath(r.file or '').name} ({r.order})"
+    duration = f", {sc.sim.duration:g} s" if sc.sim.duration > 0 else ""
+    return f"{route}, {sc.speed:g} m/s{duration}"
+
+
+def titled_after_file(sc: Scenario, path: FsPath) -> Scenario:
+    """``sc`` (read from ``path``) named after the file, and after the scenario it was
+    copied from when its ``name`` says another one ("my (from vineyard)"), and described
+    by its own values (:func:`describe`): an edited copy of a built-in is never titled
+    with the built-in's text. A ``description`` the user wrote (not a built-in's) is kept
+    after the values."""
+    import dataclasses
+
+    stem = path.stem
+    if sc.name in ("custom", stem) or sc.name.startswith(f"{stem} (from "):
+        name = stem if sc.name == "custom" else sc.name
+    else:  # a report's scenario.toml of "my (from vineyard)": "scenario (from my)"
+        name = f"{stem} (from {sc.name.split(' (from ')[0]})"
+    values = describe(sc)
+    own = sc.description.strip()
+    if not own or own in _builtin_descriptions():
+        text = values
+    elif own.startswith(values):  # written by orchardnav (a report's scenario.toml)
+        text = own
+    else:
+        text = f"{values}; {own}"
+    return dataclasses.replace(sc, name=name, description=text)
+
+
+def _builtin_descriptions() -> set[str]:
+    """The ``description`` of every built-in scenario."""
+    return {tomllib.loads(builtin_text(n)).get("description", "") for n in builtin_names()}
