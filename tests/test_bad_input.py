@@ -113,6 +113,10 @@ CASES: list[tuple[str, list[str]]] = [
     ("run-out-is-a-file", ["run", "vineyard", "--trials", "1", "--out", "{line.csv}"]),
     ("run-methods-file-missing", ["run", "straight", "--methods-file", "{missing.toml}"]),
     ("run-methods-file-scenario", ["run", "straight", "--methods-file", "{negative.toml}"]),
+    ("run-zero-jobs", ["run", "straight", "--jobs", "0"]),
+    ("run-negative-jobs", ["run", "straight", "--jobs", "-5"]),
+    # ---- methods
+    ("methods-extra-argument", ["methods", "proposed"]),
     # ---- tune
     ("tune-evaluation-seeds", ["tune", "--method", "baseline", "--seeds", "0-3"]),
     ("tune-bad-seeds", ["tune", "--seeds", "abc"]),
@@ -323,6 +327,8 @@ CASES: list[tuple[str, list[str]]] = [
     ("benchmark-zero-trials-scale", ["benchmark", "paper", "--trials-scale", "0"]),
     ("benchmark-nan-trials-scale", ["benchmark", "paper", "--trials-scale", "nan"]),
     ("benchmark-unknown-subcommand", ["benchmark", "nope"]),
+    ("benchmark-negative-jobs", ["benchmark", "paper", "--jobs", "-5"]),
+    ("benchmark-zero-jobs", ["benchmark", "ablation", "--jobs", "0"]),
     # ---- node (each fails before any transport starts)
     ("node-config-missing", ["node", "--config", "{missing.toml}"]),
     ("node-config-syntax", ["node", "--config", "{syntax.toml}"]),
