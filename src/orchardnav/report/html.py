@@ -311,7 +311,8 @@ def page(title: str, body: str) -> str:
     return (
         "<!DOCTYPE html><html><head><meta charset='utf-8'>"
         f"<title>{_esc(title)}</title><style>{_CSS}</style></head>"
-        f"<body><h1>{_esc(title)}</h1>{body}</body></html>"
+        f"<body><h1>{_esc(title)}</h1>{body}"
+        f"<p class='note'>{_esc(md.footer())}</p></body></html>"
     )
 
 
@@ -356,8 +357,7 @@ def write_benchmark_report(
 
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    text = md.benchmark_markdown(bench)
-    title, rest = split_title(text)
+    title, rest = split_title(md.benchmark_markdown(bench, document=False))
     title = title or f"orchardnav benchmark {bench['benchmark']}"
     body = [to_html(rest)]
     written = []
@@ -372,7 +372,7 @@ def write_benchmark_report(
     p_html = out / "benchmark.html"
     p_html.write_text(page(title, "\n".join(body)), "utf-8")
     p_md = out / "benchmark.md"
-    p_md.write_text(text, encoding="utf-8")
+    p_md.write_text(md.benchmark_markdown(bench), encoding="utf-8")
     p_json = out / "benchmark.json"
     p_json.write_text(to_json(bench), encoding="utf-8")
     return [p_html, p_md, p_json, *written]
