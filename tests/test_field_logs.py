@@ -68,7 +68,8 @@ def test_table_per_strip_fits_80_columns_and_says_which_column(field):
     lines = r.stdout.splitlines()
     assert max(len(ln) for ln in lines) <= 80 and "…" not in r.stdout
     row = next(ln for ln in lines if ln.startswith(" 103 "))
-    assert row.split()[7] == "49.8"  # signed mean [mm] of strip 103 (offset 50 mm)
+    assert row.split()[1] == "3"  # the third pass of the drive
+    assert row.split()[8] == "49.8"  # signed mean [mm] of strip 103 (offset 50 mm)
     assert "[mm]" in r.stdout and "[mrad]" in r.stdout
     assert "note: columns used: t=time" in r.stdout and r.stderr == ""
 

@@ -74,8 +74,8 @@ StripWidth = Annotated[
     float | None,
     typer.Option(
         "--strip-width",
-        help="Coverage plan: epochs within this distance [m] of a strip's line belong to it "
-        "(default: half the strip spacing).",
+        help="Coverage plan: the largest median offset [m] of a pass from the strip it "
+        "is matched to (default: the strip spacing).",
         show_default=False,
     ),
 ]
@@ -84,7 +84,7 @@ StripAngle = Annotated[
     typer.Option(
         "--strip-angle",
         help="Coverage plan: largest angle [deg] between the direction of travel and a "
-        "strip's direction (either way) for an epoch to belong to the strip.",
+        "pass's (or a strip's) direction, either way.",
     ),
 ]
 
@@ -156,11 +156,11 @@ def evaluate_plan_files(
 
     plan = read_plan(reference, datum, opts.crs)
     log = read_track(track, fmt, opts)
-    half = None if strip_width is None else float(strip_width)
-    err, settings = strip_errors(
-        plan, log, trim, lever_forward, lever_left, half_width=half, max_angle_deg=strip_angle
+    offset = None if strip_width is None else float(strip_width)
+    err, match = strip_errors(
+        plan, log, trim, lever_forward, lever_left, max_offset=offset, max_angle_deg=strip_angle
     )
-    res = summarize_strips(plan, err, settings)
+    res = summarize_strips(plan, err, match)
     d = plan.datum
     res.update(
         track=str(track),
@@ -169,7 +169,7 @@ def evaluate_plan_files(
         datum=None if d is None else {"lat": d[0], "lon": d[1], "h": d[2]},
         trim_m=float(trim),
         lever_arm={"forward": float(lever_forward), "left": float(lever_left)},
-        notes=list(log.notes),
+        notes=[*plan.notes, *log.notes],
     )
     if res["epochs_used"] == 0:
         ex = res["excluded"]
@@ -182,8 +182,20 @@ def evaluate_plan_files(
     return res, plan, err
 
 
+def _ambiguity_lines(res: dict[str, Any]) -> list[str]:
+    """One line per ambiguous pass: which strip it lies nearer, for how much of it."""
+    return [
+        f"?: pass {p['number']} (strip {p['strip']}) lies nearer strip {p['closer_to']} for "
+        f"{100.0 * p['closer_share']:.0f} % of its epochs on the strip (median offset "
+        f"{p['median_offset_m']:.3f} m)"
+        for p in res["passes"]
+        if p["ambiguous"]
+    ]
+
+
 def print_strip_evaluation(res: dict[str, Any]) -> None:
-    """Table 1 per strip: |e_y| [mm] and |e_θ| [mrad], then all strips; fits 80 columns."""
+    """Table 1 per strip: the passes matched, |e_y| [mm] and |e_θ| [mrad], then all
+    strips; fits 80 columns. A strip with an ambiguous pass is marked ``?``."""
     from rich.console import Console
 
     from orchardnav.report.console import compact_table as _table
@@ -192,18 +204,21 @@ def print_strip_evaluation(res: dict[str, Any]) -> None:
     con = Console()
     t = _table(
         f"{Path(res['track']).name} vs {Path(res['reference_source']).name}: "
-        "|e_y| [mm], |e_θ| [mrad], per strip"
+        "|e_y| [mm], |e_θ| [mrad]"
     )
-    for c in ("strip", "n", "max", "min", "mean", "std", "RMSE", "signed", "θmean", "θmax"):
-        t.add_column(c, justify="left" if c == "strip" else "right", overflow="fold")
+    t.padding = (0, 0)  # the box's one space between columns: room for metre errors
+    cols = ("strip", "pass", "n", "max", "min", "mean", "std", "RMSE", "signed", "θmean")
+    for c in (*cols, "θmax"):
+        t.add_column(c, justify="left" if c in ("strip", "pass") else "right", overflow="fold")
     t.add_column("fixed", justify="right", overflow="fold")
 
-    def row(label: str, st: dict[str, Any], style: str | None = None) -> None:
+    def row(label: str, passes: str, st: dict[str, Any], style: str | None = None) -> None:
         la, he = st["lateral"], st["heading"]
         n = st.get("epochs", st.get("epochs_used", 0))
         share = st.get("fix_share_used", st.get("fix_share", {})).get("rtk_fixed", 0.0)
         t.add_row(
             label,
+            passes,
             str(n),
             *(_mm(la[k]) for k in ("max", "min", "mean", "std", "rmse", "signed_mean")),
             _mm(he["mean"], 2),
@@ -213,20 +228,26 @@ def print_strip_evaluation(res: dict[str, Any]) -> None:
         )
 
     for st in res["strips"]:
-        label = st["id"] if st["include"] else f"{st['id']} (off)"
-        row(label, st, style=None if st["include"] else "dim")
+        label = st["id"] + ("?" if st["ambiguous"] else "")
+        label = label if st["include"] else f"{label} (off)"
+        passes = ",".join(str(n) for n in st["pass_numbers"]) or "-"
+        row(label, passes, st, style=None if st["include"] else "dim")
     t.add_section()
-    row("all", res, style="bold")
+    row("all", str(res["plan"]["passes_matched"]), res, style="bold")
     con.print(t)
+    for line in _ambiguity_lines(res):
+        con.print(line, markup=False, highlight=False)
     ex, pl = res["excluded"], res["plan"]
     spacing = "-" if pl["spacing_m"] is None else f"{pl['spacing_m']:.3f} m"
     con.print(
         f"epochs: {res['epochs_total']} in the log, {res['epochs_used']} used, headland "
         f"{ex['headland']}, no fix {ex['no_fix']}, excluded strips {ex['excluded_strip']}, "
         f"trimmed {ex['trimmed']} (trim {res['trim_m']:g} m). Strips: {pl['strips']}, "
-        f"spacing {spacing}; an epoch belongs to a strip within {pl['half_width_m']:.3f} m "
-        f"and {pl['max_angle_deg']:g} deg of it (direction from the {pl['direction_from']}). "
-        "'signed': mean e_y, left of travel +; 'fixed': RTK-fixed share.",
+        f"spacing {spacing}. Passes (straight runs of at least {pl['min_pass_m']:g} m within "
+        f"{pl['max_angle_deg']:g} deg, direction from the {pl['direction_from']}): "
+        f"{pl['passes']}, {pl['passes_matched']} matched one to one to a strip (median "
+        f"offset at most {pl['max_offset_m']:.3f} m). 'pass': the passes of a strip in "
+        "drive order; 'signed': mean e_y, left of travel +; 'fixed': RTK-fixed share.",
         highlight=False,
     )
     if res.get("datum"):

@@ -10,19 +10,28 @@ A coverage plan is the reference of a drive over many strips (scanlines, rows, p
   or the long layout (``id`` and ``lat, lon`` or ``x, y``, one point a line; the first and
   last point of a strip are its ends). An optional include flag column (``include``,
   ``included``, ``enabled``, ``active``, ``use``): ``1/true/yes/y/x`` include the strip,
-  ``0/false/no/n`` or empty leave it out of the statistics (its epochs are still
-  assigned to it, so they are not mistaken for a neighbour's; they count as
-  ``excluded_strip``). Other columns are ignored.
+  ``0/false/no/n`` or empty leave it out of the statistics (its passes are still
+  matched to it, so they are not mistaken for a neighbour's; their epochs count as
+  ``excluded_strip``); or an exclusion flag column (``exclude``, ``excluded``, ``skip``),
+  the other way round. Other columns are ignored.
 * **GeoJSON**: a ``MultiLineString`` (strips 1, 2, ... in order), or a ``Feature`` /
   ``FeatureCollection`` of ``LineString``/``MultiLineString`` features (id from the
   feature's ``properties`` ``id``, ``strip``, ``scanline``, ``name`` or ``row``, else the
-  feature ``id``, else its position; ``include: false`` leaves a strip out).
+  feature ``id``, else its position; ``include: false`` or ``exclude: true`` leaves a
+  strip out).
   Coordinates ``[lon, lat]``; with ``crs`` they are x, y in that CRS.
 
 x/y strip tables are local ENU metres, or projected coordinates with ``crs="EPSG:NNNN"``
 (pyproj, the ``crs`` extra). The datum is the given one, else the first strip's start.
 A strip is the straight line from its first to its last point (intermediate points are
-ignored); strips shorter than 1 m are refused.
+ignored).
+
+Excluded strips are set aside before any check: one without two finite ends, shorter
+than :data:`MIN_STRIP_M` or with the id of another strip is dropped (a note says so);
+the others stay in the plan (a pass driving one is not given to a neighbour). Of the
+included strips, one shorter than :data:`MIN_STRIP_M` (zero length too) is skipped
+with a note (``StripPlan.notes``); empty coordinates, a duplicate id or no included
+strip left refuse the plan (one line).
 """
 
 from __future__ import annotations
@@ -41,6 +50,9 @@ from orchardnav.geometry.datum import Datum, to_enu
 from orchardnav.io.route_io import _find, _read_text, _table, parse_json
 
 _INCLUDE = ("include", "included", "enabled", "active", "use")
+_EXCLUDE = ("exclude", "excluded", "skip")
+#: Shortest strip of a plan [m]; a shorter included strip is skipped with a note.
+MIN_STRIP_M = 1.0
 _YES = {"1", "true", "yes", "y", "x", "t"}
 _NO = {"0", "false", "no", "n", "f", ""}
 _PROP_ID = ("id", "strip", "scanline", "name", "row")
@@ -48,7 +60,8 @@ _PROP_ID = ("id", "strip", "scanline", "name", "row")
 
 @dataclass(frozen=True, eq=False)
 class StripPlan:
-    """Straight strips: ``a`` and ``b`` (K, 2) start and end [m, ENU about ``datum``]."""
+    """Straight strips: ``a`` and ``b`` (K, 2) start and end [m, ENU about ``datum``];
+    ``notes``: the strips the reader left out, and why."""
 
     ids: tuple[str, ...]
     a: Array
@@ -56,6 +69,7 @@ class StripPlan:
     datum: Datum | None
     source: str = ""
     include: BoolArray = field(default_factory=lambda: np.ones(0, dtype=bool))
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.include.size == 0:
@@ -137,7 +151,10 @@ def _geojson_lines(obj: Any, path: FsPath) -> list[tuple[str, list[Any], bool]]:
         fid = next((str(props[n]) for n in _PROP_ID if props.get(n) not in (None, "")), None)
         if fid is None and f.get("id") is not None:
             fid = str(f["id"])
-        inc = _flag(props.get("include", True), f"{path}: feature {k + 1}")
+        where = f"{path}: feature {k + 1}"
+        inc = _flag(props.get("include", True), where)
+        if "exclude" in props:
+            inc = inc and not _flag(props["exclude"], where)
         add(f.get("geometry"), fid, inc)
 
     kind = obj.get("type") if isinstance(obj, dict) else None
@@ -153,20 +170,32 @@ def _geojson_lines(obj: Any, path: FsPath) -> list[tuple[str, list[Any], bool]]:
     return out
 
 
+def _line_ends(sid: str, coords: Any, path: FsPath) -> Array:
+    """(4,) first and last point of a GeoJSON line (NaN for fewer than two points)."""
+    try:
+        p = np.array([[float(q[0]), float(q[1])] for q in coords], dtype=float).reshape(-1, 2)
+    except (TypeError, ValueError, IndexError):
+        raise UserError(f"{path}: strip {sid!r}: coordinates must be number pairs") from None
+    return np.r_[p[0], p[-1]] if p.shape[0] >= 2 else np.full(4, np.nan)
+
+
 def _plan_geojson(text: str, path: FsPath, datum: Datum | None, crs: str | None) -> StripPlan:
     lines = _geojson_lines(parse_json(text, path), path)
     if not lines:
         raise UserError(f"{path}: GeoJSON plan has no lines")
+    inc = np.array([i for _, _, i in lines], dtype=bool)
     ends = []
-    for sid, coords, _ in lines:
+    for sid, coords, on in lines:
         try:
-            p = np.array([[float(q[0]), float(q[1])] for q in coords], dtype=float)
-        except (TypeError, ValueError, IndexError):
-            raise UserError(f"{path}: strip {sid!r}: coordinates must be number pairs") from None
-        if p.shape[0] < 2 or not np.all(np.isfinite(p)):
-            raise UserError(f"{path}: strip {sid!r} needs two finite points")
-        ends.append((p[0], p[-1]))
-    e = np.array([[*a, *b] for a, b in ends])  # (K, 4): x/lon, y/lat of start and end
+            ends.append(_line_ends(sid, coords, path))
+        except UserError:
+            if on:
+                raise
+            ends.append(np.full(4, np.nan))  # an excluded strip: dropped, not checked
+    e = np.array(ends)  # (K, 4): x/lon, y/lat of start and end
+    bad = np.flatnonzero(inc & ~np.all(np.isfinite(e), axis=1))
+    if bad.size:
+        raise UserError(f"{path}: strip {lines[bad[0]][0]!r} needs two finite points")
     if crs is not None:
         from orchardnav.io.rows_io import to_geodetic_from_crs
 
@@ -174,69 +203,94 @@ def _plan_geojson(text: str, path: FsPath, datum: Datum | None, crs: str | None)
         lat_b, lon_b = to_geodetic_from_crs(e[:, 2], e[:, 3], crs)
     else:
         lat_a, lon_a, lat_b, lon_b = e[:, 1], e[:, 0], e[:, 3], e[:, 2]
-        if np.any(np.abs(np.r_[lat_a, lat_b]) > 90) or np.any(np.abs(np.r_[lon_a, lon_b]) > 360):
+        both = np.r_[lat_a[inc], lat_b[inc]], np.r_[lon_a[inc], lon_b[inc]]
+        if np.any(np.abs(both[0]) > 90) or np.any(np.abs(both[1]) > 360):
             raise UserError(f"{path}: coordinates are not [lon, lat] degrees (give --crs)")
     if datum is None:
-        datum = (float(lat_a[0]), float(lon_a[0]), 0.0)
+        k0 = int(np.argmax(inc)) if inc.any() else 0
+        datum = (float(lat_a[k0]), float(lon_a[k0]), 0.0)
     a = np.column_stack(to_enu(lat_a, lon_a, datum))
     b = np.column_stack(to_enu(lat_b, lon_b, datum))
-    inc = np.array([i for _, _, i in lines], dtype=bool)
-    return StripPlan(tuple(s for s, _, _ in lines), a, b, datum, str(path), inc)
+    return _checked(path, [s for s, _, _ in lines], a, b, inc, datum)
 
 
-def _include_column(text: str, path: FsPath, n_rows: int, ids: list[str]) -> BoolArray:
+def _strip_flags(text: str, path: FsPath, first_lines: list[int]) -> BoolArray:
+    """Include flag of every strip (its first line's ``include`` and ``exclude`` cells)."""
     table = _table(text, path, _rows_limit(), "plan lines")
-    i = _find(table.header, _INCLUDE)
-    if i is None:
-        return np.ones(len(ids), dtype=bool)
-    from orchardnav.io.rows_io import _ID
+    i, j = _find(table.header, _INCLUDE), _find(table.header, _EXCLUDE)
+    if i is None and j is None:
+        return np.ones(len(first_lines), dtype=bool)
+    flag: dict[int, bool] = {}
+    for ln, r in table.rows():
+        where = f"{path}: line {ln}"
+        on = i is None or _flag(r[i] if i < len(r) else "", where)
+        flag[ln] = on and not (j is not None and _flag(r[j] if j < len(r) else "", where))
+    return np.array([flag[ln] for ln in first_lines], dtype=bool)
 
-    iid = _find(table.header, _ID)
-    first: dict[str, bool] = {}
-    k = 0
-    for k, (ln, r) in enumerate(table.rows()):
-        rid = r[iid].strip() if iid is not None and iid < len(r) else str(k + 1)
-        if rid not in first:
-            first[rid] = _flag(r[i] if i < len(r) else "", f"{path}: line {ln}")
-    if len(first) != len(ids):  # wide layout without ids: one strip a line
-        return np.array(list(first.values())[: len(ids)], dtype=bool)
-    return np.array([first.get(s, True) for s in ids], dtype=bool)
+
+def _plan_csv(text: str, fp: FsPath, datum: Datum | None, crs: str | None) -> StripPlan:
+    from orchardnav.geometry.datum import to_geodetic
+    from orchardnav.io.rows_io import row_points
+
+    got = row_points(fp, text, crs)
+    inc = _strip_flags(text, fp, got.lines)
+    empty = [ln for ln, on in zip(got.empty_lines, inc, strict=True) if on and ln]
+    if empty:
+        raise UserError(f"{fp}: line {empty[0]}: empty coordinate")
+    a = np.array([p[0] for p in got.points], dtype=float).reshape(-1, 2)
+    b = np.array([p[-1] for p in got.points], dtype=float).reshape(-1, 2)
+    own = got.datum
+    if own is not None and datum is not None and own[:2] != datum[:2]:
+        for arr in (a, b):
+            lat, lon = to_geodetic(arr[:, 0], arr[:, 1], own)
+            arr[:] = np.column_stack(to_enu(lat, lon, datum))
+    return _checked(fp, got.ids, a, b, inc, datum or own)
+
+
+def _checked(
+    fp: FsPath, ids: list[str], a: Array, b: Array, inc: BoolArray, datum: Datum | None
+) -> StripPlan:
+    """The plan of the usable strips (rules in the module docstring), with its notes."""
+    length = np.hypot(*(b - a).T)
+    ok_len = np.isfinite(length) & (length >= MIN_STRIP_M)
+    seen: set[str] = set()
+    for sid in (s for s, on in zip(ids, inc, strict=True) if on):
+        if sid in seen:
+            raise UserError(f"{fp}: strip id {sid!r} appears more than once")
+        seen.add(sid)
+    keep = inc & ok_len
+    notes = [
+        f"strip {ids[k]!r} is {length[k]:.3f} m long (at least {MIN_STRIP_M:g} m): skipped"
+        for k in np.flatnonzero(inc & ~ok_len)
+    ]
+    dropped = []
+    for k in np.flatnonzero(~inc):
+        if ok_len[k] and ids[k] not in seen:
+            keep[k] = True
+            seen.add(ids[k])
+        else:
+            dropped.append(ids[k])
+    if dropped:
+        notes.append(
+            f"excluded strip{'s' if len(dropped) > 1 else ''} {', '.join(dropped)} left out "
+            f"of the plan (no two ends, shorter than {MIN_STRIP_M:g} m or a repeated id)"
+        )
+    if not (inc & ok_len).any():
+        why = "excluded by its include flag" if not inc.any() else "excluded or too short"
+        raise UserError(f"{fp}: every strip is {why}")
+    k = np.flatnonzero(keep)
+    return StripPlan(tuple(ids[i] for i in k), a[k], b[k], datum, str(fp), inc[k], tuple(notes))
 
 
 def read_plan(
     path: str | os.PathLike[str], datum: Datum | None = None, crs: str | None = None
 ) -> StripPlan:
     """A coverage plan from a strip table or GeoJSON lines (see the module docstring)."""
-    from orchardnav.geometry.datum import to_geodetic
-    from orchardnav.io.rows_io import read_rows
-
     fp = FsPath(path)
     text = _read_text(fp, "coverage plan (strip CSV or GeoJSON)")
     if fp.suffix.lower() in (".geojson", ".json") or text.lstrip().startswith("{"):
-        plan = _plan_geojson(text, fp, datum, crs)
-    else:
-        rows, own = read_rows(fp, crs=crs)
-        ids = [r.id for r in rows]
-        a = np.array([r.xy[0] for r in rows], dtype=float)
-        b = np.array([r.xy[-1] for r in rows], dtype=float)
-        if own is not None and datum is not None and own[:2] != datum[:2]:
-            for arr in (a, b):
-                lat, lon = to_geodetic(arr[:, 0], arr[:, 1], own)
-                arr[:] = np.column_stack(to_enu(lat, lon, datum))
-        inc = _include_column(text, fp, len(rows), ids)
-        plan = StripPlan(tuple(ids), a, b, datum or own, str(fp), inc)
-    if len(set(plan.ids)) != len(plan.ids):
-        dup = next(s for s in plan.ids if plan.ids.count(s) > 1)
-        raise UserError(f"{fp}: strip id {dup!r} appears more than once")
-    short = np.flatnonzero(plan.length < 1.0)
-    if short.size:
-        k = int(short[0])
-        raise UserError(
-            f"{fp}: strip {plan.ids[k]!r} is {plan.length[k]:.3f} m long (at least 1 m)"
-        )
-    if not plan.include.any():
-        raise UserError(f"{fp}: every strip is excluded by its include flag")
-    return plan
+        return _plan_geojson(text, fp, datum, crs)
+    return _plan_csv(text, fp, datum, crs)
 
 
 def plan_spacing(plan: StripPlan, parallel_deg: float = 20.0) -> float:
@@ -258,4 +312,4 @@ def plan_spacing(plan: StripPlan, parallel_deg: float = 20.0) -> float:
     return float(np.median(nearest)) if nearest else math.nan
 
 
-__all__ = ["StripPlan", "is_plan_file", "plan_spacing", "read_plan"]
+__all__ = ["MIN_STRIP_M", "StripPlan", "is_plan_file", "plan_spacing", "read_plan"]

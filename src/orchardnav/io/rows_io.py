@@ -22,10 +22,12 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from orchardnav import limits
 from orchardnav._types import Array as FloatArray
@@ -82,32 +84,40 @@ to_geodetic_from_crs = _to_geodetic_from_crs
 """(lat, lon) [deg] of x/y coordinates in ``crs`` (e.g. ``"EPSG:25832"``), via pyproj."""
 
 
-def read_rows(
-    file: str | os.PathLike[str], crs: str | None = None
-) -> tuple[list[Row], Datum | None]:
-    """Rows (ENU metres) and the datum (None for local x/y) from a ROWS.csv.
+@dataclass(frozen=True)
+class RowPoints:
+    """The rows of a ROWS.csv as read, before any check of their geometry: ``points``
+    (one (n, 2) array a row, ENU [m] about ``datum``, NaN where a cell is empty),
+    ``lines`` (the file line of each row's first point) and ``empty_lines`` (the first
+    line of each row with an empty coordinate, else 0)."""
 
-    Raises :class:`UserError` (one line) for a missing or unreadable file, missing
-    columns, non-numeric or empty cells, fewer than two rows, or a row with fewer than two
-    distinct points."""
-    path = FsPath(file)
-    text = _read_text(path, "rows CSV")
+    ids: list[str]
+    points: list[FloatArray]
+    lines: list[int]
+    empty_lines: list[int]
+    datum: Datum | None
+
+
+def row_points(path: FsPath, text: str, crs: str | None = None) -> RowPoints:
+    """Read the rows of a ROWS.csv text (layouts as in the module docstring) without
+    checking their geometry; UserError (one line) for missing columns, non-numeric
+    cells, the points of a row on lines that are not consecutive, too many rows and
+    latitude/longitude out of range. The datum is the first row's start with a fix."""
     table = _table(text, path, limits.WAYPOINTS, "row points")
     h = table.header
     iid = _find(h, _ID)
     wide = _wide_columns(h)
     ids: list[str] = []
-    pts: list[FloatArray] = []
+    groups: list[NDArray[np.intp]] = []
     if wide is not None:
         cols, geodetic = wide
         want = {f"c{i}": c for i, c in enumerate(cols)}
         got, txt, lines = table.columns(want, {"id": iid} if iid is not None else None)
-        a = np.column_stack([got[f"c{i}"] for i in range(4)])
-        bad = ~np.all(np.isfinite(a), axis=1)
-        if np.any(bad):
-            raise UserError(f"{path}: line {int(lines[np.flatnonzero(bad)[0]])}: empty coordinate")
-        ids = txt["id"] if iid is not None else [str(i + 1) for i in range(a.shape[0])]
-        pts = [np.array([[r[0], r[1]], [r[2], r[3]]]) for r in a]
+        a = np.column_stack([got[f"c{i}"] for i in range(4)]).reshape(-1, 2)
+        lines = np.repeat(lines, 2)  # two points a line
+        n = lines.size // 2
+        ids = txt["id"] if iid is not None else [str(i + 1) for i in range(n)]
+        groups = [np.array([2 * k, 2 * k + 1]) for k in range(n)]
     else:
         ilat, ilon, ix, iy = _find(h, _LAT), _find(h, _LON), _find(h, _X), _find(h, _Y)
         has_geo = ilat is not None and ilon is not None
@@ -121,9 +131,6 @@ def read_rows(
         assert ia is not None and ib is not None
         got, txt, lines = table.columns({"a": ia, "b": ib}, {"id": iid})
         a = np.column_stack([got["a"], got["b"]])
-        bad = ~np.all(np.isfinite(a), axis=1)
-        if np.any(bad):
-            raise UserError(f"{path}: line {int(lines[np.flatnonzero(bad)[0]])}: empty coordinate")
         order: dict[str, list[int]] = {}
         for k, rid in enumerate(txt["id"]):
             order.setdefault(rid, []).append(k)
@@ -131,35 +138,68 @@ def read_rows(
             if np.any(np.diff(ks) != 1):
                 raise UserError(f"{path}: the points of row {rid!r} are not on consecutive lines")
             ids.append(rid)
-            pts.append(a[ks])
-    if len(ids) < 2:
-        raise UserError(f"{path}: a block needs at least 2 rows, got {len(ids)}")
+            groups.append(np.array(ks))
     limits.check(len(ids), limits.ROWS, "rows", str(path))
-    datum: Datum | None = None
-    if geodetic:
-        allp = np.concatenate(pts)
-        if np.any(np.abs(allp[:, 0]) > 90) or np.any(np.abs(allp[:, 1]) > 360):
-            raise UserError(f"{path}: latitude/longitude out of range (expected degrees)")
-        datum = check_datum(float(pts[0][0, 0]), float(pts[0][0, 1]))
-        assert datum is not None
+    pts = [a[g] for g in groups]
+    empty = [int(lines[g][~np.all(np.isfinite(a[g]), axis=1)][:1].sum()) for g in groups]
+    datum = _rows_datum(pts, geodetic, crs, path)
+    if geodetic and datum is not None:
         pts = [np.column_stack(to_enu(p[:, 0], p[:, 1], datum)) for p in pts]
-    elif crs is not None:
-        lat0, lon0 = _to_geodetic_from_crs(pts[0][:1, 0], pts[0][:1, 1], crs)
-        datum = check_datum(float(lat0[0]), float(lon0[0]))
-        assert datum is not None
+    elif crs is not None and datum is not None:
         conv = []
         for p in pts:
             lat, lon = _to_geodetic_from_crs(p[:, 0], p[:, 1], crs)
             conv.append(np.column_stack(to_enu(lat, lon, datum)))
         pts = conv
+    return RowPoints(ids, pts, [int(lines[g[0]]) for g in groups], empty, datum)
+
+
+def _rows_datum(
+    pts: list[FloatArray], geodetic: bool, crs: str | None, path: FsPath
+) -> Datum | None:
+    """The datum of rows read as lat/lon (or x/y in ``crs``): the first finite start."""
+    if not (geodetic or crs is not None):
+        return None
+    starts = [p[0] for p in pts if p.size and np.all(np.isfinite(p[0]))]
+    if not starts:
+        return None
+    if geodetic:
+        allp = np.concatenate(pts)
+        if np.any(np.abs(allp[:, 0]) > 90) or np.any(np.abs(allp[:, 1]) > 360):
+            raise UserError(f"{path}: latitude/longitude out of range (expected degrees)")
+        lat0, lon0 = float(starts[0][0]), float(starts[0][1])
+    else:
+        assert crs is not None
+        la, lo = _to_geodetic_from_crs(starts[0][:1], starts[0][1:], crs)
+        lat0, lon0 = float(la[0]), float(lo[0])
+    datum = check_datum(lat0, lon0)
+    assert datum is not None
+    return datum
+
+
+def read_rows(
+    file: str | os.PathLike[str], crs: str | None = None
+) -> tuple[list[Row], Datum | None]:
+    """Rows (ENU metres) and the datum (None for local x/y) from a ROWS.csv.
+
+    Raises :class:`UserError` (one line) for a missing or unreadable file, missing
+    columns, non-numeric or empty cells, fewer than two rows, or a row with fewer than two
+    distinct points."""
+    path = FsPath(file)
+    got = row_points(path, _read_text(path, "rows CSV"), crs)
+    bad = [ln for ln in got.empty_lines if ln]
+    if bad:
+        raise UserError(f"{path}: line {min(bad)}: empty coordinate")
+    if len(got.ids) < 2:
+        raise UserError(f"{path}: a block needs at least 2 rows, got {len(got.ids)}")
     rows = []
-    for rid, p in zip(ids, pts, strict=True):
+    for rid, p in zip(got.ids, got.points, strict=True):
         keep = np.r_[True, np.hypot(*np.diff(p, axis=0).T) > 1e-3]
         p = p[keep]
         if p.shape[0] < 2:
             raise UserError(f"{path}: row {rid!r} needs two distinct points (start and end)")
         rows.append(Row(str(rid), p))
-    return rows, datum
+    return rows, got.datum
 
 
 def _polygon_coords(obj: Any, path: FsPath) -> list[Any]:
@@ -271,8 +311,10 @@ def write_segments_csv(br: BlockRoute, out: str | os.PathLike[str]) -> FsPath:
 
 
 __all__ = [
+    "RowPoints",
     "read_boundary",
     "read_rows",
+    "row_points",
     "write_boundary_geojson",
     "write_rows_csv",
     "write_segments_csv",
