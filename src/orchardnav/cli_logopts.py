@@ -185,9 +185,9 @@ def evaluate_plan_files(
 def _ambiguity_lines(res: dict[str, Any]) -> list[str]:
     """One line per ambiguous pass: which strip it lies nearer, for how much of it."""
     return [
-        f"?: pass {p['number']} (strip {p['strip']}) lies nearer strip {p['closer_to']} for "
-        f"{100.0 * p['closer_share']:.0f} % of its epochs on the strip (median offset "
-        f"{p['median_offset_m']:.3f} m)"
+        f"?: pass {p['number']} on strip {p['strip']} (offset "
+        f"{p['median_offset_m']:.3f} m) is nearer strip {p['closer_to']} for "
+        f"{100.0 * p['closer_share']:.0f} % of it"
         for p in res["passes"]
         if p["ambiguous"]
     ]

@@ -127,9 +127,9 @@ def track_direction(x: Array, y: Array, metres: float = DEFAULT_TRACK_METRES) ->
 
 def _grow(
     x: list[float], y: list[float], yaw: list[float], cum: list[float], start: int, tol: float
-) -> tuple[list[int], int]:
-    """Positions of the run that starts at ``start`` (module docstring, step 2) and the
-    position where the next run starts."""
+) -> tuple[list[int], float, int]:
+    """Positions of the run that starts at ``start`` (module docstring, step 2), its mean
+    direction [rad] (of the epochs within ``tol`` of it) and where the next run starts."""
     members, off = [start], []
     cs, sn = math.cos(yaw[start]), math.sin(yaw[start])
     last = start
@@ -145,8 +145,8 @@ def _grow(
         else:
             off.append(j)
             if cum[j] - cum[last] >= SETTLE_M:
-                return members, off[0]
-    return members, off[0] if off else len(x)
+                return members, math.atan2(sn, cs), off[0]
+    return members, math.atan2(sn, cs), off[0] if off else len(x)
 
 
 def find_passes(
@@ -166,9 +166,8 @@ def find_passes(
     passes: list[Pass] = []
     start = 0
     while start < idx.size:
-        members, start = _grow(lx, ly, ld, cum, start, max_angle)
+        members, yaw, start = _grow(lx, ly, ld, cum, start, max_angle)
         m = np.array(members)
-        yaw = math.atan2(np.sin(gd[m]).sum(), np.cos(gd[m]).sum())
         along = gx[m] * math.cos(yaw) + gy[m] * math.sin(yaw)
         length = float(along.max() - along.min())
         if m.size >= 2 and length >= min_length:

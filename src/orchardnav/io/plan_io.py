@@ -268,13 +268,13 @@ def _checked(
         if ok_len[k] and ids[k] not in seen:
             keep[k] = True
             seen.add(ids[k])
+        elif not np.isfinite(length[k]):
+            dropped.append(f"{ids[k]!r} (no two ends)")
         else:
-            dropped.append(ids[k])
+            dropped.append(f"{ids[k]!r} ({length[k]:.3f} m long)" if not ok_len[k]
+                           else f"{ids[k]!r} (id repeated)")  # fmt: skip
     if dropped:
-        notes.append(
-            f"excluded strip{'s' if len(dropped) > 1 else ''} {', '.join(dropped)} left out "
-            f"of the plan (no two ends, shorter than {MIN_STRIP_M:g} m or a repeated id)"
-        )
+        notes.append(f"excluded strips left out of the plan: {', '.join(dropped)}")
     if not (inc & ok_len).any():
         why = "excluded by its include flag" if not inc.any() else "excluded or too short"
         raise UserError(f"{fp}: every strip is {why}")
