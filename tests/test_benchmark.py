@@ -257,3 +257,13 @@ def test_success_is_the_first_column_of_every_comparison():
     srow.update(success_fields(routed, "b"))
     header = next(ln for ln in stress_markdown({"table": [srow]}) if ln.startswith("| scen"))
     assert header.split("|")[3].strip() == "success"
+
+
+def test_experiment_folders_are_plain_names():
+    from orchardnav.evaluation.benchmark import experiment_folder
+
+    assert experiment_folder("vineyard") == "vineyard"
+    assert experiment_folder("my (from vineyard)") == "my-from-vineyard"
+    assert experiment_folder("../x/y") == "x-y"
+    for odd in ("", ".", "..", "()"):
+        assert experiment_folder(odd) == "experiment"

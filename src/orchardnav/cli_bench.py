@@ -108,13 +108,10 @@ def _outputs(out: FsPath) -> list[str]:
         names = list(json.loads((out / "benchmark.json").read_text())["experiments"])
     except (OSError, ValueError, KeyError, TypeError):
         names = []
-    subdirs = [glob.escape(n) for n in names if isinstance(n, str) and _plain_name(n)]
+    from orchardnav.evaluation.benchmark import experiment_folder
+
+    subdirs = [glob.escape(experiment_folder(n)) for n in names if isinstance(n, str)]
     return [*BENCH_OUTPUTS, *(f"{d}/{f}" for d in subdirs for f in EXPERIMENT_OUTPUTS)]
-
-
-def _plain_name(name: str) -> bool:
-    """Whether ``name`` is one folder directly in --out (not '.', '..' or a path)."""
-    return name not in ("", ".", "..") and "/" not in name and "\\" not in name
 
 
 def _finish(bench: dict, exps: list, out: FsPath, json_out: bool, report: bool) -> None:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -95,6 +96,18 @@ class Experiment:
     result: LoopResult
     summary: dict[str, Any]
     scenario_text: str
+
+    @property
+    def folder(self) -> str:
+        """The experiment's folder in the benchmark's output directory."""
+        return experiment_folder(self.name)
+
+
+def experiment_folder(name: str) -> str:
+    """A folder name for the experiment ``name``: runs of characters other than letters,
+    digits, ``.``, ``_`` and ``-`` become one ``-``, and leading dots go, so a scenario
+    file's title ("my (from vineyard)" -> "my-from-vineyard") is one plain folder."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", name).lstrip(".").strip("-") or "experiment"
 
 
 # --------------------------------------------------------------------------- statistics

@@ -364,7 +364,7 @@ def write_benchmark_report(
     for e in experiments:
         clr = CLEARANCE_M if bench["benchmark"] == "stress" else None
         body.append(run_section(e.result, e.summary, e.scenario_text, clearance=clr))
-        d = out / e.name
+        d = out / e.folder
         d.mkdir(exist_ok=True)
         (d / "scenario.toml").write_text(e.summary["scenario_toml_effective"], encoding="utf-8")
         (d / "summary.json").write_text(to_json(e.summary), encoding="utf-8")

@@ -505,8 +505,11 @@ def benchmark_markdown(bench: dict[str, Any], document: bool = True) -> str:
         lines += ablation_markdown(bench)
     lines += ["", *consistency_markdown(bench)]
     lines += ["", f"Wall time: {bench['wall_time_s']:.1f} s.", ""]
+    from orchardnav.evaluation.benchmark import experiment_folder
+
     for name, s in bench["experiments"].items():
-        lines.append(f"- {name}: `{reproduce_command(s)}` (scenario.toml in `{name}/`)")
+        folder = experiment_folder(name)
+        lines.append(f"- {name}: `{reproduce_command(s)}` (scenario.toml in `{folder}/`)")
     lines.append("")
     if document:
         lines += [footer(), ""]
