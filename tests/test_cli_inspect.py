@@ -58,6 +58,23 @@ def test_inspect_table(gnss_file):
         assert text in out
 
 
+def test_inspect_logger_prefixed_log(tmp_path, gnss_file):
+    """Every line behind a logger's time prefix: the same epochs, no bad line, a note."""
+    lines = gnss_file("nmea_navsat_driver-static-rtk.log").read_bytes().splitlines()
+    p = tmp_path / "prefixed.log"
+    p.write_bytes(b"".join(b"[11:17:%02d] %s\n" % (i % 60, ln) for i, ln in enumerate(lines)))
+    s = json.loads(run("inspect", str(p), "--json").stdout)
+    assert s["epochs"] == 120 and s["bad_lines"] == 0
+    assert s["fix_types"]["rtk_fixed"] == 120
+    assert s["epoch_sentences"] == {"GGA+RMC": 120}
+    assert s["skipped"] == {"logger_prefix": 240}
+    result = run("inspect", str(p))
+    assert result.exit_code == 0, result.output
+    out = result.stdout
+    assert "120 (GGA+RMC 120)" in out
+    assert "note: 240 line(s) carried a logger prefix" in out
+
+
 def _corrupt(tmp_path, name: str, data: bytes):
     p = tmp_path / name
     p.write_bytes(data)

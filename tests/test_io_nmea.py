@@ -493,6 +493,54 @@ def test_wrong_checksum_case_and_missing_checksum():
 
 def test_two_sentences_on_one_line_and_junk_prefix():
     a, b = sentence(gga("120000.00")), sentence(gga("120001.00"))
-    log = parse_nmea_bytes(f"xx{a}{b}\r\n".encode())
+    log = parse_nmea_bytes(f"x*x{a}{b}\r\n".encode())  # a "*": not a logger's prefix
     assert len(log) == 2
-    assert log.skipped["not_nmea"] == 1
+    assert log.skipped["not_nmea"] == 1 and log.bad_lines == 1
+    log = parse_nmea_bytes(f"xx{a}{b}\r\n".encode())  # short printable text: a prefix
+    assert len(log) == 2 and log.bad_lines == 0 and log.skipped["logger_prefix"] == 1
+
+
+STATIC = "nmea_navsat_driver-static-rtk.log"
+
+
+def _prefixed(raw: bytes) -> bytes:
+    """Every line of ``raw`` behind a logger's ``[HH:MM:SS] `` time prefix."""
+    lines = raw.splitlines()
+    stamps = (f"[11:{17 + i // 60:02d}:{i % 60:02d}] ".encode() for i in range(len(lines)))
+    return b"\n".join(p + ln for p, ln in zip(stamps, lines, strict=True)) + b"\n"
+
+
+def test_logger_prefix_is_stripped_and_not_bad(tmp_path, gnss_file):
+    raw = gnss_file(STATIC).read_bytes()
+    f = tmp_path / "prefixed.log"
+    f.write_bytes(_prefixed(raw))
+    plain, pre = read_nmea(gnss_file(STATIC)), read_nmea(f)
+    assert len(pre) == len(plain) == 120
+    for name in ("t", "lat", "lon", "height", "fix", "h_acc", "n_sats", "hdop"):
+        assert np.array_equal(getattr(pre, name), getattr(plain, name), equal_nan=True), name
+    assert pre.bad_lines == 0 and plain.bad_lines == 0
+    assert pre.skipped == {"logger_prefix": 240}
+    assert pre.notes == (
+        "240 line(s) carried a logger prefix before '$' (e.g. '[11:17:00]'), stripped",
+    )
+    assert pre.summary()["epoch_sentences"] == plain.summary()["epoch_sentences"]
+    assert plain.summary()["epoch_sentences"] == {"GGA+RMC": 120}
+
+
+def test_logger_prefix_before_a_broken_checksum_is_still_bad():
+    good, bad = sentence(gga("120000.00")), sentence(gga("120001.00"))
+    bad = bad[:-2] + ("00" if bad[-2:] != "00" else "11")
+    log = parse_nmea_bytes(f"[12:00:00] {good}\n[12:00:01] {bad}\n".encode())
+    assert len(log) == 1 and log.bad_lines == 2  # the prefix and the sentence
+    assert log.skipped == {"logger_prefix": 1, "not_nmea": 1, "checksum": 1}
+    long_prefix = "x" * 65  # longer than a logger's
+    assert parse_nmea_bytes(f"{long_prefix}{good}\n".encode()).skipped == {"not_nmea": 1}
+
+
+def test_epoch_sentences_count_the_sentences_that_formed_each_epoch(gnss_file):
+    gga_rmc = [ln for ln in gnss_file(STATIC).read_bytes().splitlines() if ln][:6]
+    alone = sentence(gga("092545.00"))
+    log = parse_nmea_bytes(b"\n".join([*gga_rmc, alone.encode()]))
+    assert log.sentences == ("GGA+RMC",) * 3 + ("GGA",)
+    assert log.summary()["epoch_sentences"] == {"GGA+RMC": 3, "GGA": 1}
+    assert log.select(np.array([3])).summary()["epoch_sentences"] == {"GGA": 1}

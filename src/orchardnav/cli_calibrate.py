@@ -18,39 +18,50 @@ from typing import Annotated, Any
 import typer
 
 
-def _fmt(v: float | None, unit: str, name: str) -> str:
+def _num(v: float | None, unit: str, name: str) -> str:
+    """A value without its unit (the table has a unit column); "-" for None."""
     if v is None:
         return "-"
+    if unit == "rad" or name.startswith(("radius", "sprocket", "gauge")):
+        return f"{v:.5f}"
+    return f"{v:.4f}"
+
+
+def _unit_rows(t: Any, name: str, unit: str, values: list[float | None], tail: list[str]) -> None:
+    """One table row per parameter (numbers, then the unit, then ``tail``); an angle
+    [rad] gets a second row in degrees, so that no column has to hold both."""
+    t.add_row(name, *(_num(v, unit, name) for v in values), unit if unit != "-" else "", *tail)
     if unit == "rad":
-        return f"{v:.5f} rad ({math.degrees(v):.3f}°)"
-    if name.startswith(("radius", "sprocket", "gauge")):
-        return f"{v:.5f} {unit}"
-    return f"{v:.4f} {unit}"
+        deg = ["-" if v is None else f"{math.degrees(v):.3f}" for v in values]
+        t.add_row("  in degrees", *deg, "°", *[""] * len(tail), style="dim")
+
+
+def _table(columns: tuple[str, ...], last: str) -> Any:
+    """A compact table: ``parameter``, the numeric ``columns``, ``unit`` and ``last``."""
+    from orchardnav.report.console import compact_table
+
+    t = compact_table("")
+    t.add_column("parameter", no_wrap=True)
+    for col in columns:
+        t.add_column(col, justify="right", overflow="fold")
+    t.add_column("unit")
+    t.add_column(last, justify="right" if last == "in σ" else "left", overflow="fold")
+    return t
 
 
 def _print_result(res: Any) -> None:
-    from rich.console import Console
-    from rich.table import Table
+    from orchardnav.report.console import console, print_titled
 
     d = res.to_dict()
-    t = Table(title=f"calibration of {res.source}", title_justify="left")
-    for col in ("parameter", "value", "std error", "3σ", "status"):
-        t.add_column(col, justify="left" if col in ("parameter", "status") else "right")
+    t = _table(("value", "std error", "3σ"), "status")
     for e in res.estimates():
-        status = e.status
         three = None if e.std is None else 3 * e.std
-        t.add_row(
-            e.name,
-            _fmt(e.value, e.unit, e.name),
-            _fmt(e.std, e.unit, e.name),
-            _fmt(three, e.unit, e.name),
-            status,
-        )
-    con = Console()
-    con.print(t)
+        _unit_rows(t, e.name, e.unit, [e.value, e.std, three], [e.status])
+    con = console()
+    print_titled(con, f"calibration of {res.source}", t)
     for e in res.estimates():
         if e.reason and e.status in ("unobservable", "held", "assumed"):
-            con.print(f"{e.name}: {e.status}, {e.reason}")
+            con.print(f"{e.name}: {e.status}, {e.reason}", markup=False, highlight=False)
     rms = d["residual_rms"]
     line = (
         f"residual RMS: position {1000 * rms['position_m']:.1f} mm, heading "
@@ -60,7 +71,10 @@ def _print_result(res: Any) -> None:
     )
     if rms["encoder_rad_s"] is not None:
         line += f", encoders {rms['encoder_rad_s']:.4f} rad/s"
-    con.print(f"{line}; {d['fixes']} fixes, {d['headings']} headings, {d['windows']} windows")
+    con.print(
+        f"{line}; {d['fixes']} fixes, {d['headings']} headings, {d['windows']} windows",
+        highlight=False,
+    )
     names, corr = res.correlation()
     big = [
         (names[i], names[j], corr[i, j])
@@ -69,30 +83,23 @@ def _print_result(res: Any) -> None:
         if abs(corr[i, j]) > 0.5
     ]
     for a, b, c in big:
-        con.print(f"correlation {a} / {b}: {c:+.2f}")
+        con.print(f"correlation {a} / {b}: {c:+.2f}", highlight=False)
 
 
 def _print_check(rep: dict[str, Any], vehicle: Path) -> None:
-    from rich.console import Console
-    from rich.table import Table
+    from orchardnav.report.console import console, print_titled
 
-    t = Table(title=f"second drive against {vehicle}", title_justify="left")
-    for col in ("parameter", "file", "this drive", "difference", "in σ"):
-        t.add_column(col, justify="left" if col == "parameter" else "right")
+    t = _table(("file", "this drive", "difference"), "in σ")
     for r in rep["parameters"]:
-        t.add_row(
-            r["name"],
-            _fmt(r["file"], r["unit"], r["name"]),
-            _fmt(r["drive"], r["unit"], r["name"]),
-            _fmt(r["diff"], r["unit"], r["name"]),
-            "-" if r["sigmas"] is None else f"{r['sigmas']:.1f}",
-        )
-    con = Console()
-    con.print(t)
+        sig = "-" if r["sigmas"] is None else f"{r['sigmas']:.1f}"
+        _unit_rows(t, r["name"], r["unit"], [r["file"], r["drive"], r["diff"]], [sig])
+    con = console()
+    print_titled(con, f"second drive against {vehicle}", t)
     u, o = rep["residual_rms_under_file"], rep["residual_rms_own_fit"]
     con.print(
         f"position residual RMS of this drive: {1000 * u['position_m']:.1f} mm under the "
-        f"file's calibration, {1000 * o['position_m']:.1f} mm under its own"
+        f"file's calibration, {1000 * o['position_m']:.1f} mm under its own",
+        highlight=False,
     )
 
 
@@ -306,6 +313,7 @@ def register(app: typer.Typer) -> None:
         def run() -> None:
             from orchardnav.calibration.route import calibration_route
             from orchardnav.geometry.datum import check_datum
+            from orchardnav.report.console import echo_wrapped, wrote
 
             datum = check_datum(origin_lat, origin_lon)
             route = calibration_route(straight=straight, radius=radius, speed=speed)
@@ -316,8 +324,8 @@ def register(app: typer.Typer) -> None:
             _write_route(route.path, out, datum, radius, False, title)
             note = out.with_name(out.name + ".txt")
             note.write_text(route.note() + "\n", encoding="utf-8")
-            typer.echo(route.note())
-            typer.echo(f"wrote {note}")
+            echo_wrapped(route.note())
+            wrote([note])
 
         run()
 

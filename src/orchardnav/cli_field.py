@@ -49,20 +49,32 @@ def _pct(k: int, n: int) -> str:
     return f"{k}  ({100.0 * k / n:.1f} %)" if n else str(k)
 
 
+def _epochs_cell(s: dict[str, Any]) -> str:
+    """The epoch count and, for NMEA, which sentences formed the epochs:
+    ``120 (GGA+RMC 118, GGA only 2)``."""
+    n = str(s["epochs"])
+    by = s.get("epoch_sentences") or {}
+    if not by:
+        return n
+    parts = [f"{k if '+' in k else k + ' only'} {v}" for k, v in by.items()]
+    return f"{n} ({', '.join(parts)})"
+
+
 def _print_table(s: dict[str, Any]) -> None:
-    from rich.console import Console
     from rich.table import Table
 
+    from orchardnav.report.console import console, print_titled
+
     n = s["epochs"]
-    table = Table(title=f"{s['source']}", show_header=True, header_style="bold")
-    table.add_column("item")
-    table.add_column("value", justify="right")
+    table = Table(show_header=True, header_style="bold")
+    table.add_column("item", no_wrap=True)
+    table.add_column("value")
     table.add_row("format", s["format"])
     table.add_row("time base", s["time_base"])
     if "start_utc" in s:
         table.add_row("start (UTC)", s["start_utc"])
         table.add_row("end (UTC)", s["end_utc"])
-    table.add_row("epochs", str(n))
+    table.add_row("epochs", _epochs_cell(s))
     table.add_row("position epochs", str(s["position_epochs"]))
     table.add_row("time span", f"{s['time_span_s']:.3f} s")
     table.add_row("largest gap", f"{s['max_gap_s']:.3f} s")
@@ -75,14 +87,14 @@ def _print_table(s: dict[str, Any]) -> None:
     skipped = s.get("skipped") or {}
     if skipped:
         top = sorted(skipped.items(), key=lambda kv: (-kv[1], kv[0]))
-        table.add_row("skipped", ", ".join(f"{k} {v}" for k, v in top))
+        table.add_row("skipped", "\n".join(f"{k} {v}" for k, v in top))
     enc = s.get("encoders")
     if enc:
         table.add_row(
             "wheel speeds",
             f"{enc['samples']} ({enc['left_joint']}, {enc['right_joint']})",
         )
-    Console().print(table)
+    print_titled(console(), str(s["source"]), table)
     _lo.print_notes(s)
 
 
@@ -115,7 +127,7 @@ def _user_error(msg: str) -> Exception:
 
 def _violation_lines(path: Any, r_min: float) -> list[str]:
     return [
-        f"radius violation: s = {a:.2f}-{b:.2f} m, tightest radius {r:.3f} m < r_min {r_min:g} m"
+        f"radius violation: s = {a:.2f}-{b:.2f} m, tightest {r:.3f} m < r_min {r_min:g} m"
         for a, b, r in path.radius_violations(r_min)
     ]
 
@@ -130,6 +142,7 @@ def _write_route(
     waypoints: Any = None,
 ) -> None:
     from orchardnav.io.route_io import write_route_csv, write_route_geojson
+    from orchardnav.report.console import echo_wrapped, wrote
     from orchardnav.report.routes import plot_route
 
     if r_min is None or not (r_min > 0):
@@ -159,15 +172,16 @@ def _write_route(
     counts = {k: kinds.count(k) for k in dict.fromkeys(kinds)}
     seg_txt = ", ".join(f"{v} {k}" for k, v in counts.items())
     k_max = float(abs(path.curvature).max())
+    echo_wrapped(f"{title}:")
+    echo_wrapped(f"  {path.length:.2f} m, {len(kinds)} segment(s) ({seg_txt})", "    ")
     typer.echo(
-        f"{title}: {path.length:.2f} m, {len(kinds)} segment(s) ({seg_txt}), "
-        f"{len(path)} samples every {path.ds:.4f} m, "
+        f"  {len(path)} samples every {path.ds:.4f} m, "
         f"tightest radius {1.0 / k_max if k_max > 0 else float('inf'):.3f} m"
     )
     if datum is not None:
         typer.echo(f"datum: lat {datum[0]:.9f}, lon {datum[1]:.9f}")
     for line in lines[:_MAX_VIOLATION_LINES]:
-        typer.echo(line)
+        echo_wrapped(line)
     if len(lines) > _MAX_VIOLATION_LINES:
         typer.echo(f"... and {len(lines) - _MAX_VIOLATION_LINES} more violation(s)")
     if lines:
@@ -176,7 +190,7 @@ def _write_route(
         )
     else:
         typer.echo(f"minimum radius {r_min:g} m respected")
-    typer.echo("wrote " + ", ".join(str(f) for f in files))
+    wrote(files)
 
 
 def _check_route_size(
@@ -331,31 +345,17 @@ def route_fit(
 # ------------------------------------------------------------------------------ evaluate
 def _print_evaluation(res: dict[str, Any]) -> None:
     """The paper's Table 1 layout: |e_y| in mm and |e_theta| in mrad, per segment and overall."""
-    from rich import box
-    from rich.console import Console
-    from rich.markup import escape
-    from rich.table import Table
+    from orchardnav.report.console import compact_table, console, mm, print_titled
 
-    con = Console()
-    t = Table(
-        title=escape(
-            f"{Path(res.get('track', 'track')).name} vs "
-            f"{Path(res.get('reference_source', 'reference')).name}: "
-            "|e_y| [mm], |e_θ| [mrad]"
-        ),
-        title_justify="left",
-        header_style="bold",
-        box=box.SIMPLE_HEAD,
-        pad_edge=False,
-        padding=(0, 1),
-        collapse_padding=True,
+    con = console()
+    title = (
+        f"{Path(res.get('track', 'track')).name} vs "
+        f"{Path(res.get('reference_source', 'reference')).name}: |e_y| [mm], |e_θ| [mrad]"
     )
+    t = compact_table("")
     cols = ("segment", "n", "max", "min", "mean", "std", "RMSE", "signed")
     for c in (*cols, "θmean", "θstd", "θmax", "fixed"):
-        t.add_column(c, justify="left" if c == "segment" else "right", no_wrap=True)
-
-    def mm(v: Any) -> str:
-        return "-" if v is None else f"{1000.0 * v:.1f}"
+        t.add_column(c, justify="left" if c == "segment" else "right", overflow="fold")
 
     def row(label: str, st: dict[str, Any], style: str | None = None) -> None:
         la, he = st["lateral"], st["heading"]
@@ -377,7 +377,7 @@ def _print_evaluation(res: dict[str, Any]) -> None:
         if "rows" in res:
             row("rows", res["rows"], style="bold")
     row("all", res, style="bold")
-    con.print(t)
+    print_titled(con, title, t)
     ex = res["excluded"]
     share = ", ".join(f"{k} {100.0 * v:.1f} %" for k, v in res["fix_share"].items() if v > 0)
     con.print(
@@ -601,29 +601,39 @@ def _replay_record_files(
     return summary
 
 
+#: The navigation record's comparison rows of ``replay``: summary key -> label with unit.
+_RECORD_DIFFS = {
+    "max_command_diff": "max command diff [rad/s]",
+    "max_pose_diff": "max pose diff [m, rad]",
+}
+
+
 def _print_replay(s: dict[str, Any]) -> None:
-    from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
-    t = Table(title=f"replay of {s['source']}", title_justify="left", show_header=False)
-    t.add_column("item")
+    from orchardnav.report.console import console, print_titled, wrote
+
+    t = Table(show_header=False)
+    t.add_column("item", no_wrap=True)
     t.add_column("value", justify="right")
     t.add_row("method", s["method"])
+    title = f"replay of {s['source']}"
     if s.get("kind") == "navigation record":
         t.add_row("path", s["path"])
         for k in ("gnss_epochs", "encoder_samples", "commands", "compared"):
             t.add_row(k.replace("_", " "), str(s[k]))
-        for k in ("max_command_diff", "max_pose_diff"):
+        for k, label in _RECORD_DIFFS.items():
             v = s[k]
-            t.add_row(k.replace("_", " "), "-" if v is None else f"{v:.3g}")
-        Console().print(t)
-        typer.echo("wrote " + ", ".join(s["files"]))
+            t.add_row(escape(label), "-" if v is None else f"{v:.3g}")
+        print_titled(console(), title, t)
+        wrote(s["files"])
         return
     enc = s["encoders"]
     if s["encoder_samples"]:
         enc = f"{enc} ({s['encoder_samples']} samples used)"
-    t.add_row("encoders", enc)
-    t.add_row("reference", s["reference"] or "-")
+    t.add_row("encoders", escape(enc))
+    t.add_row("reference", escape(s["reference"] or "-"))
     t.add_row("GNSS epochs", str(s["gnss_epochs"]))
     t.add_row("estimates", str(s["estimates"]))
     t.add_row("positions used", str(s["accepted"]))
@@ -642,9 +652,9 @@ def _print_replay(s: dict[str, Any]) -> None:
         )
     if s["datum"]:
         t.add_row("datum", f"lat {s['datum']['lat']:.9f}, lon {s['datum']['lon']:.9f}")
-    Console().print(t)
+    print_titled(console(), title, t)
     _lo.print_notes(s)
-    typer.echo("wrote " + ", ".join(s["files"]))
+    wrote(s["files"])
 
 
 # ------------------------------------------------------------------------------ commands
@@ -783,7 +793,9 @@ def evaluate_cmd(
     else:
         (_lo.print_strip_evaluation if plan else _print_evaluation)(res)
         if out is not None:
-            typer.echo("wrote " + ", ".join(res["files"]))
+            from orchardnav.report.console import wrote
+
+            wrote(res["files"])
 
 
 def replay_cmd(

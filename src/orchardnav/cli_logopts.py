@@ -130,9 +130,9 @@ def print_notes(res: dict[str, Any]) -> None:
     """The reader's notes of a result (``res["notes"]``), one ``note:`` line each."""
     notes = res.get("notes") or []
     if notes:
-        from rich.console import Console
+        from orchardnav.report.console import console
 
-        con = Console()
+        con = console()
         for note in notes:  # wrapped to the terminal, no markup in file or column names
             con.print(f"note: {note}", markup=False, highlight=False)
 

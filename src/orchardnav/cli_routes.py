@@ -98,6 +98,7 @@ def register(app: typer.Typer) -> None:
                 write_segments_csv,
             )
             from orchardnav.paths.block import block_route
+            from orchardnav.report.console import echo_wrapped, width, wrote
             from orchardnav.report.routes import plot_block_route
 
             rows, datum = read_rows(rows_csv, crs=crs)
@@ -114,9 +115,8 @@ def register(app: typer.Typer) -> None:
                 lead_out=lead_out,
                 ds=ds,
             )
-            lines = br.report_lines()
-            for ln in lines:
-                typer.echo(ln)
+            report = br.report_text(width())
+            typer.echo(report)
             bad = br.misfits
             if bad and strict:
                 t = bad[0]
@@ -145,15 +145,15 @@ def register(app: typer.Typer) -> None:
             files.append(plot_block_route(br, named(".png"), title))
             files.append(write_segments_csv(br, named(".segments.csv")))
             rep = named(".report.txt")
-            rep.write_text("\n".join(lines) + "\n", encoding="utf-8")
+            rep.write_text(br.report_text() + "\n", encoding="utf-8")
             files.append(rep)
             if bad:
-                typer.echo(
+                echo_wrapped(
                     f"warning: {len(bad)} turn(s) do not fit (first: turn {bad[0].index}); "
                     "use --strict to make this an error",
                     err=True,
                 )
-            typer.echo("wrote " + ", ".join(str(f) for f in files))
+            wrote(files)
 
         run()
 

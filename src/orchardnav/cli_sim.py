@@ -69,10 +69,11 @@ def _table(title: str) -> Any:
 def print_tables(summary: dict[str, Any]) -> None:
     """The paper's Table 1 per method (|e_y| in mm, |e_theta| in mrad, as the paper
     prints them), the aggregate and the RMSE reduction. Fits 80 columns."""
-    from rich.console import Console
     from rich.markup import escape
 
-    con = Console()
+    from orchardnav.report.console import console
+
+    con = console()
     con.print(
         f"[bold]{escape(summary['scenario'])}[/bold]: {escape(summary['description'])}  "
         f"(path {summary['path']['length_m']:.1f} m, {summary['trials']} trials, "
@@ -357,8 +358,10 @@ def run(
     if json_out:
         typer.echo(json.dumps(summary, indent=2))
     else:
+        from orchardnav.report.console import echo_wrapped
+
         print_tables(summary)
-        typer.echo(
+        echo_wrapped(
             f"wrote {out}/summary.json, {out}/series/*.csv"
             + (", PNG plots, report.html" if plots else "")
             + f"  ({wall:.1f} s)"
@@ -367,10 +370,11 @@ def run(
 
 def scenarios() -> None:
     """List the built-in scenarios."""
+    from orchardnav.report.console import echo_wrapped
     from orchardnav.sim.scenario import builtin_names, load_scenario
 
     for n in builtin_names():
-        typer.echo(f"{n:16s} {load_scenario(n).description}")
+        echo_wrapped(f"{n:16s} {load_scenario(n).description}", indent=" " * 17)
 
 
 @scenario_app.command("show")

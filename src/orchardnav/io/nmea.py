@@ -28,10 +28,13 @@ Robustness: the input is split on CR/LF; each ``$``-started chunk is one sentenc
 candidate. Chunks that are not printable ASCII, have no or a wrong checksum
 (``pynmea2.parse(line, check=True)``) or do not parse are counted in ``bad_lines`` and in
 ``skipped`` under their reason (``not_nmea``, ``non_ascii``, ``checksum``,
-``no_checksum``, ``malformed``, ``bad_field``) and dropped; text before the first ``$``
-of a line counts as one ``not_nmea`` chunk. Lines starting with ``#`` are comments
-(``skipped["comment"]``, not bad). Valid sentences that are not used are counted as
-``skipped["unused:<TYPE>"]``. Nothing in the data makes the reader raise.
+``no_checksum``, ``malformed``, ``bad_field``) and dropped. Text before the first ``$``
+of a line is a logger's prefix (``[11:17:39] $GPGGA,...``), stripped and not bad
+(``skipped["logger_prefix"]``, and one note), when it is printable ASCII of at most
+:data:`PREFIX_MAX` characters without ``*`` and the sentence after it passes its
+checksum; otherwise it counts as one ``not_nmea`` chunk. Lines starting with ``#`` are
+comments (``skipped["comment"]``, not bad). Valid sentences that are not used are
+counted as ``skipped["unused:<TYPE>"]``. Nothing in the data makes the reader raise.
 
 Epochs: sentences are grouped by their UTC time of day (rounded to the millisecond).
 Sentences without a time (VTG, HDT, THS, GSA, ...) belong to the epoch of the latest
@@ -39,7 +42,8 @@ timed sentence before them (``skipped["no_epoch"]`` if there is none yet). A tim
 that goes backwards by more than 12 h starts the next day (midnight crossing); one that
 jumps forward by more than 12 h is a late sentence of the previous day. An epoch
 becomes a row when it has a position sentence (GGA/GNS/RMC/GLL, valid or not) or a
-valid heading.
+valid heading. :attr:`GnssLog.sentences` names, per row, the position and heading
+sentences that formed it (``"GGA+RMC"``, in the order of preference below).
 
 Time: each day of the log takes its date from its first RMC/ZDA/PSTI date; days without
 one are counted on from a day that has one. With a date, ``t`` is UTC seconds since the
@@ -89,6 +93,9 @@ MODE_TO_FIX: dict[str, FixType] = {
 
 #: Heading sources, most preferred first.
 HEADING_SOURCES: tuple[str, ...] = ("THS", "HDT", "HPR", "PSTI036", "PTNLAVR")
+
+#: Longest text before a line's first ``$`` that can be a logger's prefix [characters].
+PREFIX_MAX = 64
 
 _KNOT = 1852.0 / 3600.0
 _PRINTABLE = re.compile(rb"\A[\x20-\x7e]*\Z")
@@ -327,7 +334,9 @@ class _Epoch:
 
 
 def _candidates(data: bytes):
-    """Yield (kind, payload): ('comment', b''), ('junk', bytes) or ('sentence', bytes)."""
+    """Yield (kind, payload): ('comment', line), ('junk', bytes), ('prefix', bytes) or
+    ('sentence', bytes). A 'prefix' (text that may be a logger's, :func:`_may_be_prefix`)
+    is always followed by the 'sentence' of its line."""
     for raw in _LINE_SPLIT.split(data):
         line = raw.strip()
         if not line:
@@ -337,9 +346,39 @@ def _candidates(data: bytes):
             continue
         parts = line.split(b"$")
         if parts[0].strip():
-            yield "junk", parts[0]
+            yield "prefix" if len(parts) > 1 and _may_be_prefix(parts[0]) else "junk", parts[0]
         for p in parts[1:]:
             yield "sentence", b"$" + p.rstrip()
+
+
+def _may_be_prefix(text: bytes) -> bool:
+    """Printable ASCII of at most :data:`PREFIX_MAX` characters without ``*`` (a lost
+    ``$`` leaves a sentence's ``*hh`` behind)."""
+    return len(text) <= PREFIX_MAX and b"*" not in text and bool(_PRINTABLE.match(text))
+
+
+def _read_sentence(payload: bytes) -> tuple[str, str, list[str]] | tuple[None, str, None]:
+    """:func:`_decode` of a candidate, ``(None, "non_ascii", None)`` if not printable."""
+    if not _PRINTABLE.match(payload):
+        return None, "non_ascii", None
+    return _decode(payload.decode("ascii"))
+
+
+def _intact(how: str | None, reason: str) -> bool:
+    """True when a decoded sentence passed its checksum (used or not)."""
+    return how is not None or reason.startswith("unused:")
+
+
+def _prefix_note(count: int, example: bytes) -> str:
+    """The note of a log whose lines carried a logger prefix."""
+    shown = example.decode("ascii").strip()
+    return f"{count} line(s) carried a logger prefix before '$' (e.g. {shown!r}), stripped"
+
+
+def _epoch_label(e: _Epoch) -> str:
+    """The position and heading sentences of an epoch, ``"GGA+RMC"``."""
+    kinds = [k for k in _POS_PRIORITY if k in e.pos]
+    return "+".join(kinds + [k for k in HEADING_SOURCES if k in e.headings])
 
 
 def _decode(sentence: str) -> tuple[str, str, list[str]] | tuple[None, str, None]:
@@ -394,6 +433,8 @@ def parse_nmea_bytes(
     day = 0
     last_tod: float | None = None
 
+    prefix: bytes | None = None
+    example: bytes | None = None
     for kind, payload in _candidates(bytes(data)):
         if kind == "comment":
             skipped["comment"] += 1
@@ -401,11 +442,15 @@ def parse_nmea_bytes(
         if kind == "junk":
             skipped["not_nmea"] += 1
             continue
-        if not _PRINTABLE.match(payload):
-            skipped["non_ascii"] += 1
+        if kind == "prefix":
+            prefix = payload
             continue
-        sentence = payload.decode("ascii")
-        how, stype, fields_ = _decode(sentence)
+        how, stype, fields_ = _read_sentence(payload)
+        if prefix is not None:
+            ok = _intact(how, stype)
+            skipped["logger_prefix" if ok else "not_nmea"] += 1
+            example = example or (prefix if ok else None)
+            prefix = None
         if how is None or fields_ is None:
             skipped[stype] += 1
             continue
@@ -514,6 +559,8 @@ def parse_nmea_bytes(
         time_base=time_base,
         speed=speed if has_speed else None,
         course=course if has_speed else None,
+        notes=() if example is None else (_prefix_note(skipped["logger_prefix"], example),),
+        sentences=tuple(_epoch_label(e) for e in rows),
     )
 
 
@@ -538,6 +585,7 @@ __all__ = [
     "HDOP_SIGMA_M",
     "HEADING_SOURCES",
     "MODE_TO_FIX",
+    "PREFIX_MAX",
     "parse_nmea_bytes",
     "read_nmea",
 ]

@@ -105,6 +105,9 @@ class GnssLog:
     course: NDArray[np.float64] | None = None
     notes: tuple[str, ...] = ()
     """What the reader decided (e.g. which CSV column went to which field); printed."""
+    sentences: tuple[str, ...] = ()
+    """Per epoch, the sentence types that formed it (NMEA: e.g. ``"GGA+RMC"``); empty
+    when the reader does not say (UBX, CSV, bags)."""
 
     def __post_init__(self) -> None:
         n = np.asarray(self.t).shape[0] if np.ndim(self.t) else -1
@@ -129,6 +132,9 @@ class GnssLog:
             raise ValueError(f"GnssLog.time_base must be one of {sorted(TIME_BASES)}")
         object.__setattr__(self, "skipped", dict(self.skipped))
         object.__setattr__(self, "notes", tuple(str(n) for n in self.notes))
+        object.__setattr__(self, "sentences", tuple(str(k) for k in self.sentences))
+        if self.sentences and len(self.sentences) != n:
+            raise ValueError(f"GnssLog.sentences has {len(self.sentences)} entries, expected {n}")
         object.__setattr__(self, "bad_lines", int(self.bad_lines))
 
     # ------------------------------------------------------------------ construction
@@ -206,6 +212,8 @@ class GnssLog:
             value = getattr(self, f.name)
             if f.name in ARRAY_FIELDS and value is not None:
                 value = value[idx]
+            elif f.name == "sentences" and value:
+                value = tuple(np.asarray(value, dtype=object)[idx])
             kw[f.name] = value
         return GnssLog(**kw)
 
@@ -297,7 +305,9 @@ class GnssLog:
         ``time_span_s`` (last minus first epoch, gaps included), ``max_gap_s``,
         ``start``/``end`` (``t`` of the first/last epoch), ``start_utc``/``end_utc``
         (ISO 8601, only for ``time_base == "unix"``), ``time_base``, ``bad_lines``,
-        ``skipped``.
+        ``skipped``; ``epoch_sentences`` (epochs per combination of the sentences that
+        formed them, most first, e.g. ``{"GGA+RMC": 118, "GGA": 2}``) when the reader
+        says (NMEA).
         """
         n = len(self)
         counts = {ft.key: int(np.count_nonzero(self.fix == ft)) for ft in reversed(FixType)}
@@ -320,6 +330,11 @@ class GnssLog:
             "bad_lines": int(self.bad_lines),
             "skipped": {str(k): int(v) for k, v in sorted(self.skipped.items())},
         }
+        if self.sentences:
+            from collections import Counter
+
+            by = Counter(self.sentences).most_common()  # most first, ties as first seen
+            out["epoch_sentences"] = {k: int(v) for k, v in by}
         if self.notes:
             out["notes"] = list(self.notes)
         if self.time_base == "unix" and t.size:

@@ -255,13 +255,26 @@ def _toml(v: Any) -> str:
 
 
 def defaults_toml() -> str:
-    """The default parameter file, commented."""
+    """The default parameter file, commented; every line fits 80 columns (a description
+    too long to follow its key goes above it, wrapped)."""
     cfg = NodeConfig()
     lines = ["# orchardnav node parameters (orchardnav node --config node.toml)", ""]
     for table, sec in cfg:
         lines.append(f"[{table}]")
         for k, f in type(sec).model_fields.items():
-            doc = f" # {f.description}" if f.description else ""
-            lines.append(f"{k} = {_toml(getattr(sec, k))}{doc}")
+            lines += _commented(f"{k} = {_toml(getattr(sec, k))}", f.description or "")
         lines.append("")
     return "\n".join(lines)
+
+
+def _commented(line: str, doc: str) -> list[str]:
+    """``line # doc`` when it fits :data:`~orchardnav.report.console.WIDTH` columns, else
+    ``doc`` wrapped as comment lines above ``line``."""
+    import textwrap
+
+    from orchardnav.report.console import WIDTH
+
+    if not doc or len(f"{line} # {doc}") <= WIDTH:
+        return [f"{line} # {doc}" if doc else line]
+    wrapped = textwrap.wrap(doc, WIDTH - 2, break_long_words=False, break_on_hyphens=False)
+    return [f"# {w}" for w in wrapped] + [line]

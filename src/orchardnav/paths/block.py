@@ -373,13 +373,24 @@ class Turn:
     options: dict[str, TurnOption] = field(default_factory=dict)
 
     def line(self) -> str:
+        """The turn's report line: where (:meth:`place`), then what (:meth:`what`)."""
+        return f"{self.place()}: {self.what()}"
+
+    def place(self) -> str:
+        """``turn   1: row A -> row B (end headland, 3.60 m apart)``."""
+        return (
+            f"turn {self.index:>3}: row {self.from_row} -> row {self.to_row} ({self.side} "
+            f"headland, {self.spacing:.2f} m apart)"
+        )
+
+    def what(self) -> str:
+        """The chosen turn: type, shape, length, reverse, stops, radius, clearance [m]."""
         c = self.chosen
         rad = "in place" if not math.isfinite(c.radius) else f"R {c.radius:.2f} m"
         mg = "" if not math.isfinite(c.margin) else f", clearance {c.margin:.2f} m"
         ok = "" if c.fits else f"  DOES NOT FIT: {c.reason}"
         return (
-            f"turn {self.index:>3}: row {self.from_row} -> row {self.to_row} ({self.side} "
-            f"headland, {self.spacing:.2f} m apart): {c.type} [{c.shape}] {c.length:.2f} m"
+            f"{c.type} [{c.shape}] {c.length:.2f} m"
             f"{f', {c.reverse:.2f} m reverse' if c.reverse > 0 else ''}, {c.stops} stop(s), "
             f"{rad}{mg}{ok}"
         )
@@ -609,7 +620,7 @@ class BlockRoute:
         row_len = sum(float(np.sum(np.hypot(*np.diff(r.xy, axis=0).T))) for r in self.rows)
         st = p.stops
         lines = [
-            f"block route: {len(self.rows)} rows ({row_len:.1f} m of rows), order "
+            f"block: {len(self.rows)} rows ({row_len:.1f} m of rows), order "
             f"{self.order}, --turn {self.turn_type}, R_min {self.r_min:g} m",
             f"length {p.length:.2f} m, {len(self.turns)} turns ("
             + ", ".join(f"{v} {k}" for k, v in kinds.items())
@@ -626,6 +637,28 @@ class BlockRoute:
         lines += self.notes
         lines += [t.line() for t in self.turns]
         return lines
+
+    def report_text(self, width: int = 80) -> str:
+        """:meth:`report_lines` for a terminal ``width`` columns wide [characters]: each
+        line wrapped at word boundaries, a turn's on two or more (where, then what)."""
+        import textwrap
+
+        def wrapped(text: str) -> list[str]:
+            return textwrap.wrap(
+                text, width, subsequent_indent="    ", break_long_words=False,
+                break_on_hyphens=False,
+            )  # fmt: skip
+
+        lines = self.report_lines()
+        out = [w for ln in lines[: len(lines) - len(self.turns)] for w in wrapped(ln)]
+        for t in self.turns:
+            one = t.line()
+            out += (
+                [one]
+                if len(one) <= width
+                else wrapped(t.place() + ":") + wrapped("    " + t.what())
+            )
+        return "\n".join(out)
 
 
 class _Builder:

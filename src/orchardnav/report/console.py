@@ -1,12 +1,83 @@
-"""Benchmark tables for an 80-column terminal: errors in mm and mrad as in the paper's
-Table 1 (unit in each title), fewer columns than the Markdown report (benchmark.md keeps
-every column, benchmark.json the SI values). Numbers are never cut: cells fold."""
+"""What the commands print, for an 80-column terminal, and the benchmark tables.
+
+* :data:`WIDTH`, :func:`console`, :func:`wrap`, :func:`echo_wrapped`, :func:`wrote` and
+  :func:`print_titled`: every command's text fits :data:`WIDTH` columns by design
+  (shorter layouts, text wrapped at word boundaries); the width does not depend on the
+  terminal when stdout is not one (a pipe, a file, a test), and is the terminal's when
+  that is narrower.
+* The benchmark tables: errors in mm and mrad as in the paper's Table 1 (unit in each
+  title), fewer columns than the Markdown report (benchmark.md keeps every column,
+  benchmark.json the SI values). Numbers are never cut: cells fold.
+"""
 
 from __future__ import annotations
 
+import os
+import shutil
+import sys
+import textwrap
+from collections.abc import Iterable
 from typing import Any
 
 from orchardnav.report.markdown import paper_comparison, success_cell
+
+#: Columns every command's output fits in [characters].
+WIDTH = 80
+
+
+def width(stderr: bool = False) -> int:
+    """:data:`WIDTH`, or the terminal's width when stdout (stderr) is a narrower
+    terminal [characters]. ``COLUMNS`` is not read when the stream is not a terminal."""
+    stream = sys.stderr if stderr else sys.stdout
+    try:
+        tty = stream.isatty()
+    except (AttributeError, ValueError):  # closed or replaced stream
+        tty = False
+    if not tty:
+        return WIDTH
+    cols = shutil.get_terminal_size((WIDTH, 24)).columns
+    return max(20, min(WIDTH, cols))
+
+
+def console(stderr: bool = False) -> Any:
+    """A rich Console :func:`width` columns wide (no colour when not a terminal)."""
+    from rich.console import Console
+
+    return Console(stderr=stderr, width=width(stderr))
+
+
+def wrap(text: str, indent: str = "  ", stderr: bool = False) -> str:
+    """``text`` wrapped at word boundaries to :func:`width` columns, each of its lines
+    alone; continuation lines start with ``indent``. A word longer than the width (a
+    path) is never broken."""
+    cols = width(stderr)
+    out: list[str] = []
+    for line in text.split("\n"):
+        out += textwrap.wrap(
+            line,
+            cols,
+            subsequent_indent=indent,
+            break_long_words=False,
+            break_on_hyphens=False,
+        ) or [""]
+    return "\n".join(out)
+
+
+def echo_wrapped(text: str, indent: str = "  ", err: bool = False) -> None:
+    """Print ``text`` wrapped as :func:`wrap` does (stderr with ``err``)."""
+    print(wrap(text, indent, stderr=err), file=sys.stderr if err else sys.stdout)
+
+
+def wrote(files: Iterable[os.PathLike[str] | str]) -> None:
+    """``wrote a, b, c`` on stdout, wrapped between the file names."""
+    echo_wrapped("wrote " + ", ".join(str(f) for f in files))
+
+
+def print_titled(con: Any, title: str, table: Any) -> None:
+    """``title`` on its own line(s), wrapped at word boundaries to the console's width
+    (a table's own title wraps to the table's width, mid-word), then ``table``."""
+    con.print(title, markup=False, highlight=False)
+    con.print(table)
 
 
 def mm(v: Any, nd: int = 1) -> str:
@@ -119,13 +190,22 @@ def _ablation(bench: dict[str, Any]) -> list[Any]:
 
 def print_benchmark(bench: dict[str, Any]) -> None:
     """Print the compact benchmark tables of a paper, stress or ablation benchmark."""
-    from rich.console import Console
-
-    con = Console()
+    con = console()
     kind = bench["benchmark"]
     tables = {"paper": _paper, "stress": _stress, "ablation": _ablation}[kind](bench)
     for t in tables:
         con.print(t)
 
 
-__all__ = ["compact_table", "mm", "print_benchmark"]
+__all__ = [
+    "WIDTH",
+    "compact_table",
+    "console",
+    "echo_wrapped",
+    "mm",
+    "print_benchmark",
+    "print_titled",
+    "width",
+    "wrap",
+    "wrote",
+]
