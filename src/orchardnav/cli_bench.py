@@ -106,13 +106,13 @@ def _finish(bench: dict, exps: list, out: FsPath, json_out: bool, report: bool) 
     if json_out:
         typer.echo(to_json(bench))
     else:
-        from orchardnav.report.console import print_benchmark
+        from orchardnav.report.console import echo_wrapped, print_benchmark
 
         print_benchmark(bench)
         if not report:
             (out / "benchmark.md").write_text(benchmark_markdown(bench), encoding="utf-8")
-        typer.echo(f"every column, the consistency table and how to rerun: {out}/benchmark.md")
-        typer.echo(
+        echo_wrapped(f"every column, the consistency table and how to rerun: {out}/benchmark.md")
+        echo_wrapped(
             f"wrote {out}/benchmark.json"
             + (", benchmark.html" if report else "")
             + ", benchmark.md"

@@ -60,8 +60,10 @@ def register(app: typer.Typer) -> None:
         except KeyboardInterrupt:
             _fail("sim-vehicle: interrupted before the end of the trial", 130)
             return
+        from orchardnav.report.console import echo_wrapped
+
         t = s["methods"][method]["trials"][0]
-        typer.echo(
+        echo_wrapped(
             f"sim-vehicle: lateral RMSE {t['lateral']['rmse']:.4f} m, "
             f"{'finished' if t['finished'] else 'not finished'} at {t['time_s']:.2f} s; "
             f"wrote {out}/summary.json"
@@ -112,4 +114,6 @@ def register(app: typer.Typer) -> None:
         if "overhead_ms" in si:
             o = si["overhead_ms"]
             line += f"; transport overhead {o['median']:.2f} ms median, {o['p99']:.2f} ms p99"
-        typer.echo(line)
+        from orchardnav.report.console import echo_wrapped
+
+        echo_wrapped(line)

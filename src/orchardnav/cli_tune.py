@@ -147,7 +147,9 @@ def tune(
     if json_out:
         typer.echo(json.dumps(summary, indent=1))
         return
-    typer.echo(
+    from orchardnav.report.console import echo_wrapped
+
+    echo_wrapped(
         f"{method}: best objective {summary['best_value']:.5f} m (trial {summary['best_trial']}"
         f" of {summary['trials']}; mean RMSE {summary['best_rmse_mean']:.5f} m, "
         f"{summary['best_failed']} failed trials); CPU {summary['cpu_s']:.0f} s"
@@ -155,11 +157,12 @@ def tune(
     for k, v in summary["best_params"].items():
         typer.echo(f"  {k} = {v:.6g}")
     for e in summary["edge_hits"]:
-        typer.echo(
+        echo_wrapped(
             f"  edge: {e['param']} = {e['value']:.6g} at the {e['edge']} end of "
-            f"[{e['low']:g}, {e['high']:g}]: widen the range and rerun"
+            f"[{e['low']:g}, {e['high']:g}]: widen the range and rerun",
+            "    ",
         )
-    typer.echo(f"wrote {out_dir}/best.toml, trials.csv, summary.json, convergence.png")
+    echo_wrapped(f"wrote {out_dir}/best.toml, trials.csv, summary.json, convergence.png")
 
 
 def register(app: typer.Typer) -> None:
