@@ -71,12 +71,12 @@ def _table(title: str) -> Any:
 def print_tables(summary: dict[str, Any]) -> None:
     """The paper's Table 1 per method (|e_y| in mm, |e_theta| in mrad, as the paper
     prints them), the aggregate and the RMSE reduction. Fits 80 columns."""
-    from rich.console import Console
     from rich.markup import escape
 
+    from orchardnav.report.console import console
     from orchardnav.report.intervals import REDUCTION_MAX_PCT, ci_phrase, clip_notes
 
-    con = Console()
+    con = console()
     con.print(
         f"[bold]{escape(summary['scenario'])}[/bold]: {escape(summary['description'])}  "
         f"(path {summary['path']['length_m']:.1f} m, {summary['trials']} trials, "
@@ -403,10 +403,12 @@ def run(
     if json_out:
         typer.echo(json.dumps(summary, indent=2))
     else:
+        from orchardnav.report.console import echo_wrapped
+
         print_tables(summary)
         from orchardnav.elapsed import since_start
 
-        typer.echo(
+        echo_wrapped(
             f"wrote {out}/summary.json, {out}/series/*.{files.fmt}"
             + (", PNG plots, report.html" if plots else "")
             + f"  ({since_start():.1f} s)"
@@ -424,10 +426,11 @@ def _series_files(sc: Any, out: FsPath, rate_hz: float | None, fmt: str) -> Seri
 
 def scenarios() -> None:
     """List the built-in scenarios."""
+    from orchardnav.report.console import echo_wrapped
     from orchardnav.sim.scenario import builtin_names, load_scenario
 
     for n in builtin_names():
-        typer.echo(f"{n:16s} {load_scenario(n).description}")
+        echo_wrapped(f"{n:16s} {load_scenario(n).description}", indent=" " * 17)
 
 
 def methods_list(
