@@ -123,6 +123,19 @@ def test_node_print_config():
     assert_fits("node", "--print-config")
 
 
+def test_methods_and_version():
+    out = assert_fits("methods")
+    assert "paper " in out and "baseline " in out
+    assert assert_fits("--version").startswith("orchardnav ")
+
+
+def test_evaluate_a_coverage_plan():
+    data = Path(__file__).parent / "data" / "plan"
+    out = assert_fits("evaluate", "--reference", str(data / "plan.csv"),
+                      "--track", str(data / "drive.csv"), "--trim", "1")  # fmt: skip
+    assert "3?" in out  # the 0.6-spacing pass keeps its own strip, flagged
+
+
 def test_benchmark_tables(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch):
     """The terminal tables of the three benchmarks, from one small paper benchmark."""
     import dataclasses

@@ -196,12 +196,11 @@ def _ambiguity_lines(res: dict[str, Any]) -> list[str]:
 def print_strip_evaluation(res: dict[str, Any]) -> None:
     """Table 1 per strip: the passes matched, |e_y| [mm] and |e_θ| [mrad], then all
     strips; fits 80 columns. A strip with an ambiguous pass is marked ``?``."""
-    from rich.console import Console
-
     from orchardnav.report.console import compact_table as _table
+    from orchardnav.report.console import console
     from orchardnav.report.console import mm as _mm
 
-    con = Console()
+    con = console()
     t = _table(
         f"{Path(res['track']).name} vs {Path(res['reference_source']).name}: "
         "|e_y| [mm], |e_θ| [mrad]"
