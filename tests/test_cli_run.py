@@ -116,10 +116,10 @@ def test_series_at_the_control_rate_gzipped_and_the_time_since_the_process_start
     code += "from orchardnav.cli import main\nmain()"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    last = r.stdout.splitlines()[-1]
-    assert f"{out}/series/*.csv.gz" in last
+    wrote, last = r.stdout.splitlines()[-2:]
+    assert wrote == f"wrote {out}/: summary.json, series/*.csv.gz"
     if os.path.exists("/proc/self/stat"):  # the sleep, then the simulation and the rest
-        printed = float(re.search(r"\(([0-9.]+) s\)$", last).group(1))
+        printed = float(re.fullmatch(r"done in ([0-9.]+) s \(.*\)", last).group(1))
         wall = json.loads((out / "summary.json").read_text())["wall_time_s"]
         assert printed + 0.05 >= 1.0 + wall  # printed to 0.1 s
     lines = gzip.decompress((out / "series" / "proposed_trial0.csv.gz").read_bytes())

@@ -403,16 +403,15 @@ def run(
     if json_out:
         typer.echo(json.dumps(summary, indent=2))
     else:
-        from orchardnav.report.console import echo_wrapped
-
-        print_tables(summary)
         from orchardnav.elapsed import since_start
 
-        echo_wrapped(
-            f"wrote {out}/summary.json, {out}/series/*.{files.fmt}"
+        print_tables(summary)
+        # one line a path is on (a path is not wrapped), then the command's time
+        typer.echo(
+            f"wrote {out}/: summary.json, series/*.{files.fmt}"
             + (", PNG plots, report.html" if plots else "")
-            + f"  ({since_start():.1f} s)"
         )
+        typer.echo(f"done in {since_start():.1f} s (the whole command, from its start)")
 
 
 def _series_files(sc: Any, out: FsPath, rate_hz: float | None, fmt: str) -> SeriesFiles:
