@@ -6,4 +6,5 @@ set -eu
 cd "$(dirname "$0")/.."
 PY=${PY:-python}
 $PY -m orchardnav benchmark paper --jobs 2 --methods-file campaign/tuned-1.toml \
-    --out campaign/bench-paper --json > campaign/bench-paper.json
+    --out campaign/bench-paper
+$PY campaign/bench_table.py campaign/bench-paper/benchmark.json

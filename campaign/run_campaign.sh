@@ -2,8 +2,11 @@
 # The equal-budget campaign (docs/tuning.md): every method, the same Optuna budget, the
 # tuning family (FAMILY members) x tuning seeds 100000-100003, 2 workers on a sqlite study.
 #   PYTHONPATH=<src> bash campaign/run_campaign.sh [METHOD ...]
-# Campaign 1: FAMILY=2 OUT=. (outputs in campaign/METHOD); campaign 2 (the default): FAMILY=3,
-# outputs in campaign/c2/METHOD, objective with the SLOW/STOP share penalty.
+# Campaign 1: FAMILY=2 OUT=c1 (outputs in campaign/c1/METHOD; its objective had no SLOW/STOP
+# penalty: rerun on today's code it is not campaign 1); campaign 2 (the default): FAMILY=3,
+# outputs in campaign/c2/METHOD, objective with the SLOW/STOP share penalty. Then
+# python campaign/collect.py [1] (campaign/README.md). The "wall" line /usr/bin/time prints
+# per method is the wall column of docs/tuning.md's campaign-1 table.
 set -u
 cd "$(dirname "$0")"
 PY=${PY:-python}
