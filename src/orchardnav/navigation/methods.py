@@ -181,7 +181,7 @@ PROPOSED_STANLEY = ImprovedStanleyGains(k_e=5.0, k_theta=2.5)
 
 
 # --- peers: tuned with benchmarks/tune_peers.py (seeds 100000-100003, vineyard, 27 configs
-# each as for proposed/baseline; docs/peers.md, benchmarks/tune_peers_result.json.txt).
+# each as for proposed/baseline; the grids and winners in docs/peers.md).
 # pure pursuit: stage 1 k_la = 0.6 s (L_d 0.6 m at 1 m/s; 0.5 m oscillates), regulation
 # off (r_reg = 0: shortening L_d in the 2.5 m turns pushed it towards that limit);
 # stage 2 inflation 3.0, noise x 0.3: the proposed estimator unchanged. Tuning RMSE 0.0153 m.
