@@ -1,6 +1,6 @@
 """Where numba's reference counts are taken: every call of ``NRT_incref`` / ``NRT_decref``
 during a Monte Carlo, counted per vehicle and control period and by the kernel that made
-it (docs/speed.md, thirteenth session).
+it (docs/speed.md, "Why the code is shaped this way").
 
     python benchmarks/refcounts.py [--trials 200] [--duration 20]
 
