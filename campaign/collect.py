@@ -7,7 +7,8 @@ The TOML is built from each method's ``best.toml`` alone (its first line names t
 the best trial and the objective), so ``python campaign/collect.py`` rewrites
 campaign/tuned-2.toml byte for byte from the kept campaign/c2/METHOD/best.toml files;
 campaign 2's TOML is the packaged defaults (copied to src/orchardnav/navigation/tuned.toml).
-The table of docs/tuning.md and the plots docs/img/tuneN-METHOD.png need what a fresh
+The table of docs/tuning.md and the plots docs/img/tune2-METHOD.png (campaign 1:
+tune-METHOD.png) need what a fresh
 ``bash campaign/run_campaign.sh`` writes beside each best.toml (``summary.json``,
 ``convergence.png``); the repository keeps only the best.toml files, so without them the
 table is not printed and no plot is copied.
