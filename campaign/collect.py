@@ -8,10 +8,9 @@ the best trial and the objective), so ``python campaign/collect.py`` rewrites
 campaign/tuned-2.toml byte for byte from the kept campaign/c2/METHOD/best.toml files;
 campaign 2's TOML is the packaged defaults (copied to src/orchardnav/navigation/tuned.toml).
 The table of docs/tuning.md and the plots docs/img/tune2-METHOD.png (campaign 1:
-tune-METHOD.png) need what a fresh
-``bash campaign/run_campaign.sh`` writes beside each best.toml (``summary.json``,
-``convergence.png``); the repository keeps only the best.toml files, so without them the
-table is not printed and no plot is copied.
+tune-METHOD.png) need what a fresh ``bash campaign/run_campaign.sh`` writes beside each
+best.toml (``summary.json``, ``convergence.png``); the repository keeps only the
+best.toml files, so without them the table is not printed and no plot is copied.
 """
 
 from __future__ import annotations
