@@ -14,6 +14,9 @@ Order of decision (:func:`detect_format`):
    bytes makes it ``ubx`` even when NMEA comes first (a mixed u-blox stream: the UBX
    reader reads both; NMEA text never holds the byte 0xB5).
 
+The formats, their extensions, magic and content sniffing are one table,
+:data:`REGISTRY` (a new format is one :class:`LogFormat` entry there).
+
 Missing file, directory, empty file, unknown format, and a log without a single
 position epoch are :class:`~orchardnav.errors.UserError` naming the file.
 """
@@ -23,6 +26,9 @@ from __future__ import annotations
 import inspect
 import os
 import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import import_module
 from pathlib import Path
 from typing import Any
 
@@ -30,13 +36,91 @@ from orchardnav import limits
 from orchardnav.errors import UserError
 from orchardnav.io.record import GnssLog, require_position
 
-FORMATS: tuple[str, ...] = ("nmea", "ubx", "rosbag", "csv")
 _BAG_MAGIC = (b"#ROSBAG", b"SQLite format 3\x00", b"\x89MCAP")
-_BAG_EXT = {".bag", ".db3", ".mcap"}
-_EXT = {".csv": "csv", ".tsv": "csv", ".ubx": "ubx", ".nmea": "nmea"}
 _NMEA_START = re.compile(rb"\$(?:[A-Z]{5},|P[A-Z]{3})")
 _UBX_START = re.compile(rb"\xb5\x62[\x01-\x2a\xf0\xf1]")  # sync + a known class byte
 _SNIFF = 65536
+
+
+def _sniff_ubx(head: bytes) -> bool:
+    """A UBX sync with a plausible class byte anywhere (a mixed stream is UBX's)."""
+    return _UBX_START.search(head) is not None
+
+
+def _sniff_nmea(head: bytes) -> bool:
+    """An NMEA sentence start and no UBX sync (NMEA text never holds the byte 0xB5)."""
+    return _NMEA_START.search(head) is not None and not _sniff_ubx(head)
+
+
+def _sniff_csv(head: bytes) -> bool:
+    """Printable text whose first non-comment line has a delimiter."""
+    text = head.decode("utf-8", errors="replace")
+    first = next(
+        (ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), ""
+    )
+    binary = any(b < 0x20 and b not in (0x09, 0x0A, 0x0D) for b in head)
+    return not binary and any(d in first for d in (",", ";", "\t"))
+
+
+@dataclass(frozen=True)
+class LogFormat:
+    """One readable log format: how it is recognised and which function reads it.
+
+    ``reader`` and ``options_of`` are ``"module:function"`` (imported when used);
+    ``options_of`` is the function whose keyword-only parameters are the format's
+    options (default: the reader). ``magic``: first bytes that decide before any
+    extension; ``sniff(head)``: the content test, tried in table order.
+    """
+
+    name: str
+    reader: str
+    extensions: tuple[str, ...] = ()
+    magic: tuple[bytes, ...] = ()
+    sniff: Callable[[bytes], bool] | None = None
+    options_of: str = ""
+
+
+#: The one table of log formats (a new format is one entry here and its reader module).
+REGISTRY: tuple[LogFormat, ...] = (
+    LogFormat("nmea", "orchardnav.io.nmea:read_nmea", (".nmea",), sniff=_sniff_nmea),
+    LogFormat("ubx", "orchardnav.io.ubx:read_ubx", (".ubx",), sniff=_sniff_ubx),
+    LogFormat(
+        "rosbag",
+        "orchardnav.io.rosbag:read_rosbag",
+        (".bag", ".db3", ".mcap"),
+        magic=_BAG_MAGIC,
+        options_of="orchardnav.io.rosbag:read_bag",
+    ),
+    LogFormat("csv", "orchardnav.io.csvlog:read_csv", (".csv", ".tsv"), sniff=_sniff_csv),
+)
+FORMATS: tuple[str, ...] = tuple(f.name for f in REGISTRY)
+_BY_NAME = {f.name: f for f in REGISTRY}
+
+
+def _read_head(path: Path) -> bytes:
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(_SNIFF)
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if not head:
+        raise UserError(f"{path}: empty file")
+    return head
+
+
+def _by_content(path: Path, head: bytes) -> str:
+    """The format of a file from its magic, then its extension, then its content."""
+    for f in REGISTRY:
+        if f.magic and head.startswith(f.magic):
+            return f.name
+    ext = path.suffix.lower()
+    for f in REGISTRY:
+        if ext in f.extensions:
+            return f.name
+    for f in REGISTRY:
+        if f.sniff is not None and f.sniff(head):
+            return f.name
+    raise UserError(f"{path}: unknown log format (not NMEA, UBX, ROS bag or CSV)")
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
@@ -48,50 +132,20 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         if (path / "metadata.yaml").is_file():
             return "rosbag"
         raise UserError(f"{path}: is a directory, not a log (a ROS 2 bag has metadata.yaml)")
-    try:
-        with path.open("rb") as fh:
-            head = fh.read(_SNIFF)
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    if not head:
-        raise UserError(f"{path}: empty file")
-    ext = path.suffix.lower()
-    if head.startswith(_BAG_MAGIC) or ext in _BAG_EXT:
-        return "rosbag"
-    if ext in _EXT:
-        return _EXT[ext]
-    m_nmea = _NMEA_START.search(head)
-    m_ubx = _UBX_START.search(head)
-    if m_nmea or m_ubx:
-        return "ubx" if m_ubx else "nmea"
-    text = head.decode("utf-8", errors="replace")
-    first = next(
-        (ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), ""
-    )
-    binary = any(b < 0x20 and b not in (0x09, 0x0A, 0x0D) for b in head)
-    if not binary and any(d in first for d in (",", ";", "\t")):
-        return "csv"
-    raise UserError(f"{path}: unknown log format (not NMEA, UBX, ROS bag or CSV)")
+    return _by_content(path, _read_head(path))
 
 
-def _reader(fmt: str):
-    if fmt == "nmea":
-        from orchardnav.io.nmea import read_nmea
+def _function(spec: str) -> Callable[..., Any]:
+    module, _, name = spec.partition(":")
+    return getattr(import_module(module), name)
 
-        return read_nmea, read_nmea
-    if fmt == "ubx":
-        from orchardnav.io.ubx import read_ubx
 
-        return read_ubx, read_ubx
-    if fmt == "rosbag":
-        from orchardnav.io.rosbag import read_bag, read_rosbag
-
-        return read_rosbag, read_bag
-    if fmt == "csv":
-        from orchardnav.io.csvlog import read_csv
-
-        return read_csv, read_csv
-    raise UserError(f"unknown log format {fmt!r} (formats: {', '.join(FORMATS)})")
+def _reader(fmt: str) -> tuple[Callable[..., Any], Callable[..., Any]]:
+    """(reader, the function whose keyword-only parameters are its options) of ``fmt``."""
+    f = _BY_NAME.get(fmt)
+    if f is None:
+        raise UserError(f"unknown log format {fmt!r} (formats: {', '.join(FORMATS)})")
+    return _function(f.reader), _function(f.options_of or f.reader)
 
 
 def read_log(path: str | os.PathLike[str], *, fmt: str | None = None, **options: Any) -> GnssLog:
@@ -124,4 +178,4 @@ def read_log(path: str | os.PathLike[str], *, fmt: str | None = None, **options:
     return require_position(log, path)
 
 
-__all__ = ["FORMATS", "detect_format", "read_log"]
+__all__ = ["FORMATS", "REGISTRY", "LogFormat", "detect_format", "read_log"]
