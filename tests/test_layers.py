@@ -146,3 +146,39 @@ def test_readers_do_not_plot_or_evaluate():
 def test_geometry_is_a_leaf():
     allowed = {"geometry", "errors", "limits", "_types"}
     assert {b for b in _package_graph()["geometry"]} <= allowed
+
+
+def test_the_node_loads_no_sim_or_evaluation():
+    # a node built from a config without a scenario: the vehicle path
+    code = (
+        "import sys\n"
+        "from orchardnav.node.app import Node\n"
+        "from orchardnav.node.config import NodeConfig\n"
+        "cfg = NodeConfig()\n"
+        "cfg.gnss.url = 'tcp://127.0.0.1:9'\n"
+        "node = Node(cfg)\n"
+        "bad = sorted(m for m in sys.modules if m.startswith(('orchardnav.sim', "
+        "'orchardnav.evaluation')))\n"
+        "print(','.join(bad))\n"
+        "print(type(node.nav).__name__, node.method.name)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    bad, built = r.stdout.splitlines()
+    assert bad == ""
+    assert built == "Navigator proposed/gnss-only"  # built (no encoders: GNSS-only)
+
+
+def test_node_modules_import_sim_only_for_a_scenario_and_never_evaluation():
+    sil = ("orchardnav.node.sim_vehicle", "orchardnav.node.sil")
+    node = [m for m in IMPORTS if _package(m) == "node" and m not in sil]
+    assert "orchardnav.node.app" in node
+    evaluation = [f"{m} -> {t}" for m in node for t in IMPORTS[m] if _package(t) == "evaluation"]
+    assert evaluation == []
+    sim = sorted({t for m in node for t in IMPORTS[m] if _package(t) == "sim"})
+    # node.scenario (sil): the scenario's navigator setup, nothing else of the simulator
+    assert sim == [
+        "orchardnav.sim.build",
+        "orchardnav.sim.build.navigator_setup",
+        "orchardnav.sim.scenario",
+        "orchardnav.sim.scenario.load_scenario",
+    ]

@@ -48,10 +48,8 @@ from orchardnav.errors import UserError
 from orchardnav.geometry.datum import Datum, to_geodetic
 from orchardnav.io.record import EncoderLog, GnssLog
 from orchardnav.io.wheel_csv import read_encoder_csv  # re-exported (moved to io/)
+from orchardnav.navigation.setup import GNSS_ONLY_Q, gnss_only_method  # re-exported
 from orchardnav.paths.path import Path
-
-#: Process noise [m^2/s, m^2/s, rad^2/s] of a replay without encoders (gnss_only_method).
-GNSS_ONLY_Q: tuple[float, float, float] = (0.5, 0.5, 0.05)
 
 ESTIMATE_COLUMNS = (
     "t",
@@ -164,21 +162,6 @@ class ReplayResult:
                     ]
                 )
         return out
-
-
-def gnss_only_method(method: Any, q_add: tuple[float, float, float] = GNSS_ONLY_Q) -> Any:
-    """``method`` with every motion model's additive process noise set to ``q_add``.
-
-    Without encoders the sprocket input is zero and the motion model cannot move the
-    vehicle; a random-walk density of 0.5 m^2/s (about 0.22 m per 0.1 s epoch, enough for
-    ~2 m/s) lets the position follow the fixes, and 0.05 rad^2/s lets a receiver heading
-    be followed. Gating, fix-aware noise and the IMM structure stay as they are.
-    """
-    from dataclasses import replace
-
-    est = method.estimator
-    hyps = tuple(replace(h, q_add=tuple(float(q) for q in q_add)) for h in est.hypotheses)
-    return replace(method, name=f"{method.name}/gnss-only", estimator=replace(est, hypotheses=hyps))
 
 
 def _initial_heading(log: GnssLog, x: Array, y: Array, ok: NDArray[np.bool_]) -> float:

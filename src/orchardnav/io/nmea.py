@@ -63,6 +63,7 @@ import re
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 from orchardnav.io.record import GnssLog
 from orchardnav.io.text import read_bytes
@@ -333,6 +334,44 @@ class _Epoch:
         return bool(self.pos or self.headings)
 
 
+class EpochSolution(NamedTuple):
+    """An epoch's position [deg, deg, m], FixType code, satellites (-1 unknown), HDOP,
+    radial 1-sigma ``h_acc`` [m] and heading (true azimuth [deg]; NaN: none)."""
+
+    lat: float
+    lon: float
+    height: float
+    fix: int
+    n_sats: int
+    hdop: float
+    h_acc: float
+    heading_deg: float
+
+
+def epoch_solution(
+    pos: dict[str, tuple[float, float, float, int, int, float]],
+    h_acc: float,
+    headings: dict[str, float],
+    pos_order: tuple[str, ...] = _POS_PRIORITY,
+    heading_order: tuple[str, ...] = HEADING_SOURCES,
+) -> EpochSolution:
+    """One epoch's solution from what its sentences said, for the file reader and the
+    stream decoder alike: the position of the first of ``pos_order`` present (fix NONE
+    without latitude/longitude), ``h_acc`` as given (GST, UBX) or else
+    ``HDOP * HDOP_SIGMA_M[fix]``, the heading of the first of ``heading_order`` present."""
+    lat = lon = height = hdop = math.nan
+    fix, n_sats = int(FixType.NONE), -1
+    for k in pos_order:
+        if k in pos:
+            lat, lon, height, f, n_sats, hdop = pos[k]
+            fix = int(f) if math.isfinite(lat) and math.isfinite(lon) else int(FixType.NONE)
+            break
+    if not math.isfinite(h_acc) and fix > FixType.NONE and math.isfinite(hdop):
+        h_acc = hdop * HDOP_SIGMA_M[FixType(fix)]
+    heading = next((headings[k] for k in heading_order if k in headings), math.nan)
+    return EpochSolution(lat, lon, height, fix, n_sats, hdop, h_acc, heading)
+
+
 def _candidates(data: bytes):
     """Yield (kind, payload): ('comment', line), ('junk', bytes), ('prefix', bytes) or
     ('sentence', bytes). A 'prefix' (text that may be a logger's, :func:`_may_be_prefix`)
@@ -500,19 +539,8 @@ def parse_nmea_bytes(
     speed = np.full(n, np.nan)
     course_deg = np.full(n, np.nan)
     for i, e in enumerate(rows):
-        for k in _POS_PRIORITY:
-            if k in e.pos:
-                lat[i], lon[i], height[i], f, n_sats[i], hdop[i] = e.pos[k]
-                fix[i] = f if math.isfinite(lat[i]) and math.isfinite(lon[i]) else FixType.NONE
-                break
-        if math.isfinite(e.h_acc):
-            h_acc[i] = e.h_acc
-        elif fix[i] > FixType.NONE and math.isfinite(hdop[i]):
-            h_acc[i] = hdop[i] * HDOP_SIGMA_M[FixType(int(fix[i]))]
-        for k in HEADING_SOURCES:
-            if k in e.headings:
-                heading_deg[i] = e.headings[k]
-                break
+        sol = epoch_solution(e.pos, e.h_acc, e.headings)
+        lat[i], lon[i], height[i], fix[i], n_sats[i], hdop[i], h_acc[i], heading_deg[i] = sol
         for k in ("VTG", "RMC"):
             if k in e.speed:
                 speed[i], course_deg[i] = e.speed[k]
@@ -586,6 +614,8 @@ __all__ = [
     "HEADING_SOURCES",
     "MODE_TO_FIX",
     "PREFIX_MAX",
+    "EpochSolution",
+    "epoch_solution",
     "parse_nmea_bytes",
     "read_nmea",
 ]

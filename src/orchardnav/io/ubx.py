@@ -88,6 +88,30 @@ def pvt_fix_type(fix_type: int, gnss_fix_ok: int, diff_soln: int, carr_soln: int
     return FixType.SINGLE
 
 
+def pvt_solution(p: Any) -> tuple[float, float, float, int, float]:
+    """(lat [deg], lon [deg], ellipsoidal height [m], FixType code, hAcc [m]) of a
+    NAV-PVT message; NaN position and accuracy and fix NONE when ``invalidLlh``."""
+    fix = pvt_fix_type(int(p.fixType), int(p.gnssFixOk), int(p.diffSoln), int(p.carrSoln))
+    if int(getattr(p, "invalidLlh", 0)):
+        return math.nan, math.nan, math.nan, int(FixType.NONE), math.nan
+    h = float(p.height) / 1000.0
+    return float(p.lat), float(p.lon), h, int(fix), float(p.hAcc) / 1000.0
+
+
+def relpos_heading_valid(rp: Any, fixed_only: bool = False) -> bool:
+    """True when a NAV-RELPOSNED carries a usable heading: version 1 (``relPosHeading``),
+    ``gnssFixOK``, ``relPosValid``, ``relPosHeadingValid`` and ``carrSoln`` 1 or 2 (only 2
+    with ``fixed_only``)."""
+    carr = int(getattr(rp, "carrSoln", 0))
+    return bool(
+        hasattr(rp, "relPosHeading")
+        and int(getattr(rp, "gnssFixOK", 0))
+        and int(getattr(rp, "relPosValid", 0))
+        and int(getattr(rp, "relPosHeadingValid", 0))
+        and (carr == 2 if fixed_only else carr in (1, 2))
+    )
+
+
 @dataclass
 class _UEpoch:
     gps_ms: int
@@ -224,13 +248,7 @@ def parse_ubx_bytes(
         if ep.pvt is not None:
             p = ep.pvt
             has_pos = True
-            fix = pvt_fix_type(int(p.fixType), int(p.gnssFixOk), int(p.diffSoln), int(p.carrSoln))
-            if int(getattr(p, "invalidLlh", 0)):
-                fix = FixType.NONE
-            else:
-                r["lat"], r["lon"] = float(p.lat), float(p.lon)
-                r["height"] = float(p.height) / 1000.0
-                r["h_acc"] = float(p.hAcc) / 1000.0
+            r["lat"], r["lon"], r["height"], fix, r["h_acc"] = pvt_solution(p)
             r["fix"] = float(fix)
             r["n_sats"] = float(p.numSV)
             r["speed"] = float(p.gSpeed) / 1000.0
@@ -252,15 +270,7 @@ def parse_ubx_bytes(
         has_heading = False
         if ep.relpos is not None:
             rp = ep.relpos
-            carr = int(getattr(rp, "carrSoln", 0))
-            ok = (
-                hasattr(rp, "relPosHeading")
-                and int(getattr(rp, "gnssFixOK", 0))
-                and int(getattr(rp, "relPosValid", 0))
-                and int(getattr(rp, "relPosHeadingValid", 0))
-                and (carr == 2 if heading_fixed_only else carr in (1, 2))
-            )
-            if ok:
+            if relpos_heading_valid(rp, heading_fixed_only):
                 r["heading"] = float(rp.relPosHeading)
                 r["heading_acc"] = math.radians(float(rp.accHeading))
                 has_heading = True
@@ -388,4 +398,11 @@ def read_ubx(
     return parse_ubx_bytes(data, source=str(path), **opts)
 
 
-__all__ = ["SYNC", "parse_ubx_bytes", "pvt_fix_type", "read_ubx"]
+__all__ = [
+    "SYNC",
+    "parse_ubx_bytes",
+    "pvt_fix_type",
+    "pvt_solution",
+    "read_ubx",
+    "relpos_heading_valid",
+]

@@ -30,19 +30,11 @@ from typing import Any, TextIO
 from orchardnav.errors import UserError
 from orchardnav.node import events as E
 from orchardnav.node.config import NodeConfig
+from orchardnav.node.links import LinkContext, VehicleLink, has_encoders, open_links
+from orchardnav.node.messages import HEADING_TYPES
 from orchardnav.node.watchdog import ARMED, Inputs, Watchdog, WatchdogParams
 
 SQRT2 = math.sqrt(2.0)
-#: DDS topics the node reads: name -> (type, QoS)
-INPUTS = {
-    "gnss/fix": ("sensor_msgs/msg/NavSatFix", "best_effort"),
-    "gnss/fix_type": ("std_msgs/msg/UInt8", "best_effort"),
-    "joint_states": ("sensor_msgs/msg/JointState", "best_effort"),
-    "imu/data": ("sensor_msgs/msg/Imu", "best_effort"),
-    "plan": ("nav_msgs/msg/Path", "reliable"),
-    "clock": ("rosgraph_msgs/msg/Clock", "best_effort"),
-}
-HEADING_TYPES = {"imu": "sensor_msgs/msg/Imu", "quaternion": "geometry_msgs/msg/QuaternionStamped"}
 
 
 class NodeClock:
@@ -71,16 +63,14 @@ class Node:
         self.stop_event = threading.Event()
         self.bad: Counter[str] = Counter()
         self.links: dict[str, bool] = {}
-        self.threads: list[Any] = []
-        self.dds: Any = None
-        self.can: Any = None
+        self.vehicle_links: list[VehicleLink] = []
         self.rec: Any = None
         self.status: Any = None
         self._setup_navigation()
         from orchardnav.navigation.methods import uses_gyro
 
         self.fuse_gyro = uses_gyro(self.method) and (
-            self._has_encoders() or bool(self.cfg.node.scenario)
+            has_encoders(cfg) or bool(self.cfg.node.scenario)
         )
         self.wd = Watchdog(
             WatchdogParams(
@@ -143,8 +133,8 @@ class Node:
                 self.datum = tuple(float(v) for v in rdatum)  # type: ignore[assignment]
         self.path = path
         method: Any = METHODS[c.method]
-        if not self._has_encoders():
-            from orchardnav.evaluation.replay import gnss_only_method
+        if not has_encoders(self.cfg):
+            from orchardnav.navigation.setup import gnss_only_method
 
             method = gnss_only_method(method)
         self.method = method
@@ -165,34 +155,29 @@ class Node:
         from orchardnav.io.bagwriter import SIM_DATUM
         from orchardnav.navigation.methods import METHODS
         from orchardnav.runtime import Navigator
-        from orchardnav.sim.build import build_path
-        from orchardnav.sim.loop import pipeline_params
+        from orchardnav.sim.build import navigator_setup
         from orchardnav.sim.scenario import load_scenario
 
         c = self.cfg.node
         if c.vehicle or c.path or c.boundary or c.resume:
             raise UserError("[node] scenario: give no path, vehicle, boundary or resume with it")
-        sc = load_scenario(c.scenario)
-        self.scenario = sc
+        setup = navigator_setup(load_scenario(c.scenario))
         if self.datum is None:
             self.datum = SIM_DATUM
         self.lever = (0.0, 0.0)
         self.heading_offset = 0.0
-        self.path = build_path(sc.route, sc.source_dir)
-        c.rate_hz = sc.sim.control_hz
-        c.speed = sc.speed
+        self.path = setup.path
+        c.rate_hz = setup.rate_hz
+        c.speed = setup.speed
         self.method = METHODS[c.method]
         self.nav = Navigator(
             self.path,
             method=self.method,
-            vehicle=sc.vehicle,
-            limits=sc.limits,
-            integrity=sc.integrity,
-            params=pipeline_params(sc),
+            vehicle=setup.vehicle,
+            limits=setup.limits,
+            integrity=setup.integrity,
+            params=setup.params,
         )
-
-    def _has_encoders(self) -> bool:
-        return self.cfg.dds.enabled or bool(self.cfg.can.bus and self.cfg.can.encoder_message)
 
     def _emit(self, ev: Any) -> None:
         if hasattr(ev, "rx") and not math.isfinite(ev.rx):
@@ -202,200 +187,11 @@ class Node:
         except queue.Full:
             self.bad["node.queue_full"] += 1
 
-    def _start_transports(self) -> None:
-        from orchardnav.node.transports.nmea_stream import parse_url
-
-        cfg = self.cfg
-        if not cfg.gnss.url and not cfg.dds.enabled:
-            raise UserError("no GNSS input: give --gnss URL or --transport dds")
-        if cfg.enable.source == "dds" and not cfg.dds.enabled:
-            raise UserError("[enable] source = 'dds' needs --transport dds")
-        if cfg.enable.source == "can" and not (cfg.can.bus and cfg.can.enable_message):
-            raise UserError("[enable] source = 'can' needs --can and [can] enable_message")
-        if cfg.dds.enabled:
-            self._start_dds()
-        if cfg.can.bus:
-            from orchardnav.node.transports.can_bus import CanLink, load_dbc, open_bus
-
-            if not cfg.can.dbc:
-                raise UserError("--can needs --dbc FILE")
-            db = load_dbc(cfg.can.dbc)
-            bus = open_bus(cfg.can.bus)
-            try:
-                self.can = CanLink(bus, db, cfg.can, self._emit, self.clock)
-            except UserError:
-                bus.shutdown()
-                raise
-            self.threads.append(self.can)
-        if cfg.gnss.url:
-            scheme, host, port, _ = parse_url(cfg.gnss.url)
-            if scheme == "gpsd":
-                from orchardnav.node.transports.gpsd import GpsdSource
-
-                self.threads.append(
-                    GpsdSource(host, port, self._emit, self.clock, cfg.gnss.epoch_idle)
-                )
-            elif scheme in ("tcp", "serial", "socket", "loop", "rfc2217"):
-                if scheme == "tcp" and not (host and port):
-                    raise UserError(f"--gnss {cfg.gnss.url}: expected tcp://HOST:PORT")
-                if scheme != "tcp":
-                    try:
-                        import serial  # noqa: F401
-                    except ImportError:
-                        raise UserError(
-                            f"--gnss {cfg.gnss.url}: needs pyserial "
-                            "(pip install 'orchardnav[serial]')"
-                        ) from None
-                from orchardnav.node.transports.nmea_stream import StreamSource
-
-                self.threads.append(
-                    StreamSource(cfg.gnss.url, self._emit, self.clock, cfg.gnss.epoch_idle)
-                )
-            else:
-                raise UserError(
-                    f"--gnss {cfg.gnss.url}: unknown scheme (serial://, tcp://, gpsd://)"
-                )
-        for th in self.threads:
-            th.start()
-
-    def _start_dds(self) -> None:
-        cfg = self.cfg.dds
-        try:
-            import cyclonedds  # noqa: F401
-        except ImportError:
-            raise UserError(
-                "--transport dds needs the cyclonedds wheel (pip install 'orchardnav[ros2]')"
-            ) from None
-        from orchardnav.node.transports.dds import DdsBus, cyclone_xml
-
-        xml = (
-            None
-            if cfg.use_env_uri
-            else cyclone_xml(cfg.interfaces, cfg.multicast, cfg.peers, cfg.max_participants)
-        )
-        try:
-            bus = DdsBus(cfg.ros_distro, cfg.domain_id, cfg.namespace, xml)
-        except Exception as exc:  # cyclonedds.core.DDSException: bad interface, config
-            raise UserError(f"[dds]: cannot create the DDS participant: {exc}") from None
-        self.dds = bus
-        for name, (typ, qos) in INPUTS.items():
-            bus.add_reader(name, typ, qos)
-        bus.add_reader("gnss/heading", HEADING_TYPES[cfg.heading_type], "best_effort")
-        bus.add_reader(self.cfg.enable.topic, "std_msgs/msg/Bool", "reliable")
-        from orchardnav.io import bagwriter as B
-
-        bus.add_writer("odometry/filtered", B.ODOMETRY)
-        if not self.cfg.node.estimate_only:
-            bus.add_writer("track_controller/commands", B.FLOAT64_ARRAY)
-        bus.add_writer("orchardnav/path", B.PATH, "latched")
-        bus.add_writer("diagnostics", B.DIAGNOSTIC_ARRAY)
-        if cfg.cmd_vel != "off" and not self.cfg.node.estimate_only:
-            typ = (
-                "geometry_msgs/msg/TwistStamped"
-                if cfg.cmd_vel == "twist_stamped"
-                else "geometry_msgs/msg/Twist"
-            )
-            bus.add_writer("cmd_vel", typ)
-        if cfg.tf:
-            bus.add_writer("tf", "tf2_msgs/msg/TFMessage")
-        bus.start(self._dds_sample)
-
-    # ------------------------------------------------------------------- DDS inputs
-    def _dds_sample(self, s: Any) -> None:
-        """Runs in the DDS thread: decode one sample into an event."""
-        t = self.clock()
-        try:
-            msg = self.dds.decode(s.msgtype, s.raw)
-        except Exception:  # truncated / foreign CDR
-            self._emit(E.Bad(t, "dds", f"{s.topic}.undecodable"))
-            return
-        if self.cfg.node.stamps == "header" and hasattr(msg, "header"):
-            from orchardnav.node.transports.dds import stamp_seconds
-
-            if self.cfg.node.tick_on_clock:  # lockstep: a stamp of 0 is a time
-                st = msg.header.stamp
-                ts = self._grid(float(st.sec) + float(st.nanosec) * 1e-9)
-            else:
-                ts = stamp_seconds(msg.header)
-            if math.isfinite(ts):
-                t = ts
-        name = s.topic
-        if name == "gnss/fix":
-            from orchardnav.io.rosbag import navsat_fix_type
-
-            fix = int(
-                navsat_fix_type(
-                    int(msg.status.status),
-                    msg.position_covariance,
-                    int(msg.position_covariance_type),
-                )
-            )
-            cov = msg.position_covariance
-            sig = (
-                math.sqrt(max(cov[0], cov[4]))
-                if int(msg.position_covariance_type) > 0
-                else math.nan
-            )
-            h_acc = sig * SQRT2 if math.isfinite(sig) else math.nan
-            self._emit(
-                E.GnssEpoch(
-                    t,
-                    "dds",
-                    float(msg.latitude),
-                    float(msg.longitude),
-                    float(msg.altitude),
-                    fix,
-                    h_acc,
-                    raw=s.raw,
-                )
-            )
-        elif name == "gnss/fix_type":
-            self._emit(E.FixTypeMsg(t, "dds", int(msg.data)))
-        elif name == "gnss/heading":
-            from orchardnav.io.rosbag import quaternion_yaw
-
-            q = msg.quaternion if hasattr(msg, "quaternion") else msg.orientation
-            acc = math.nan
-            if hasattr(msg, "orientation_covariance"):
-                if msg.orientation_covariance[0] == -1.0:
-                    self._emit(E.Bad(t, "dds", "gnss/heading.no_orientation"))
-                    # no heading this epoch: the held one must not pair with its fix
-                    self._emit(E.Heading(t, "dds", math.nan, math.nan, raw=s.raw))
-                    return
-                v = float(msg.orientation_covariance[8])
-                acc = math.sqrt(v) if v > 0 else math.nan
-            self._emit(E.Heading(t, "dds", quaternion_yaw(q.x, q.y, q.z, q.w), acc, raw=s.raw))
-        elif name == "joint_states":
-            from orchardnav.io.bagwriter import JOINT_NAMES
-
-            names = list(msg.name)
-            vel = list(msg.velocity)
-            if not all(n in names for n in JOINT_NAMES):
-                self._emit(E.Bad(t, "dds", "joint_states.missing_joint"))
-                return
-            i, j = names.index(JOINT_NAMES[0]), names.index(JOINT_NAMES[1])
-            if len(vel) != len(names):
-                self._emit(E.Bad(t, "dds", "joint_states.no_velocity"))
-                return
-            self._emit(E.Encoders(t, "dds", float(vel[i]), float(vel[j]), raw=s.raw))
-        elif name == "imu/data":
-            self._emit(E.YawRate(t, "dds", float(msg.angular_velocity.z), raw=s.raw))
-        elif name == "plan":
-            xy = [(float(p.pose.position.x), float(p.pose.position.y)) for p in msg.poses]
-            self._emit(E.PlanMsg(t, "dds", xy))
-        elif name == "clock":
-            c = float(msg.clock.sec) + float(msg.clock.nanosec) * 1e-9
-            self._emit(E.ClockMsg(t, "dds", self._grid(c) if self.cfg.node.tick_on_clock else c))
-        elif name == self.cfg.enable.topic:
-            self._emit(E.Enable(t, "dds", bool(msg.data), s.writer))
-
-    def _grid(self, t: float) -> float:
-        """Lockstep (``tick_on_clock``): the time in whole control periods, k / rate_hz with
-        k the nearest whole number (a lockstep simulator steps in whole periods; this makes
-        the node's times bit-identical to the simulator's k * dt, which a stamp in integer
-        nanoseconds cannot carry)."""
-        period = 1.0 / self.cfg.node.rate_hz
-        return round(t / period) * period if math.isfinite(t) else t
+    def _start_links(self) -> None:
+        """Open the vehicle links the config asks for (node/links.py), then start them."""
+        self.vehicle_links = open_links(LinkContext(self.cfg, self._emit, self.clock))
+        for link in self.vehicle_links:
+            link.start()
 
     # ---------------------------------------------------------------------- events
     def handle(self, ev: Any) -> None:
@@ -606,14 +402,8 @@ class Node:
             return
         if self.rec is not None:
             self.rec.reference(self._rt(t), self.path)
-        if self.dds is not None:
-            msg = self._builder().build_path(self._rt(t), self.path)
-            self.dds.publish("orchardnav/path", msg)
-
-    def _builder(self) -> Any:
-        if not hasattr(self, "_msgs"):
-            self._msgs = MessageBuilder()
-        return self._msgs
+        for link in self.vehicle_links:
+            link.path(self._rt(t), self.path)
 
     def tick(self, t: float) -> None:
         """One control tick at node time ``t`` [s]."""
@@ -659,25 +449,15 @@ class Node:
         self.n_commands += 1
         if self.rec is not None:
             self.rec.commands(self._rt(t), left, right)
-        if self.dds is not None:
-            b = self._builder()
-            self.dds.publish("track_controller/commands", b.commands(left, right))
-            if self.cfg.dds.cmd_vel != "off":
-                self.dds.publish(
-                    "cmd_vel", b.twist(self._rt(t), v, w, self.cfg.dds.cmd_vel == "twist_stamped")
-                )
-        if self.can is not None:
-            self.can.send_command(left, right)
+        for link in self.vehicle_links:
+            link.command(self._rt(t), left, right, v, w)
 
     def _odometry(self, t: float, est: Any) -> None:
         x, y, th = (float(v) for v in est.pose)
         if self.rec is not None:
             self.rec.odometry(self._rt(t), x, y, th, est.covariance)
-        if self.dds is not None:
-            b = self._builder()
-            self.dds.publish("odometry/filtered", b.odometry(self._rt(t), x, y, th, est.covariance))
-            if self.cfg.dds.tf:
-                self.dds.publish("tf", b.tf(self._rt(t), x, y, th))
+        for link in self.vehicle_links:
+            link.odometry(self._rt(t), x, y, th, est.covariance)
 
     def diagnostics_values(self, t: float, c: Any, est: Any) -> tuple[int, str, dict[str, str]]:
         from orchardnav.sensors.fix import FixType
@@ -723,10 +503,8 @@ class Node:
         level, message, vals = self.diagnostics_values(t, c, est)
         if self.rec is not None:
             self.rec.diagnostics(self._rt(t), level, message, vals)
-        if self.dds is not None:
-            self.dds.publish(
-                "diagnostics", self._builder().diagnostics(self._rt(t), level, message, vals)
-            )
+        for link in self.vehicle_links:
+            link.diagnostics(self._rt(t), level, message, vals)
 
     # -------------------------------------------------------------------------- run
     def _open_recorder(self) -> None:
@@ -758,7 +536,7 @@ class Node:
                 old[s] = signal.signal(s, on_signal)
         try:
             self._open_recorder()
-            self._start_transports()
+            self._start_links()
             if (cfg.node.status == "on") or (cfg.node.status == "auto" and self.out.isatty()):
                 from orchardnav.node.status import StatusLine
 
@@ -820,80 +598,12 @@ class Node:
                 self.bad["node.final_command_failed"] += 1
         if self.status is not None:
             self.status.close()
-        for th in self.threads:
-            th.stop()
-        for th in self.threads:
-            if th.is_alive():
-                th.join(2.0)
-        if self.can is not None:
-            try:
-                self.can.bus.shutdown()
-            except Exception:
-                pass
-        if self.dds is not None:
-            time.sleep(0.05)  # let the final command leave (reliable writer)
-            self.dds.close()
+        for link in self.vehicle_links:
+            link.stop()
+        for link in reversed(self.vehicle_links):  # DDS last: the final command leaves
+            link.close()
         if self.rec is not None:
             self.rec.close()
-
-
-class MessageBuilder:
-    """Typestore messages for DDS (the same builders as the bags, without collecting)."""
-
-    def __init__(self) -> None:
-        from orchardnav.io.bagwriter import BagWriter
-
-        class _Capture(BagWriter):
-            def __init__(self) -> None:  # no file
-                from rosbags.typesys import Stores, get_typestore
-
-                self.ts = get_typestore(Stores.ROS2_HUMBLE)
-                self.T = self.ts.types
-                self._types = {}
-                self.last: Any = None
-
-            def _add(self, topic: str, msgtype: str, t: float, msg: Any) -> None:
-                self.last = msg
-
-        self.c = _Capture()
-        self.T = self.c.T
-
-    def commands(self, left: float, right: float) -> Any:
-        self.c.commands(0.0, left, right)
-        return self.c.last
-
-    def odometry(self, t: float, x: float, y: float, yaw: float, cov: Any) -> Any:
-        self.c.odometry(t, x, y, yaw, cov)
-        return self.c.last
-
-    def diagnostics(self, t: float, level: int, message: str, values: dict[str, str]) -> Any:
-        self.c.diagnostics(t, level, message, values)
-        return self.c.last
-
-    def build_path(self, t: float, path: Any) -> Any:
-        self.c.reference(t, path)
-        return self.c.last
-
-    def twist(self, t: float, v: float, w: float, stamped: bool) -> Any:
-        T = self.T
-        v3 = T["geometry_msgs/msg/Vector3"]
-        tw = T["geometry_msgs/msg/Twist"](
-            linear=v3(x=float(v), y=0.0, z=0.0), angular=v3(x=0.0, y=0.0, z=float(w))
-        )
-        if not stamped:
-            return tw
-        return T["geometry_msgs/msg/TwistStamped"](header=self.c._header(t, "base_link"), twist=tw)
-
-    def tf(self, t: float, x: float, y: float, yaw: float) -> Any:
-        T = self.T
-        tr = T["geometry_msgs/msg/Transform"](
-            translation=T["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=0.0),
-            rotation=self.c._quat(float(yaw)),
-        )
-        ts = T["geometry_msgs/msg/TransformStamped"](
-            header=self.c._header(t, "map"), child_frame_id="base_link", transform=tr
-        )
-        return T["tf2_msgs/msg/TFMessage"](transforms=[ts])
 
 
 def run_node(cfg: NodeConfig, install_signals: bool = True) -> int:
@@ -902,4 +612,4 @@ def run_node(cfg: NodeConfig, install_signals: bool = True) -> int:
     return node.run(install_signals)
 
 
-__all__ = ["MessageBuilder", "Node", "NodeClock", "run_node"]
+__all__ = ["Node", "NodeClock", "run_node"]

@@ -186,7 +186,7 @@ class VehicleLink:
         timeout: float = 10.0,
         stop: threading.Event | None = None,
     ) -> None:
-        from orchardnav.node.app import MessageBuilder
+        from orchardnav.node.messages import MessageBuilder
         from orchardnav.node.transports.dds import DdsBus, loopback_xml
 
         self.bus = DdsBus("humble", domain_id, "", loopback_xml())

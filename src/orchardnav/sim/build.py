@@ -5,10 +5,11 @@ from __future__ import annotations
 from pathlib import Path as FsPath
 
 from orchardnav.errors import UserError
+from orchardnav.navigation.setup import NavigatorSetup
 from orchardnav.paths.block import BlockRoute
 from orchardnav.paths.path import Path
 from orchardnav.paths.routes import circle_route, row_route, straight_route
-from orchardnav.sim.scenario import RouteSpec
+from orchardnav.sim.scenario import RouteSpec, Scenario
 
 
 def build_block(route: RouteSpec, source_dir: str = ".") -> BlockRoute:
@@ -62,3 +63,19 @@ def build_path(route: RouteSpec, source_dir: str = ".") -> Path:
     # the one waypoint reader: x,y (ENU m) or lat,lon columns (ENU about the first point)
     xy, _ = read_waypoints_enu(file)
     return Path.from_waypoints(xy)
+
+
+def navigator_setup(scenario: Scenario, path: Path | None = None) -> NavigatorSetup:
+    """The navigator of ``scenario`` exactly as ``orchardnav run`` configures its pipeline
+    (``path`` built from the scenario's route unless given)."""
+    from orchardnav.sim.loop import pipeline_params
+
+    return NavigatorSetup(
+        path=build_path(scenario.route, scenario.source_dir) if path is None else path,
+        vehicle=scenario.vehicle,
+        limits=scenario.limits,
+        integrity=scenario.integrity,
+        params=pipeline_params(scenario),
+        rate_hz=float(scenario.sim.control_hz),
+        speed=float(scenario.speed),
+    )

@@ -1,4 +1,5 @@
-"""A reader thread with a stop flag, a clock and reconnect back-off."""
+"""A reader thread with a stop flag, a clock and reconnect back-off: the base of the
+vehicle links that only deliver inputs (:class:`orchardnav.node.links.VehicleLink`)."""
 
 from __future__ import annotations
 
@@ -26,7 +27,23 @@ class Backoff:
         self.delay = self.first
 
 
-class ReaderThread(threading.Thread):
+class OutputsNone:
+    """No-op outputs for a link that only delivers inputs (mixin)."""
+
+    def command(self, t: float, left: float, right: float, v: float, w: float) -> None:
+        return None
+
+    def odometry(self, t: float, x: float, y: float, yaw: float, cov: Any) -> None:
+        return None
+
+    def path(self, t: float, path: Any) -> None:
+        return None
+
+    def diagnostics(self, t: float, level: int, message: str, values: dict[str, str]) -> None:
+        return None
+
+
+class ReaderThread(OutputsNone, threading.Thread):
     """Base of the transports' threads: ``emit`` puts an event on the node's queue,
     ``clock()`` is the node's clock [s], ``stopping`` is set to end the thread."""
 
@@ -40,6 +57,11 @@ class ReaderThread(threading.Thread):
 
     def stop(self) -> None:
         self.stopping.set()
+
+    def close(self) -> None:
+        """Wait (up to 2 s) for the thread to end."""
+        if self.is_alive():
+            self.join(2.0)
 
     def wait_retry(self) -> None:
         """Sleep the next back-off delay (returns early when stopping)."""

@@ -130,6 +130,18 @@ class CanLink(ReaderThread):
                 else:
                     self.emit(Enable(t, "can", bool(sig[self.cfg.enable_signal])))
 
+    def command(self, t: float, left: float, right: float, v: float, w: float) -> None:
+        """The link's command output: :meth:`send_command` (speeds [rad/s])."""
+        self.send_command(left, right)
+
+    def close(self) -> None:
+        """Wait for the thread, then shut the bus down."""
+        super().close()
+        try:
+            self.bus.shutdown()
+        except Exception:
+            pass
+
     def send_command(self, left: float, right: float) -> None:
         """Track command [rad/s] through the DBC (clipped to the signals' ranges)."""
         import can
@@ -159,3 +171,17 @@ class CanLink(ReaderThread):
             )
         except (can.CanError, OSError):
             self.emit(Bad(self.clock(), self.source, "send_failed"))
+
+
+def make(ctx: Any) -> CanLink:
+    """The ``can`` link of :data:`orchardnav.node.links.LINKS` (``[can]``: bus and DBC)."""
+    cfg = ctx.cfg.can
+    if not cfg.dbc:
+        raise UserError("--can needs --dbc FILE")
+    db = load_dbc(cfg.dbc)
+    bus = open_bus(cfg.bus)
+    try:
+        return CanLink(bus, db, cfg, ctx.emit, ctx.clock)
+    except UserError:
+        bus.shutdown()
+        raise

@@ -181,3 +181,11 @@ class GpsdSource(ReaderThread):
                 self.emit(Bad(self.clock(), self.source, "disconnects"))
                 self.emit(Link(self.clock(), self.source, False, "disconnected"))
                 self.wait_retry()
+
+
+def make(ctx: Any) -> GpsdSource:
+    """The ``gpsd`` link of :data:`orchardnav.node.links.LINKS` (``--gnss gpsd://HOST:PORT``)."""
+    from orchardnav.node.transports.nmea_stream import parse_url
+
+    _, host, port, _ = parse_url(ctx.cfg.gnss.url)
+    return GpsdSource(host, port, ctx.emit, ctx.clock, ctx.cfg.gnss.epoch_idle)

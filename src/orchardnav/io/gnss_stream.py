@@ -1,0 +1,249 @@
+"""A byte-fed GNSS decoder: NMEA 0183 and UBX (interleaved, as u-blox ports send) from a
+stream, in chunks of any size.
+
+:class:`GnssDecoder` is fed bytes as they arrive and resynchronises on garbage: a
+sentence runs from ``$`` to CR/LF, a UBX frame from ``0xB5 0x62`` over its length field
+and Fletcher checksum; bytes that are neither are counted (``garbage_bytes``), as are
+sentences with bad checksums or fields (``checksum``, ``malformed``, ``bad_field``). The
+per-sentence parsing is :mod:`orchardnav.io.nmea`'s, the NAV-PVT fix and the
+NAV-RELPOSNED heading test are :mod:`orchardnav.io.ubx`'s, and an epoch's position and
+heading are picked by :func:`orchardnav.io.nmea.epoch_solution` — the same rules as the
+file readers. Never raises on data.
+
+Epochs: sentences are grouped by their UTC time of day like the file reader does;
+untimed sentences (HDT, THS, VTG) join the current epoch. An epoch is complete when a
+sentence of another time arrives or when the stream has been idle for ``idle`` [s] (the
+receiver's burst is over); it is stamped with the time its first sentence arrived.
+UBX: NAV-PVT (position, fix, hAcc) and NAV-RELPOSNED (heading) by iTOW.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass
+class StreamEpoch:
+    """One decoded epoch: arrival time ``t`` [s], geodetic position [deg, deg, m], FixType
+    code, radial 1-sigma ``h_acc`` [m] (NaN unknown), ENU ``heading`` [rad] (NaN none)
+    with 1-sigma ``heading_acc`` [rad], receiver time ``rx_time`` [s] (NMEA time of day,
+    UBX iTOW in ms)."""
+
+    t: float
+    lat: float = math.nan
+    lon: float = math.nan
+    height: float = math.nan
+    fix: int = 0
+    h_acc: float = math.nan
+    heading: float = math.nan
+    heading_acc: float = math.nan
+    rx_time: float = math.nan
+
+
+@dataclass
+class BadInput:
+    """``n`` pieces of bad input of one ``reason`` seen at time ``t`` [s]."""
+
+    t: float
+    reason: str
+    n: int = 1
+
+
+SYNC = b"\xb5\x62"
+MAX_SENTENCE = 256  # NMEA says 82; proprietary sentences run longer
+MAX_UBX = 8192
+
+
+@dataclass
+class _Pending:
+    key: tuple[str, float]
+    t: float
+    pos: dict[str, tuple[float, float, float, int, int, float]] = field(default_factory=dict)
+    h_acc: float = math.nan
+    headings: dict[str, float] = field(default_factory=dict)
+    heading_acc: float = math.nan
+
+
+class GnssDecoder:
+    """Bytes in (any chunking), :class:`StreamEpoch` / :class:`BadInput` out (see the
+    module docstring); :attr:`counts` holds every count by reason."""
+
+    def __init__(self, idle: float = 0.05) -> None:
+        self.idle = float(idle)
+        self.buf = bytearray()
+        self.counts: Counter[str] = Counter()
+        self.pending: _Pending | None = None
+        self.t_last = math.nan
+
+    # --- framing --------------------------------------------------------------------
+    def feed(self, data: bytes, t: float) -> list[Any]:
+        """Take ``data`` that arrived at time ``t`` [s]; returns the epochs it completed and
+        the bad input it held."""
+        out: list[Any] = []
+        self.buf += data
+        self.t_last = t
+        buf = self.buf
+        while buf:
+            i_n = buf.find(b"$")
+            i_u = buf.find(SYNC)
+            starts = [i for i in (i_n, i_u) if i >= 0]
+            if not starts:
+                keep = 1 if buf[-1:] == SYNC[:1] else 0
+                junk = bytes(buf[: len(buf) - keep]).strip(b"\r\n")
+                self._bad(out, t, "garbage_bytes", len(junk))
+                del buf[: len(buf) - keep]
+                break
+            i = min(starts)
+            if i > 0:
+                junk = bytes(buf[:i]).strip(b"\r\n")
+                if junk:
+                    self._bad(out, t, "garbage_bytes", len(junk))
+                del buf[:i]
+            if buf[:1] == b"$":
+                end = -1
+                for j, c in enumerate(buf[: MAX_SENTENCE + 2]):
+                    if c in (10, 13):
+                        end = j
+                        break
+                    if j > 0 and c in (0x24, 0xB5):  # a new start inside: this one is cut
+                        end = j
+                        break
+                if end < 0:
+                    if len(buf) > MAX_SENTENCE:
+                        self._bad(out, t, "too_long", 1)
+                        del buf[:1]
+                        continue
+                    break  # wait for the rest
+                line = bytes(buf[:end])
+                del buf[:end]
+                self._sentence(line, t, out)
+            else:
+                if len(buf) < 8:
+                    break
+                n = buf[4] | (buf[5] << 8)
+                if n > MAX_UBX:
+                    self._bad(out, t, "ubx_garbage", 1)
+                    del buf[:2]
+                    continue
+                if len(buf) < n + 8:
+                    break
+                frame = bytes(buf[: n + 8])
+                from pyubx2.ubxhelpers import calc_checksum
+
+                if calc_checksum(frame[2:-2]) != frame[-2:]:
+                    self._bad(out, t, "ubx_checksum", 1)
+                    del buf[:2]
+                    continue
+                del buf[: n + 8]
+                self._ubx(frame, t, out)
+        return out
+
+    def poll(self, t: float) -> list[Any]:
+        """Flush the pending epoch when the stream has been idle for ``idle`` [s]."""
+        if self.pending is not None and t - self.t_last >= self.idle:
+            return self._flush()
+        return []
+
+    def close(self) -> list[Any]:
+        """Flush what is pending (end of stream / disconnect)."""
+        self.buf.clear()
+        return self._flush() if self.pending is not None else []
+
+    def _bad(self, out: list[Any], t: float, reason: str, n: int) -> None:
+        if n > 0:
+            self.counts[reason] += n
+            out.append(BadInput(t, reason, n))
+
+    # --- NMEA -----------------------------------------------------------------------
+    def _sentence(self, line: bytes, t: float, out: list[Any]) -> None:
+        from orchardnav.io import nmea as N
+
+        line = line.strip()
+        if not N._PRINTABLE.match(line):
+            self._bad(out, t, "non_ascii", 1)
+            return
+        how, stype, fields_ = N._decode(line.decode("ascii"))
+        if how is None or fields_ is None:
+            if not stype.startswith("unused"):
+                self._bad(out, t, stype, 1)
+            else:
+                self.counts[stype] += 1
+            return
+        parser = N._TALKER[stype] if how == "talker" else N._PROPRIETARY[(stype[:3], stype[3:])]
+        try:
+            obs = parser(fields_)
+        except (ValueError, TypeError, IndexError, OverflowError):
+            self._bad(out, t, "bad_field", 1)
+            return
+        self.counts["sentences"] += 1
+        if obs.tod is not None:
+            key = ("nmea", round(obs.tod, 3))
+            if self.pending is not None and self.pending.key != key:
+                out.extend(self._flush())
+            if self.pending is None:
+                self.pending = _Pending(key, t)
+        elif self.pending is None:
+            self.counts["no_epoch"] += 1
+            return
+        ep = self.pending
+        if obs.pos is not None:
+            ep.pos.setdefault(obs.kind, obs.pos)
+        if math.isfinite(obs.h_acc) and not math.isfinite(ep.h_acc):
+            ep.h_acc = obs.h_acc
+        if obs.heading_deg is not None:
+            ep.headings.setdefault(obs.kind, obs.heading_deg)
+
+    # --- UBX ------------------------------------------------------------------------
+    def _ubx(self, frame: bytes, t: float, out: list[Any]) -> None:
+        from pyubx2 import UBXReader
+
+        from orchardnav.io.ubx import pvt_solution, relpos_heading_valid
+
+        try:
+            msg = UBXReader.parse(frame)
+        except Exception:  # pyubx2 raises its own error types on odd payloads
+            self._bad(out, t, "ubx_malformed", 1)
+            return
+        ident = getattr(msg, "identity", "")
+        if ident not in ("NAV-PVT", "NAV-RELPOSNED"):
+            self.counts[f"unused:{ident}"] += 1
+            return
+        self.counts["ubx"] += 1
+        key = ("ubx", float(getattr(msg, "iTOW", -1)))
+        if self.pending is not None and self.pending.key != key:
+            out.extend(self._flush())
+        if self.pending is None:
+            self.pending = _Pending(key, t)
+        ep = self.pending
+        if ident == "NAV-PVT":
+            lat, lon, height, fix, h_acc = pvt_solution(msg)
+            ep.pos.setdefault("PVT", (lat, lon, height, fix, -1, math.nan))
+            ep.h_acc = h_acc
+        elif relpos_heading_valid(msg):
+            ep.headings.setdefault("RELPOSNED", float(msg.relPosHeading))
+            ep.heading_acc = math.radians(float(msg.accHeading))
+
+    # --- epochs ---------------------------------------------------------------------
+    def _flush(self) -> list[Any]:
+        from orchardnav.geometry.frames import azimuth_deg_to_yaw
+        from orchardnav.io.nmea import _POS_PRIORITY, HEADING_SOURCES, epoch_solution
+
+        ep, self.pending = self.pending, None
+        if ep is None or not (ep.pos or ep.headings):
+            return []
+        sol = epoch_solution(
+            ep.pos, ep.h_acc, ep.headings, ("PVT", *_POS_PRIORITY), ("RELPOSNED", *HEADING_SOURCES)
+        )
+        h_acc = sol.h_acc if ep.pos else math.nan  # a heading-only epoch has no accuracy
+        e = StreamEpoch(ep.t, sol.lat, sol.lon, sol.height, sol.fix, h_acc, rx_time=ep.key[1])
+        if math.isfinite(sol.heading_deg):
+            e.heading = float(azimuth_deg_to_yaw(sol.heading_deg))
+            e.heading_acc = ep.heading_acc
+        self.counts["epochs"] += 1
+        return [e]
+
+
+__all__ = ["BadInput", "GnssDecoder", "StreamEpoch"]
