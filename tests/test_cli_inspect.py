@@ -31,7 +31,7 @@ def assert_one_line_error(result, *fragments: str) -> None:
 
 
 def test_inspect_json_trimble(gnss_file):
-    path = gnss_file("gpsd-trimble-nmea-rtk.log")
+    path = gnss_file("gpsd-trimble-nmea-rtk.nmea")
     result = run("inspect", str(path), "--json")
     assert result.exit_code == 0, result.output
     s = json.loads(result.stdout)
@@ -45,13 +45,13 @@ def test_inspect_json_trimble(gnss_file):
 
 
 def test_inspect_json_skytraq(gnss_file):
-    result = run("inspect", str(gnss_file("gpsd-skytraq-px1172rh-dual-antenna.log")), "--json")
+    result = run("inspect", str(gnss_file("gpsd-skytraq-px1172rh-dual-antenna.nmea")), "--json")
     s = json.loads(result.stdout)
     assert s["epochs"] == 9 and s["heading_epochs"] == 9 and s["fix_types"]["rtk_float"] == 9
 
 
 def test_inspect_table(gnss_file):
-    result = run("inspect", str(gnss_file("nmea_navsat_driver-static-rtk.log")))
+    result = run("inspect", str(gnss_file("nmea_navsat_driver-static-rtk.nmea")))
     assert result.exit_code == 0, result.output
     out = result.stdout
     for text in ("epochs", "120", "rtk_fixed", "2.000 Hz", "59.500 s", "bad lines", "heading"):
@@ -60,7 +60,7 @@ def test_inspect_table(gnss_file):
 
 def test_inspect_logger_prefixed_log(tmp_path, gnss_file):
     """Every line behind a logger's time prefix: the same epochs, no bad line, a note."""
-    lines = gnss_file("nmea_navsat_driver-static-rtk.log").read_bytes().splitlines()
+    lines = gnss_file("nmea_navsat_driver-static-rtk.nmea").read_bytes().splitlines()
     p = tmp_path / "prefixed.log"
     p.write_bytes(b"".join(b"[11:17:%02d] %s\n" % (i % 60, ln) for i, ln in enumerate(lines)))
     s = json.loads(run("inspect", str(p), "--json").stdout)
@@ -82,7 +82,7 @@ def _corrupt(tmp_path, name: str, data: bytes):
 
 
 def test_inspect_corrupted_but_readable(tmp_path, gnss_file):
-    raw = gnss_file("nmea_navsat_driver-static-rtk.log").read_bytes()
+    raw = gnss_file("nmea_navsat_driver-static-rtk.nmea").read_bytes()
     rng = np.random.default_rng(8)
     junk = rng.integers(0, 256, 300, dtype=np.uint8).tobytes()
     p = _corrupt(tmp_path, "noisy.log", raw[:5000] + junk + raw[5000:])
@@ -121,7 +121,7 @@ def test_inspect_errors_are_one_line(tmp_path, name, data, fragment):
 def test_inspect_missing_directory_and_bad_format(tmp_path, gnss_file):
     assert_one_line_error(run("inspect", str(tmp_path / "nope.log")), "no such file")
     assert_one_line_error(run("inspect", str(tmp_path)), "is a directory")
-    path = str(gnss_file("gpsd-trimble-nmea-rtk.log"))
+    path = str(gnss_file("gpsd-trimble-nmea-rtk.nmea"))
     assert_one_line_error(run("inspect", path, "--format", "gpx"), "unknown log format 'gpx'")
     # forcing the wrong reader: CSV finds no columns in NMEA text
     assert_one_line_error(run("inspect", path, "--format", "csv"), "no time column")

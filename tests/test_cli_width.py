@@ -21,9 +21,9 @@ from orchardnav.sim.scenario import builtin_names
 
 WIDTH = 80
 LOGS = (
-    "gpsd-trimble-nmea-rtk.log",
-    "nmea_navsat_driver-static-rtk.log",
-    "gpsd-skytraq-px1172rh-dual-antenna.log",
+    "gpsd-trimble-nmea-rtk.nmea",
+    "nmea_navsat_driver-static-rtk.nmea",
+    "gpsd-skytraq-px1172rh-dual-antenna.nmea",
 )
 runner = CliRunner()
 

@@ -230,7 +230,7 @@ def test_static_real_log_against_a_line_through_it(gnss_file):
     (measured: mean 0.027 m, max 0.054 m; 3 epochs wander off the line's ends)."""
     from orchardnav.io import read_log
 
-    log = read_log(gnss_file("nmea_navsat_driver-static-rtk.log"))
+    log = read_log(gnss_file("nmea_navsat_driver-static-rtk.nmea"))
     datum = log.datum()
     from orchardnav.geometry.datum import to_enu
 

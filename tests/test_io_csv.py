@@ -107,7 +107,7 @@ def test_to_csv_round_trip(tmp_path):
 
 
 def test_to_csv_round_trip_real_log(tmp_path, gnss_file):
-    log = read_nmea(gnss_file("gpsd-skytraq-px1172rh-dual-antenna.log"))
+    log = read_nmea(gnss_file("gpsd-skytraq-px1172rh-dual-antenna.nmea"))
     back = read_log(log.to_csv(tmp_path / "sky.csv"))
     for name, arr in log.columns().items():
         np.testing.assert_array_equal(getattr(back, name), arr, err_msg=name)

@@ -25,7 +25,7 @@ def _decode(data: bytes, chunk: int) -> tuple[list[StreamEpoch], list[BadInput]]
 
 @pytest.mark.parametrize("chunk", [1, 7, 64, 1 << 20])
 def test_any_chunking_gives_the_file_readers_epochs(chunk: int) -> None:
-    p = DATA / "gpsd-skytraq-px1172rh-dual-antenna.log"
+    p = DATA / "gpsd-skytraq-px1172rh-dual-antenna.nmea"
     eps, _ = _decode(p.read_bytes(), chunk)
     log = read_nmea(p)
     assert len(eps) == len(log) == 9

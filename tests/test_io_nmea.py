@@ -18,9 +18,9 @@ from orchardnav.io.detect import read_log
 from orchardnav.io.nmea import HDOP_SIGMA_M, parse_nmea_bytes, read_nmea
 from orchardnav.sensors.fix import FixType
 
-TRIMBLE = "gpsd-trimble-nmea-rtk.log"
-SKYTRAQ = "gpsd-skytraq-px1172rh-dual-antenna.log"
-STATIC = "nmea_navsat_driver-static-rtk.log"
+TRIMBLE = "gpsd-trimble-nmea-rtk.nmea"
+SKYTRAQ = "gpsd-skytraq-px1172rh-dual-antenna.nmea"
+STATIC = "nmea_navsat_driver-static-rtk.nmea"
 
 
 # ---------------------------------------------------------------------- helpers
@@ -500,7 +500,7 @@ def test_two_sentences_on_one_line_and_junk_prefix():
     assert len(log) == 2 and log.bad_lines == 0 and log.skipped["logger_prefix"] == 1
 
 
-STATIC = "nmea_navsat_driver-static-rtk.log"
+STATIC = "nmea_navsat_driver-static-rtk.nmea"
 
 
 def _prefixed(raw: bytes) -> bytes:

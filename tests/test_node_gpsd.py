@@ -34,7 +34,7 @@ def _free_port() -> int:
 @pytest.mark.slow
 def test_every_tpv_gpsd_emits_reaches_the_node(tmp_path) -> None:
     port = _free_port()
-    log = DATA / "nmea_navsat_driver-static-rtk.log"
+    log = DATA / "nmea_navsat_driver-static-rtk.nmea"
     bag = tmp_path / "gpsd.mcap"
     # gpsfake starts its own gpsd on 127.0.0.1:port and feeds it the log once (-1) after
     # the first client connects (-c 0.04 s between sentences); it keeps gpsd up until

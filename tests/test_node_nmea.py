@@ -37,7 +37,7 @@ def test_decoder_resyncs_on_garbage_between_sentences() -> None:
 def test_decoder_on_a_real_log_matches_the_file_reader() -> None:
     from orchardnav.io import read_log
 
-    p = DATA / "gpsd-skytraq-px1172rh-dual-antenna.log"
+    p = DATA / "gpsd-skytraq-px1172rh-dual-antenna.nmea"
     data = p.read_bytes()
     d = StreamDecoder("gnss")
     evs: list = []

@@ -37,7 +37,7 @@ from orchardnav.paths import row_route
 from orchardnav.sensors.fix import FixType
 from orchardnav.vehicle.params import TrackedVehicleParams
 
-TRIMBLE = "gpsd-trimble-nmea-rtk.log"
+TRIMBLE = "gpsd-trimble-nmea-rtk.nmea"
 DATUM = (46.0664, 11.1211, 0.0)
 
 
