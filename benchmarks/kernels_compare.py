@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 
 import numpy as np
@@ -87,14 +86,12 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     from orchardnav.estimation.tracked import PoseEstimator
-    from orchardnav.kernels import ENV
+    from orchardnav.kernels.backends import COMPILED
     from orchardnav.navigation.methods import PROPOSED_IMM
     from orchardnav.vehicle.params import TrackedVehicleParams
 
-    os.environ[ENV] = "numpy"
     ref = PoseEstimator(PROPOSED_IMM, TrackedVehicleParams())
-    os.environ[ENV] = "numba"
-    fast = PoseEstimator(PROPOSED_IMM, TrackedVehicleParams())
+    fast = COMPILED.estimator(PoseEstimator(PROPOSED_IMM, TrackedVehicleParams()))
     c = fast._compiled
     assert c is not None
     bank, Pi = c._bank, ref.imm.transition(0.05)

@@ -18,10 +18,10 @@ import sys
 import numpy as np
 import pytest
 
-from orchardnav.control.tracks import curvature_speed_limit
 from orchardnav.errors import UserError
 from orchardnav.estimation.tracked import PoseEstimator
 from orchardnav.kernels import ENV, backend
+from orchardnav.kernels.backends import COMPILED, REFERENCE
 from orchardnav.navigation.methods import BASELINE_EKF, PROPOSED_IMM, get_methods
 from orchardnav.paths.routes import row_route
 from orchardnav.runtime import Navigator
@@ -32,14 +32,15 @@ from orchardnav.vehicle.params import TrackedVehicleParams
 
 pytest.importorskip("numba")
 
+#: the two backends by the names of ``ORCHARDNAV_KERNELS``
+BACKENDS = {"numpy": REFERENCE, "numba": COMPILED}
+
 
 def _pair(monkeypatch, config):
     """The same estimator built with the numpy reference and with the compiled kernels."""
-    monkeypatch.setenv(ENV, "numpy")
-    ref = PoseEstimator(config, TrackedVehicleParams())
-    monkeypatch.setenv(ENV, "numba")
-    fast = PoseEstimator(config, TrackedVehicleParams())
-    assert ref._compiled is None and fast._compiled is not None
+    ref = REFERENCE.estimator(PoseEstimator(config, TrackedVehicleParams()))
+    fast = COMPILED.estimator(PoseEstimator(config, TrackedVehicleParams()))
+    assert getattr(ref, "_compiled", None) is None and fast._compiled is not None
     return ref, fast
 
 
@@ -161,7 +162,8 @@ def test_closed_loop_summaries_are_the_same_with_both_kernels(monkeypatch):
     _same(res["numpy"], res["numba"])
 
 
-def _projections(path, rng):
+def _projections(path, rng, steps):
+    path = steps.path(path)
     n = 2000
     s = rng.uniform(-5.0, path.length + 5.0, n)  # beyond both ends too
     x, y, h, _ = path.sample(s)
@@ -180,7 +182,7 @@ def _projections(path, rng):
         path.project(x[0], y[0], th[0], s_guess=sg[0]),
         path.project(x.reshape(40, 50), y.reshape(40, 50), th.reshape(40, 50), s_guess=0.0),
         path.curvature_ahead(s, np.abs(x) % 3.0),
-        curvature_speed_limit(np.abs(y) % 2.0, path, s, 0.6),
+        steps.curvature_speed_limit(np.abs(y) % 2.0, path, s, 0.6),
     ]
 
 
@@ -189,8 +191,7 @@ def test_path_kernels_equal_the_numpy_reference(monkeypatch, route, reverse_rout
     path = row_route() if route == "row" else reverse_route
     out = {}
     for kind in ("numpy", "numba"):
-        monkeypatch.setenv(ENV, kind)
-        out[kind] = _projections(path, np.random.default_rng(7))
+        out[kind] = _projections(path, np.random.default_rng(7), BACKENDS[kind])
     for a, b in zip(out["numpy"], out["numba"], strict=True):
         if isinstance(a, tuple):
             for f in a._fields:
@@ -242,17 +243,17 @@ def test_global_search_asks_the_kd_tree_only_for_ties(reverse_route):
     nearest sample is unique, and takes the tree's choice where samples tie (the reverse
     route lies on itself); a non-finite query still raises the tree's error."""
     pytest.importorskip("numba")
-    path = row_route()
+    path = COMPILED.path(row_route())
     r = path.project(np.array([3.0, 50.0]), np.array([0.2, -7.0]), np.zeros(2))
     assert "_tree" not in path.__dict__
     gi = path._tree.query([[3.0, 0.2], [50.0, -7.0]])[1]
     assert np.array_equal(r.index, gi)
     x, y, h, _ = reverse_route.sample(np.linspace(0.0, reverse_route.length, 40))
-    r = reverse_route.project(x, y, h)
+    r = COMPILED.path(reverse_route).project(x, y, h)
     assert "_tree" in reverse_route.__dict__
     assert np.array_equal(r.index, reverse_route._tree.query(np.column_stack([x, y]))[1])
     with pytest.raises(ValueError, match="finite"):
-        row_route().project(np.array([np.nan]), np.array([0.0]), np.array([0.0]))
+        COMPILED.path(row_route()).project(np.array([np.nan]), np.array([0.0]), np.array([0.0]))
 
 
 _JH_COMPARE = """
@@ -307,7 +308,6 @@ def test_janosi_hanamoto_inverse_kernel_equals_the_reference():
 
 
 def test_world_slip_kernel_equals_the_numpy_reference(monkeypatch):
-    from orchardnav.world.terramechanics import slip_from_physics
 
     rng = np.random.default_rng(0)
     b, k = 300, 5
@@ -322,8 +322,7 @@ def test_world_slip_kernel_equals_the_numpy_reference(monkeypatch):
     kw = dict(mass=1500.0, gauge=0.9, contact_length=1.2, track_width=0.25, cg_height=0.6)
     out = {}
     for kind in ("numpy", "numba"):
-        monkeypatch.setenv(ENV, kind)
-        out[kind] = slip_from_physics(*args, **kw, cos_slope=0.99)
+        out[kind] = BACKENDS[kind].slip_from_physics(*args, **kw, cos_slope=0.99)
     assert out["numba"].shape == (b, k, 3)
     np.testing.assert_allclose(out["numpy"], out["numba"], rtol=0, atol=1e-12)
     assert np.any(np.abs(out["numpy"][..., :2]) == 0.95)  # the spin branch was taken
@@ -364,8 +363,7 @@ def test_world_step_kernel_equals_the_numpy_reference(monkeypatch, slope_deg):
         binds += int(np.sum(np.any(big, axis=1)))
         slip = {}
         for kind in ("numpy", "numba"):
-            monkeypatch.setenv(ENV, kind)
-            world[kind], slip[kind] = truth.advance(
+            world[kind], slip[kind] = BACKENDS[kind].advance(
                 world[kind], target, 0.05, 5, normals, terrain, vehicle
             )
         for f in truth.WorldState._fields:
@@ -395,8 +393,7 @@ def test_integrity_kernel_equals_the_numpy_reference(monkeypatch):
         e_y[rng.random(n) < 0.03] = np.nan
         e_th[rng.random(n) < 0.03] = np.nan
         for kind in ("numpy", "numba"):
-            monkeypatch.setenv(ENV, kind)
-            state[kind] = ig.integrity_step(state[kind], t, sig, fix, e_y, e_th, p)
+            state[kind] = BACKENDS[kind].integrity_step(state[kind], t, sig, fix, e_y, e_th, p)
         a, b = state["numpy"], state["numba"]
         np.testing.assert_array_equal(a.status, b.status)
         np.testing.assert_array_equal(a.reason, b.reason)
@@ -467,8 +464,7 @@ def test_gnss_receiver_kernel_equals_the_numpy_reference(monkeypatch, start_fix)
         nrm, uni = rng.normal(size=(b, gn.N_NORMAL)), rng.random((b, gn.N_UNIFORM))
         out = {}
         for kind in ("numpy", "numba"):
-            monkeypatch.setenv(ENV, kind)
-            out[kind] = gn.gnss_epoch(state[kind], pose, dens, t, nrm, uni, p)
+            out[kind] = BACKENDS[kind].gnss_epoch(state[kind], pose, dens, t, nrm, uni, p)
             state[kind] = out[kind][0]
         (sa, ba), (sb, bb) = out["numpy"], out["numba"]
         np.testing.assert_array_equal(sa.fix, sb.fix)
@@ -516,9 +512,9 @@ def test_kernel_constants_follow_the_parameter_objects(monkeypatch):
         dens = rng.uniform(0, 1, b)
         out = {}
         for kind in ("numpy", "numba"):
-            monkeypatch.setenv(ENV, kind)
-            w, slip = truth.advance(world, target, 0.05, 5, normals, terrains[i], vehicles[i])
-            _, batch = gn.gnss_epoch(gstate, pose, dens, 0.1 * k, nrm, uni, receivers[i])
+            steps = BACKENDS[kind]
+            w, slip = steps.advance(world, target, 0.05, 5, normals, terrains[i], vehicles[i])
+            _, batch = steps.gnss_epoch(gstate, pose, dens, 0.1 * k, nrm, uni, receivers[i])
             out[kind] = (w.pose, w.omega, slip, batch.z, batch.h_acc)
         for u, v in zip(out["numpy"], out["numba"], strict=True):
             np.testing.assert_allclose(u, v, rtol=0, atol=1e-9, equal_nan=True)
@@ -562,7 +558,7 @@ def test_track_command_kernel_equals_the_numpy_reference(monkeypatch):
             monkeypatch.setenv(ENV, kind)
             p.u = u_held.copy()
             slip = p.estimator.slip(p.state, p.u)
-            fac = ig.speed_factor(status, p.integrity)
+            fac = BACKENDS[kind].speed_factor(status, p.integrity)
             res = p._track_command(w, v * fac, pivot_go, dirn, slip, act, t, 0.05)
             out[kind] = (slip, fac, *res, p.omega_prev, p.t_cmd, p.cmd_t, p.cmd_u)
         for a, b in zip(out["numpy"], out["numba"], strict=True):
@@ -585,11 +581,12 @@ def test_stanley_kernel_equals_the_numpy_reference(monkeypatch, dynamic):
     g = ImprovedStanleyGains(k_e=5.0, k_theta=2.5, dynamic=dynamic)
     out = {}
     for kind in ("numpy", "numba"):
-        monkeypatch.setenv(ENV, kind)
+        steer = BACKENDS[kind].improved_stanley
+        assert (steer is improved_stanley) == (kind == "numpy")
         out[kind] = (
-            improved_stanley(e_y, e_th, v, ka, g, 1.2, sig),
-            improved_stanley(e_y, e_th, v, ka, g, 1.2),
-            improved_stanley(0.1, 0.0, 1.0, 0.0, g, 1.2, 0.02),
+            steer(e_y, e_th, v, ka, g, 1.2, sig),
+            steer(e_y, e_th, v, ka, g, 1.2),
+            steer(0.1, 0.0, 1.0, 0.0, g, 1.2, 0.02),
         )
     for a, b in zip(out["numpy"], out["numba"], strict=True):
         assert np.shape(a) == np.shape(b)

@@ -152,8 +152,8 @@ def test_scoring_asks_the_kd_tree_where_samples_tie(monkeypatch, reverse_route):
 def test_canopy_density_and_encoder_kernels_equal_the_reference(monkeypatch):
     """``Terrain.density`` (overlapping zones, points on their edges, NaN positions) and
     ``encoder_speeds`` (angles on count edges, negative, NaN) give the reference's bits."""
-    from orchardnav.kernels import ENV
-    from orchardnav.sensors.encoders import EncoderParams, encoder_speeds
+    from orchardnav.kernels.backends import COMPILED, REFERENCE
+    from orchardnav.sensors.encoders import EncoderParams
     from orchardnav.world.params import CanopyParams, TerrainParams
     from orchardnav.world.truth import Terrain
 
@@ -177,9 +177,11 @@ def test_canopy_density_and_encoder_kernels_equal_the_reference(monkeypatch):
     phi[20, 0] = np.nan
     normals = rng.normal(size=(300, 2))
     out = {}
-    for kind in ("numpy", "numba"):
-        monkeypatch.setenv(ENV, kind)
-        out[kind] = (terrain.density(x, y), encoder_speeds(phi, phi_prev, 0.05, normals, p))
+    for kind, steps in (("numpy", REFERENCE), ("numba", COMPILED)):
+        out[kind] = (
+            steps.density(terrain, x, y),
+            steps.encoder_speeds(phi, phi_prev, 0.05, normals, p),
+        )
     for a, b in zip(out["numpy"], out["numba"], strict=True):
         assert np.array_equal(_bits(a), _bits(b))
     dens = out["numpy"][0]

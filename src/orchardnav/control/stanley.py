@@ -24,7 +24,6 @@ from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass as pdataclass
 
 from orchardnav._types import Array
-from orchardnav.kernels import use_numba
 
 #: gains are validated on construction (pydantic): a one-field error, no silent nonsense
 GAINS_CONFIG = ConfigDict(extra="forbid")
@@ -126,10 +125,6 @@ def improved_stanley(
     sigma_lat: Array | None = None,
 ) -> Array:
     """Improved Stanley steering angle [rad] (see the module docstring)."""
-    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-        from orchardnav.kernels import control as kc
-
-        return kc.improved_stanley(e_y, e_theta, v, kappa_ahead, gains, wheelbase_eq, sigma_lat)
     e_y, e_theta, v = _finite(e_y), _finite(e_theta), np.abs(_finite(v))
     kappa = _finite(kappa_ahead)
     k_e = np.full(np.shape(e_y), gains.k_e)

@@ -14,7 +14,6 @@ from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
 from orchardnav._types import Array
-from orchardnav.kernels import use_numba
 from orchardnav.vehicle.params import TrackedVehicleParams
 
 Pos = Annotated[float, Field(gt=0)]
@@ -55,10 +54,6 @@ def curvature_speed_limit(
     """Speed [m/s] at most ``v`` such that the tightest curvature within ``horizon`` seconds
     ahead needs no more than ``margin`` x the yaw-rate limit (v |kappa| <= margin w_max),
     leaving the rest for corrections."""
-    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-        from orchardnav.kernels import paths as kp
-
-        return kp.curvature_speed_limit(v, path, s, max_yaw_rate, margin, horizon)
     v = np.asarray(v, dtype=float)
     kmax = np.zeros_like(v)
     for f in (0.0, 0.25, 0.5, 0.75, 1.0):

@@ -239,9 +239,6 @@ class PoseEstimator:
         self.meas = LinearMeasurement(np.eye(3), ANGLE_MASK)
         g = config.gate_prob
         self._gate = None if g is None else (chi2_threshold(g, 2), chi2_threshold(g, 1))
-        from orchardnav.kernels.estimator import compiled_estimator
-
-        self._compiled = compiled_estimator(self)  # None: the numpy reference below
 
     @property
     def model_names(self) -> list[str]:
@@ -305,8 +302,6 @@ class PoseEstimator:
 
     def predict(self, state: EstimatorState, u: Array, dt: float) -> EstimatorState:
         """Propagate with measured sprocket speeds u (N, 2) [rad/s] over dt [s]."""
-        if self._compiled is not None:
-            return self._compiled.predict(state, u, dt)
         u = np.where(np.isfinite(u), u, 0.0)
         return state._replace(imm=self.imm.predict(state.imm, u, dt))
 
@@ -314,8 +309,6 @@ class PoseEstimator:
         self, state: EstimatorState, batch: GnssBatch
     ) -> tuple[EstimatorState, UpdateCounts]:
         """GNSS update: partial where position or heading is missing, gated, fix-aware noise."""
-        if self._compiled is not None:
-            return self._compiled.update(state, batch)
         cfg = self.config
         imm = state.imm
         z = batch.z
@@ -374,8 +367,6 @@ class PoseEstimator:
 
     def fused(self, state: EstimatorState) -> tuple[Array, Array]:
         """Fused pose (N, 3) and covariance (N, 3, 3)."""
-        if self._compiled is not None:
-            return self._compiled.fused(state)
         imm = state.imm
         if self.imm.n_models == 1:
             return imm.x[:, 0], imm.P[:, 0]
@@ -385,14 +376,11 @@ class PoseEstimator:
         self, state: EstimatorState, u: Array, rows: NDArray[np.intp], has: Array
     ) -> tuple[Array, Array, Array, Array] | None:
         """:meth:`fused`, :meth:`slip` and :meth:`mode_probabilities` of the vehicles
-        ``rows`` (NaN rows where ``has`` is False) in one kernel call; None without the
-        kernels (the caller takes the three)."""
-        if self._compiled is None:
-            return None
-        return self._compiled.outputs(state, u, rows, has)
+        ``rows`` (NaN rows where ``has`` is False) in one kernel call; None here, in the
+        reference (the caller takes the three; the compiled twin,
+        ``kernels.estimator``, makes the one call)."""
+        return None
 
     def slip(self, state: EstimatorState, u: Array) -> Array:
         """Mode-weighted slip estimate [i_l, i_r, alpha] (N, 3) for inputs u (N, 2)."""
-        if self._compiled is not None:
-            return self._compiled.slip(state, u)
         return weighted(state.imm.mu, self.bank.eta(u))

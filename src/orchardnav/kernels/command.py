@@ -11,11 +11,9 @@ to 1e-9.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from orchardnav.kernels import use_numba
 
 if TYPE_CHECKING:
     from orchardnav.navigation.pipeline import NavigationPipeline
@@ -30,7 +28,7 @@ _CONTROLLERS = ("improved", "stanley-front")  # pipeline_nb.CONTROLLERS
 def eligible(pipe: NavigationPipeline) -> bool:
     """True when ``pipe``'s commands can run compiled (see the module docstring)."""
     m, path = pipe.method, pipe.path
-    if not use_numba() or path is None or pipe.boundary is not None:
+    if path is None or pipe.boundary is not None:
         return False
     if m.controller not in _CONTROLLERS or getattr(m.gains, "traction", False):
         return False
@@ -147,3 +145,43 @@ class CompiledCommand:
         pipe.fix_used = bo[2]
         proj = self._projection(fo[0], fo[1], fo[2], fo[3], fo[4], fo[5], fo[6], io[0], fo[7])
         return u, fo[9], fo[10], proj, fo[8], io[1], io[2], bo[0], bo[1]
+
+
+def drive_expected(pipe: NavigationPipeline) -> Any:
+    """``pipe._drive_expected`` by ``pipeline_nb.drive_expected`` (the same arguments)."""
+    from orchardnav.kernels import pipeline_nb
+    from orchardnav.navigation.pipeline import drive_substeps
+
+    def step(t0: np.ndarray, t1: np.ndarray, sel: np.ndarray) -> np.ndarray:
+        idx = np.flatnonzero(sel)
+        n_sub = drive_substeps(t1[idx] - t0[idx])
+        dm, lat = pipe.drive_model, float(pipe.params.drive_latency)
+        mean, pipe.drive[idx] = pipeline_nb.drive_expected(
+            t0[idx], t1[idx], pipe.cmd_t[idx], pipe.cmd_u[idx], pipe.drive[idx],
+            n_sub.astype(np.int64), lat, float(dm.max_accel), float(dm.max_speed),
+        )  # fmt: skip
+        return mean
+
+    return step
+
+
+def track_command(pipe: NavigationPipeline) -> Any:
+    """``pipe._track_command`` by ``pipeline_nb.track_command`` (the same arguments)."""
+    from orchardnav.kernels import pipeline_nb
+
+    def step(
+        w: np.ndarray, v: np.ndarray, pivot_go: np.ndarray, dirn: np.ndarray,
+        slip: np.ndarray | None, act: np.ndarray, t: np.ndarray, dt_cmd: float,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+        lim, veh, f = pipe.limits, pipe.vehicle, float
+        c = np.ascontiguousarray
+        u, v, w, pipe.omega_prev, pipe.t_cmd = pipeline_nb.track_command(
+            c(w, f), c(pipe.omega_prev, f), c(v, f), c(pivot_go, np.bool_), c(dirn, f),
+            np.zeros((pipe.n, 3)) if slip is None else c(slip, f), slip is not None,
+            c(act, np.bool_), c(t, f), c(pipe.t_cmd, f), pipe.cmd_t, pipe.cmd_u,
+            f(lim.max_yaw_accel * dt_cmd), f(lim.max_yaw_rate), f(veh.sprocket_radius),
+            f(veh.track_gauge), f(lim.max_slip_comp), f(veh.max_sprocket_speed),
+        )  # fmt: skip
+        return u, v, w
+
+    return step

@@ -1,9 +1,10 @@
-"""The compiled twin of ``estimation.tracked.PoseEstimator``'s predict, update, fused and
-slip.
+"""The compiled twin of ``estimation.tracked.PoseEstimator``'s predict, update, fused,
+outputs and slip.
 
-``PoseEstimator`` builds one :class:`CompiledEstimator` when the numba kernels are
-selected (``orchardnav.kernels.backend``) and hands its hot methods to it; the
-numpy methods stay the reference (tests/test_kernels.py compares both to 1e-9).
+The compiled backend (``kernels.backends.CompiledBackend.estimator``) runs a
+``PoseEstimator`` as its twin (:func:`compiled_estimator`: the same object's state, its
+hot methods by :class:`CompiledEstimator`); an estimator without kernels runs as it is.
+The numpy methods stay the reference (tests/test_kernels.py compares both to 1e-9).
 """
 
 from __future__ import annotations
@@ -11,8 +12,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from orchardnav.kernels import use_numba
 
 if TYPE_CHECKING:
     from orchardnav.estimation.tracked import EstimatorState, PoseEstimator, UpdateCounts
@@ -118,9 +117,62 @@ class CompiledEstimator:
         return xo, Po, so, muo
 
 
-def compiled_estimator(est: PoseEstimator) -> CompiledEstimator | None:
-    """The compiled twin of ``est`` when the numba kernels are selected, else None."""
-    return CompiledEstimator(est) if use_numba() else None
+def compiled_estimator(est: Any) -> Any:
+    """``est``'s compiled twin when it has kernels (a ``PoseEstimator``: a
+    :class:`CompiledPoseEstimator` sharing its attributes), else ``est`` itself."""
+    from orchardnav.estimation.tracked import PoseEstimator
+
+    if type(est) is not PoseEstimator:
+        return est
+    global CompiledPoseEstimator
+    if CompiledPoseEstimator is None:
+        CompiledPoseEstimator = _twin_class(PoseEstimator)
+    twin = object.__new__(CompiledPoseEstimator)
+    twin.__dict__.update(est.__dict__)
+    twin._compiled = CompiledEstimator(twin)
+    return twin
+
+
+def _twin_class(base: type) -> type:
+    """The ``PoseEstimator`` subclass whose hot methods are :class:`CompiledEstimator`'s."""
+
+    class _CompiledPoseEstimator(base):  # type: ignore[misc, valid-type]
+        """A ``PoseEstimator`` run by the kernels (``_compiled``)."""
+
+        _compiled: CompiledEstimator
+
+        def predict(self, state, u, dt):
+            return self._compiled.predict(state, u, dt)
+
+        def update(self, state, batch):
+            return self._compiled.update(state, batch)
+
+        def fused(self, state):
+            return self._compiled.fused(state)
+
+        def outputs(self, state, u, rows, has):
+            return self._compiled.outputs(state, u, rows, has)
+
+        def slip(self, state, u):
+            return self._compiled.slip(state, u)
+
+    return _CompiledPoseEstimator
+
+
+#: the class of :func:`compiled_estimator`'s twins (made on first use)
+CompiledPoseEstimator: type | None = None
+
+
+def fused_events(pipe: Any) -> FusedEvents | None:
+    """The constants of ``pipe``'s whole compiled events, when its estimator is a compiled
+    ``PoseEstimator`` twin, else None."""
+    from orchardnav.navigation.pipeline import DRIVE_STEP
+
+    est = pipe.estimator
+    if CompiledPoseEstimator is None or type(est) is not CompiledPoseEstimator:
+        return None
+    return FusedEvents(est._compiled, pipe.params, pipe.method.estimator, pipe.drive_model,
+                       DRIVE_STEP)  # fmt: skip
 
 
 class FusedEvents:

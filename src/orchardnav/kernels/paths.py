@@ -1,6 +1,7 @@
 """The compiled twin of ``Path.project`` (after its argument checks), ``Path.curvature_ahead``
 and ``control.tracks.curvature_speed_limit``; the numpy methods stay the reference
-(tests/test_kernels.py compares both)."""
+(tests/test_kernels.py compares both). :class:`CompiledPath` is a path whose two queries
+are these kernels (``kernels.backends.CompiledBackend.path``)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,36 @@ if TYPE_CHECKING:
     from orchardnav.paths.path import Path, Projection
 
 _EMPTY = np.zeros(1, dtype=np.intp)
+
+
+def compiled_path(path: Path) -> Path:
+    """``path`` whose ``project`` and ``curvature_ahead`` run compiled: a
+    :class:`CompiledPath` sharing the path's arrays and caches (``path`` itself when it is
+    one already)."""
+    from orchardnav.paths.path import Path
+
+    global CompiledPath
+    if CompiledPath is None:
+
+        class _CompiledPath(Path):
+            """A :class:`~orchardnav.paths.path.Path` queried by the kernels."""
+
+            def _project_flat(self, qx, qy, qth, sg, back, ahead, fallback, bounds, shape):
+                return project(self, qx, qy, qth, sg, back, ahead, fallback, bounds, shape)
+
+            def curvature_ahead(self, s, distance):
+                return curvature_ahead(self, s, distance)
+
+        CompiledPath = _CompiledPath
+    if isinstance(path, CompiledPath):
+        return path
+    view = object.__new__(CompiledPath)
+    view.__dict__ = path.__dict__  # one set of arrays and caches (KD tree, kernel tables)
+    return view
+
+
+#: the class of :func:`compiled_path` (made on first use: ``paths.path`` loads scipy)
+CompiledPath: type | None = None
 
 
 def same_shape_floats(arrs: list) -> list[np.ndarray] | None:
@@ -134,7 +165,12 @@ def curvature_ahead(path: Path, s: np.ndarray, distance: np.ndarray) -> np.ndarr
 
 
 def curvature_speed_limit(
-    v: np.ndarray, path: Path, s: np.ndarray, max_yaw_rate: float, margin: float, horizon: float
+    v: np.ndarray,
+    path: Path,
+    s: np.ndarray,
+    max_yaw_rate: float,
+    margin: float = 0.7,
+    horizon: float = 1.5,
 ) -> np.ndarray:
     """``control.tracks.curvature_speed_limit`` for any broadcastable shapes."""
     from orchardnav.kernels import path_nb

@@ -61,7 +61,6 @@ from orchardnav.control.registry import (
 )
 from orchardnav.control.tracks import (
     CommandLimits,
-    curvature_speed_limit,
     limit_yaw_rate,
     sprocket_speeds,
 )
@@ -69,7 +68,7 @@ from orchardnav.estimation.registry import make_estimator
 from orchardnav.estimation.tracked import lateral_std
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.geometry.polygon import check_polygon, signed_margin
-from orchardnav.kernels import use_numba
+from orchardnav.kernels.backends import Backend, select
 from orchardnav.navigation.drive import DriveModel
 from orchardnav.navigation.methods import Method
 from orchardnav.paths.path import Path, Projection
@@ -93,7 +92,7 @@ COUNTER_NAMES = (
     "gated_gyro",
 )
 _CMD_HISTORY = 4  # commands remembered for the drive model of the encoder check
-_DRIVE_STEP = 0.01  # [s] step of the drive model
+DRIVE_STEP = 0.01  # [s] step of the drive model
 
 
 @dataclass(config=ConfigDict(extra="forbid", frozen=True))
@@ -209,9 +208,12 @@ class NavigationPipeline:
         drive_model: DriveModel | None = None,
         boundary: NDArray[np.float64] | None = None,
         resume: bool = False,
+        backend: Backend | None = None,
     ) -> None:
+        # the numeric steps (kernels.backends): chosen here, once (None: ORCHARDNAV_KERNELS)
+        self.backend = backend if backend is not None else select()
         self.method = method
-        self.path = path
+        self.path = None if path is None else self.backend.path(path)
         self.n = int(n)
         self.vehicle = vehicle or TrackedVehicleParams()
         self.limits = limits or CommandLimits()
@@ -226,7 +228,7 @@ class NavigationPipeline:
             self.integrity = dataclasses.replace(self.integrity, **over)
         if not method.integrity_speed:  # the monitor still stops; it does not slow down
             self.integrity = dataclasses.replace(self.integrity, slow_speed_factor=1.0)
-        self.estimator = make_estimator(method.estimator, self.vehicle)
+        self.estimator = self.backend.estimator(make_estimator(method.estimator, self.vehicle))
         n = self.n
         self.state: Any = None  # the estimator's state; rows of vehicles without estimate: unused
         self.has_estimate = np.zeros(n, dtype=bool)
@@ -268,6 +270,11 @@ class NavigationPipeline:
         self._compiled_events: bool | None = None  # events by kernels (None: not decided)
         self._fused: Any = None  # the constants of the whole compiled events (_decide_events)
         self._all = np.ones(n, dtype=bool)  # every vehicle (compiled paths; never written)
+        self._drive_expected = self.backend.drive_expected(self)
+        self._track_command = self.backend.track_command(self)
+        self._integrity_step = self.backend.integrity_step
+        self._speed_factor = self.backend.speed_factor
+        self._speed_limit = self.backend.curvature_speed_limit
         self.memory = make_memory(
             method.controller, method.gains, n, self.params.control_period, self.vehicle,
             self.limits,
@@ -340,23 +347,14 @@ class NavigationPipeline:
         elif go.any():
             self._predict_rows(go, dt, u)
 
-    def _drive_expected(self, t0: Array, t1: Array, sel: BoolArray) -> Array:
+    def _drive_expected_reference(self, t0: Array, t1: Array, sel: BoolArray) -> Array:
         """Drive model's mean sprocket speeds over [t0, t1] for the vehicles in ``sel``,
-        from the commands issued (``drive_latency``); updates the model state."""
+        from the commands issued (``drive_latency``); updates the model state (the numpy
+        reference of ``_drive_expected``, the backend's step)."""
         idx = np.flatnonzero(sel)
         h = t1[idx] - t0[idx]
         eff = self.cmd_t[idx] + self.params.drive_latency  # when each command takes effect
-        n_sub = np.maximum(1, np.rint(h / _DRIVE_STEP).astype(int))
-        if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-            from orchardnav.kernels import pipeline_nb
-
-            dm = self.drive_model
-            mean, self.drive[idx] = pipeline_nb.drive_expected(
-                t0[idx], t1[idx], self.cmd_t[idx], self.cmd_u[idx], self.drive[idx],
-                n_sub.astype(np.int64), float(self.params.drive_latency), float(dm.max_accel),
-                float(dm.max_speed),
-            )  # fmt: skip
-            return mean
+        n_sub = drive_substeps(h)
 
         omega0 = self.drive[idx]
         start = self._targets(idx, t0[idx])
@@ -497,7 +495,7 @@ class NavigationPipeline:
             _kernel_array(t, float), _kernel_array(u, float), _kernel_array(m, np.bool_),
             self.t_enc, self.cmd_t, self.cmd_u, self.drive, self.t_filter, self.has_estimate,
             self.u, tol is not None, 0.0 if tol is None else float(tol),
-            float(p.drive_latency), float(dm.max_accel), float(dm.max_speed), _DRIVE_STEP,
+            float(p.drive_latency), float(dm.max_accel), float(dm.max_speed), DRIVE_STEP,
             float(p.max_gap), float(p.max_step),
         )  # fmt: skip
         self._compiled_event_done(counted, cnt, jump, hes, go, dt, uo, k_all)
@@ -594,21 +592,13 @@ class NavigationPipeline:
         return used
 
     def _decide_events(self) -> None:
-        """Whether the events run compiled (numba and an estimator with kernels), and the
-        constants of the whole compiled events (``PoseEstimator``'s kernels), taken from
-        ``params``, the method and the drive model at the first event."""
-        comp = getattr(self.estimator, "_compiled", None)
-        self._compiled_events = use_numba() and comp is not None
-        if not self._compiled_events:
-            return
-        from orchardnav.estimation.tracked import PoseEstimator
-        from orchardnav.kernels.estimator import CompiledEstimator, FusedEvents
-
-        # the tracked IMM itself (not a plug-in that wraps one: its methods are called)
-        if type(self.estimator) is PoseEstimator and isinstance(comp, CompiledEstimator):
-            self._fused = FusedEvents(
-                comp, self.params, self.method.estimator, self.drive_model, _DRIVE_STEP
-            )
+        """Whether the events run compiled (an estimator run by kernels: the backend's
+        twin), and the constants of the whole compiled events (the backend's, for the
+        tracked IMM), taken from ``params``, the method and the drive model at the first
+        event."""
+        self._compiled_events = getattr(self.estimator, "_compiled", None) is not None
+        if self._compiled_events:
+            self._fused = self.backend.fused_events(self)
 
     def _gnss_fused(self, t: Array, batch: GnssBatch) -> BoolArray:
         """:meth:`gnss` by one kernel (``pipeline_nb.gnss_step``) but for the filters it
@@ -638,7 +628,7 @@ class NavigationPipeline:
         if self._fence_from_path:
             fence = None if path is None else path.geofence
             self.boundary = None if fence is None else check_polygon(fence, "geofence")
-        self.path = path
+        self.path = None if path is None else self.backend.path(path)
         n = self.n
         self.s_hint = np.full(n, np.nan)
         self.s_last = np.full(n, np.nan)
@@ -817,7 +807,8 @@ class NavigationPipeline:
         c_path, c_pr, c_x = path, pr, x  # what the controller sees
         if has_stops:  # the leg with a straight run-out, the mirrored pose on reverse legs
             if self._ctrl is None:
-                self._ctrl = path.with_runouts(5.0)
+                c, offs = path.with_runouts(5.0)
+                self._ctrl = (self.backend.path(c), offs)
             c_path, offs = self._ctrl
             off = offs[np.minimum(self.leg, offs.size - 1)]
             k_off = np.rint(off / path.ds).astype(np.intp)
@@ -838,7 +829,7 @@ class NavigationPipeline:
                 np.abs(wrap_angle(x[:, 2] - h_in)), np.abs(wrap_angle(x[:, 2] - h_out))
             )
             e_th = np.where(piv, np.where(inside, 0.0, off), e_th)
-        new = ig.integrity_step(
+        new = self._integrity_step(
             self.integ, np.where(run, t, 0.0), sig, self.fix_used & run, pr.e_y, e_th,
             self.integrity,
         )  # fmt: skip
@@ -857,12 +848,10 @@ class NavigationPipeline:
         if getattr(self.method.gains, "sigma_speed", False):
             f_int = ig.sigma_speed_factor(status, reason, sig, self.integrity)
         else:
-            f_int = ig.speed_factor(status, self.integrity)
+            f_int = self._speed_factor(status, self.integrity)
         v = np.where(run, p.speed * f_int, 0.0)
         if self.method.curvature_speed:
-            v = np.where(
-                v > 0, curvature_speed_limit(v, c_path, c_pr.s, self.limits.max_yaw_rate), 0.0
-            )
+            v = np.where(v > 0, self._speed_limit(v, c_path, c_pr.s, self.limits.max_yaw_rate), 0.0)
         pivot_go = np.zeros(n, dtype=bool)
         if has_stops:  # slow down before a stop, stand still while pivoting
             assert hi is not None
@@ -902,7 +891,7 @@ class NavigationPipeline:
             self.v_prev = np.where(act, v, self.v_prev)
         inp = ControlInput(
             c_x, c_pr, c_path, v, sig, self.omega_prev, dt_cmd, self.vehicle, self.limits,
-            self.memory, slip_est,
+            self.memory, slip_est, self.backend,
         )  # fmt: skip
         w = yaw_rate_command(m.controller, m.gains, inp)
         if pivot_go.any():
@@ -945,22 +934,19 @@ class NavigationPipeline:
         if self._compiled_command is False:
             return None
         if self._compiled_command is None:
-            from orchardnav.kernels import command as kc
-
-            self._compiled_command = kc.CompiledCommand(self) if kc.eligible(self) else False
+            self._compiled_command = self.backend.command(self) or False
             return self._command_kernel()
         return self._compiled_command
 
-    def _track_command(
+    def _track_command_reference(
         self, w: Array, v: Array, pivot_go: BoolArray, dirn: Array, slip: Array | None,
         act: BoolArray, t: Array, dt_cmd: float,
     ) -> tuple[Array, Array, Array]:  # fmt: skip
         """The yaw-rate limits, no yaw rate when stopped, the leg's direction, the sprocket
         mapping (slip compensation with ``slip`` (N, 3), None: off) and the bookkeeping of
         the commands issued to the vehicles in ``act``. Returns the sprocket commands
-        (N, 2), the speed and the yaw rate commands."""
-        if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-            return self._track_command_compiled(w, v, pivot_go, dirn, slip, act, t, dt_cmd)
+        (N, 2), the speed and the yaw rate commands (the numpy reference of
+        ``_track_command``, the backend's step)."""
         w = limit_yaw_rate(w, self.omega_prev, dt_cmd, self.limits)
         moving = (v > 0) | pivot_go
         w = np.where(moving, w, 0.0)  # stopped: no yaw rate, no counter-rotating tracks
@@ -972,24 +958,6 @@ class NavigationPipeline:
         if act.any():
             self.cmd_t[act] = np.concatenate([self.cmd_t[act, 1:], t[act, None]], axis=1)
             self.cmd_u[act] = np.concatenate([self.cmd_u[act, 1:], u[act, None, :]], axis=1)
-        return u, v, w
-
-    def _track_command_compiled(
-        self, w: Array, v: Array, pivot_go: BoolArray, dirn: Array, slip: Array | None,
-        act: BoolArray, t: Array, dt_cmd: float,
-    ) -> tuple[Array, Array, Array]:  # fmt: skip
-        """:meth:`_track_command` by the compiled kernel (``kernels.pipeline_nb``)."""
-        from orchardnav.kernels import pipeline_nb
-
-        lim, veh, f = self.limits, self.vehicle, float
-        c = np.ascontiguousarray
-        u, v, w, self.omega_prev, self.t_cmd = pipeline_nb.track_command(
-            c(w, f), c(self.omega_prev, f), c(v, f), c(pivot_go, np.bool_), c(dirn, f),
-            np.zeros((self.n, 3)) if slip is None else c(slip, f), slip is not None,
-            c(act, np.bool_), c(t, f), c(self.t_cmd, f), self.cmd_t, self.cmd_u,
-            f(lim.max_yaw_accel * dt_cmd), f(lim.max_yaw_rate), f(veh.sprocket_radius),
-            f(veh.track_gauge), f(lim.max_slip_comp), f(veh.max_sprocket_speed),
-        )  # fmt: skip
         return u, v, w
 
     def _no_path(self, t: Array, act: BoolArray, est: BoolArray) -> CommandBatch:
@@ -1043,6 +1011,11 @@ class NavigationPipeline:
         """The controller memory's statistics (the MPC's solve counts), if it keeps any."""
         st = getattr(self.memory, "stats", None)
         return None if st is None else dict(st)
+
+
+def drive_substeps(h: Array) -> NDArray[np.intp]:
+    """Steps of ``DRIVE_STEP`` (at least one) over intervals h [s] of the drive model."""
+    return np.maximum(1, np.rint(h / DRIVE_STEP).astype(int))
 
 
 def _kernel_array(a: Any, dtype: Any) -> NDArray[Any]:

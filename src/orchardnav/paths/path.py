@@ -20,7 +20,6 @@ from orchardnav import limits
 from orchardnav._types import Array as FloatArray
 from orchardnav.errors import UserError
 from orchardnav.geometry.angles import wrap_angle
-from orchardnav.kernels import use_numba
 
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree
@@ -471,10 +470,6 @@ class Path:
 
     def curvature_ahead(self, s: ArrayLike, distance: ArrayLike) -> FloatArray:
         """Curvature [1/m] at arc length ``s + distance`` [m] (clipped to the path), any shape."""
-        if use_numba():
-            from orchardnav.kernels import paths as kp
-
-            return kp.curvature_ahead(self, s, distance)
         i, u = self._locate(np.asarray(s, dtype=float) + np.asarray(distance, dtype=float))
         return self.curvature[i] + u * (self.curvature[i + 1] - self.curvature[i])
 
@@ -637,20 +632,23 @@ class Path:
             k_lo = k_lo.astype(np.intp)
             k_hi = np.maximum(k_hi.astype(np.intp), k_lo + 1)
             bounds = (k_lo, k_hi)
-        if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-            from orchardnav.kernels import paths as kp
+        sg_flat = None if s_guess is None else sg_b.ravel()
+        return self._project_flat(
+            qx, qy, qth, sg_flat, window_back, window_ahead, fallback_distance, bounds, shape
+        )
 
-            sg_flat = None if s_guess is None else sg_b.ravel()
-            return kp.project(
-                self, qx, qy, qth, sg_flat, window_back, window_ahead, fallback_distance,
-                bounds, shape,
-            )  # fmt: skip
-
-        if s_guess is None:
+    def _project_flat(
+        self, qx: FloatArray, qy: FloatArray, qth: FloatArray, sg: FloatArray | None,
+        window_back: float, window_ahead: float, fallback_distance: float,
+        bounds: tuple[NDArray[np.intp], NDArray[np.intp]] | None, shape: tuple[int, ...],
+    ) -> Projection:  # fmt: skip
+        """:meth:`project` on flattened queries (``sg`` None: a global search), reshaped to
+        ``shape`` (the numpy reference; ``kernels.paths.CompiledPath`` overrides it)."""
+        m = len(self)
+        if sg is None:
             _, idx = self._tree.query(np.column_stack([qx, qy]))
             idx = np.asarray(idx, dtype=np.intp)
         else:
-            sg = sg_b.ravel()
             finite = np.isfinite(sg)
             ds = self.ds
             w = int(np.ceil((window_back + window_ahead) / ds)) + 2

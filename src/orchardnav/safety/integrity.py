@@ -22,7 +22,6 @@ from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
 from orchardnav._types import Array
-from orchardnav.kernels import use_numba
 
 Pos = Annotated[float, Field(gt=0)]
 
@@ -101,8 +100,6 @@ def integrity_step(
     t_fix = np.where(fix_used, t, state.t_last_fix)
     if not p.enabled:
         return IntegrityState(np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), t_fix)
-    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-        return _compiled_step(state, t, sigma_lat, fix_used, e_y, e_theta, p)
     prev = state.status
     k = p.resume_factor
     sig3 = 3.0 * np.where(np.isfinite(sigma_lat), sigma_lat, np.inf)
@@ -119,32 +116,6 @@ def integrity_step(
     reason = np.zeros(n, dtype=np.int64)
     for lv, bit in levels:
         reason |= np.where((lv == status) & (status > GO), bit, 0)
-    return IntegrityState(status, reason, t_fix)
-
-
-def _compiled_step(
-    state: IntegrityState,
-    t: float | Array,
-    sigma_lat: Array,
-    fix_used: NDArray[np.bool_],
-    e_y: Array,
-    e_theta: Array,
-    p: IntegrityParams,
-) -> IntegrityState:
-    """:func:`integrity_step` of an enabled monitor by the compiled kernel."""
-    from orchardnav.kernels import pipeline_nb
-
-    n = sigma_lat.shape[0]
-    f = float
-    tt = np.asarray(t, f)
-    tt = tt.copy() if tt.shape == (n,) else np.broadcast_to(tt, (n,)).copy()
-    status, reason, t_fix = pipeline_nb.integrity_step(
-        np.asarray(state.status, np.int64), np.asarray(state.t_last_fix, f),
-        tt, np.asarray(sigma_lat, f),
-        np.asarray(fix_used, np.bool_), np.asarray(e_y, f), np.asarray(e_theta, f),
-        f(p.slow_sigma3), f(p.stop_sigma3), f(p.slow_fix_age), f(p.stop_fix_age),
-        f(p.stop_lateral), f(p.stop_heading), f(p.resume_factor),
-    )  # fmt: skip
     return IntegrityState(status, reason, t_fix)
 
 
@@ -165,8 +136,4 @@ def sigma_speed_factor(
 
 def speed_factor(status: NDArray[np.int64], p: IntegrityParams) -> Array:
     """Speed scale per vehicle: 1 (go), slow_speed_factor (slow), 0 (stop)."""
-    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-        from orchardnav.kernels import pipeline_nb
-
-        return pipeline_nb.speed_factor(np.asarray(status, np.int64), float(p.slow_speed_factor))
     return np.select([status == GO, status == SLOW], [1.0, p.slow_speed_factor], 0.0)

@@ -34,7 +34,6 @@ from pydantic import ConfigDict, Field, model_validator
 from pydantic.dataclasses import dataclass
 
 from orchardnav._types import Array
-from orchardnav.kernels import use_numba
 
 if TYPE_CHECKING:
     from orchardnav.navigation.drive import DriveModel
@@ -133,16 +132,8 @@ def encoder_speeds(
     (B, 2) is the previous reading, held by a ``stuck`` fault.
     """
     q = 2.0 * np.pi / p.cpr
-    shape = np.shape(phi)
-    if use_numba() and len(shape) == 2 and shape == np.shape(phi_prev) == np.shape(normals):
-        from orchardnav.kernels.vehicle_nb import encoder_speeds as compiled  # the twin
-
-        c = np.ascontiguousarray
-        u = compiled(c(phi, float), c(phi_prev, float), q, float(dt), float(p.sigma),
-                     c(normals, float))  # fmt: skip
-    else:  # the reference
-        counts = np.floor(phi / q) - np.floor(phi_prev / q)
-        u = counts * q / dt + p.sigma * normals
+    counts = np.floor(phi / q) - np.floor(phi_prev / q)
+    u = counts * q / dt + p.sigma * normals
     if t is None or not p.faults:
         return u
     return apply_faults(u, t, dt, p.faults, last)

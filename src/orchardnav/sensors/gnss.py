@@ -20,7 +20,6 @@ from pydantic.dataclasses import dataclass
 
 from orchardnav._types import Array
 from orchardnav.geometry.angles import wrap_angle
-from orchardnav.kernels import use_numba
 from orchardnav.sensors.fix import FixType
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.world.noise import ou_step
@@ -173,10 +172,6 @@ def gnss_epoch(
     dt = 1.0 / p.rate_hz
     c = density
     forced_all, forced_head = outage_flags(p, t)
-    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-        from orchardnav.kernels.world import gnss_epoch as compiled
-
-        return compiled(state, pose, c, normals, uniforms, p, forced_all, forced_head)
     fix = step_fix_chain(state.fix, uniforms[:, 0], c, dt, p)
     if forced_all:
         fix = np.zeros_like(fix)

@@ -23,7 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from orchardnav._types import Array
-from orchardnav.kernels import use_numba
+from orchardnav.kernels.backends import Backend, select
 from orchardnav.metrics import AbsErrorAccumulator
 from orchardnav.navigation.methods import Method, uses_gyro
 from orchardnav.navigation.pipeline import CommandBatch, NavigationPipeline, PipelineParams
@@ -175,8 +175,11 @@ def pipeline_params(scenario: Scenario) -> PipelineParams:
     )
 
 
-def make_pipeline(scenario: Scenario, method: Method, path: Path, n: int) -> NavigationPipeline:
-    """The pipeline of ``method`` for n vehicles, configured as the scenario's navigator."""
+def make_pipeline(
+    scenario: Scenario, method: Method, path: Path, n: int, backend: Backend | None = None
+) -> NavigationPipeline:
+    """The pipeline of ``method`` for n vehicles, configured as the scenario's navigator
+    (``backend``: its numeric steps; None: the one the user selected)."""
     return NavigationPipeline(
         method,
         path,
@@ -185,6 +188,7 @@ def make_pipeline(scenario: Scenario, method: Method, path: Path, n: int) -> Nav
         limits=scenario.limits,
         integrity=scenario.integrity,
         params=pipeline_params(scenario),
+        backend=backend,
     )
 
 
@@ -192,8 +196,9 @@ class _Vehicles:
     """The simulated vehicles of a run: world, terrain and sensors for B = M x N trials."""
 
     def __init__(
-        self, scenario: Scenario, path: Path, seeds: list[int], n_methods: int, gyro: bool = False
-    ):
+        self, scenario: Scenario, path: Path, seeds: list[int], n_methods: int, gyro: bool = False,
+        backend: Backend | None = None,
+    ):  # fmt: skip
         sim = scenario.sim
         self.sc = scenario
         self.true_vehicle = scenario.truth_vehicle or scenario.vehicle
@@ -230,7 +235,10 @@ class _Vehicles:
         if gyro:
             g0 = self.tile(self.noise.initial_of(gy.BLOCK_NAME, gy.N_INITIAL))
             self.gyro = gy.GyroState(self.world.pose[:, 2], g0, scenario.gyro)
-        self._nb = _vehicle_kernels(self)  # the kernels' direct calls (None: the reference)
+        sc = scenario
+        self._steps = (backend or select()).vehicles(
+            self.terrain, self.true_vehicle, sc.encoders, sc.gnss, self.dt, self.n_sub
+        )  # the sensors' and the world's numeric steps
 
     @property
     def B(self) -> int:
@@ -257,15 +265,10 @@ class _Vehicles:
         ng = self.tile(draws.normal("gnss"))
         uniforms = self.tile(draws.uniform("gnss"))
         w = self.world
-        kern = self._nb
-        if kern is not None:
-            u = kern.encoder_speeds(w.phi, self.phi_prev, ne)
-            faults = self.sc.encoders.faults
-            self.u_enc = enc.apply_faults(u, t, self.dt, faults, self.u_enc) if faults else u
-        else:
-            self.u_enc = enc.encoder_speeds(
-                w.phi, self.phi_prev, self.dt, ne, self.sc.encoders, t=t, last=self.u_enc
-            )
+        steps = self._steps
+        u = steps.encoder_speeds(w.phi, self.phi_prev, ne)
+        faults = self.sc.encoders.faults
+        self.u_enc = enc.apply_faults(u, t, self.dt, faults, self.u_enc) if faults else u
         self.phi_prev = w.phi.copy()
         if self.gyro is not None:
             ngy = self.tile(draws.normal(gy.BLOCK_NAME))
@@ -273,14 +276,8 @@ class _Vehicles:
         batch = None
         if k % self.gnss_every == 0:
             meas_pose = self.history[0]
-            if kern is not None:
-                dens = kern.density(meas_pose[:, 0], meas_pose[:, 1])
-                self.gstate, batch = kern.gnss_epoch(self.gstate, meas_pose, dens, t, ng, uniforms)
-            else:
-                dens = self.terrain.density(meas_pose[:, 0], meas_pose[:, 1])
-                self.gstate, batch = gn.gnss_epoch(
-                    self.gstate, meas_pose, dens, t, ng, uniforms, self.sc.gnss
-                )
+            dens = steps.density(meas_pose[:, 0], meas_pose[:, 1])
+            self.gstate, batch = steps.gnss_epoch(self.gstate, meas_pose, dens, t, ng, uniforms)
         return t, self.u_enc, batch, nw
 
     def drive(self, u_cmd: Array, nw: Array, active: Array) -> None:
@@ -304,23 +301,8 @@ class _Vehicles:
     def _advance(
         self, world: truth.WorldState, target: Array, nw: Array
     ) -> tuple[truth.WorldState, Array]:
-        """``truth.advance`` of one control period (by the kernels' direct call if any)."""
-        if self._nb is not None:
-            return self._nb.advance(world, target, nw)
-        return truth.advance(
-            world, target, self.dt, self.n_sub, nw, self.terrain, self.true_vehicle
-        )
-
-
-def _vehicle_kernels(veh: _Vehicles) -> Any:
-    """``kernels.vehicle.CompiledVehicles`` of the vehicles when the kernels are selected,
-    else None (the numpy reference)."""
-    if not use_numba():
-        return None
-    from orchardnav.kernels.vehicle import CompiledVehicles
-
-    sc = veh.sc
-    return CompiledVehicles(veh.terrain, veh.true_vehicle, sc.encoders, sc.gnss, veh.dt, veh.n_sub)
+        """``truth.advance`` of one control period (by the backend)."""
+        return self._steps.advance(world, target, nw)
 
 
 def _put(full: Array, idx: Array, part: Array) -> Array:
@@ -365,15 +347,6 @@ def _as_slice(idx: Array) -> slice | Array:
     return idx
 
 
-def _record_kernels() -> Any:
-    """``kernels.record_nb`` when the kernels are selected, else None."""
-    if not use_numba():
-        return None
-    from orchardnav.kernels import record_nb
-
-    return record_nb
-
-
 #: the groups of channels ``kernels.record_nb`` writes, by their first channel (in the
 #: order of its group indices)
 RECORD_GROUPS = (
@@ -397,8 +370,9 @@ class _Recorder:
     Column ``i * len(idx) + j`` of a row is method i's recorded trial ``idx[j]``."""
 
     def __init__(
-        self, record: set[int], M: int, N: int, pipes: list[NavigationPipeline], capacity: int
-    ) -> None:
+        self, record: set[int], M: int, N: int, pipes: list[NavigationPipeline], capacity: int,
+        backend: Backend | None = None,
+    ) -> None:  # fmt: skip
         self.idx = sorted(record)
         self.b = np.array([m * N + i for m in range(M) for i in self.idx], dtype=int)
         self.pipes, self.N = pipes, N
@@ -411,7 +385,7 @@ class _Recorder:
         cap = max(int(capacity), 1) if self.b.size else 0
         self.buf = np.empty((cap, len(SERIES_CHANNELS), self.b.size))
         self.mu = [np.empty((cap, r, len(p.model_names))) for p in pipes]
-        self._nb = _record_kernels()  # the compiled copies (None: the numpy reference)
+        self._nb = (backend or select()).recorder()  # the compiled copies (None: reference)
 
     def __bool__(self) -> bool:
         return bool(self.b.size)
@@ -649,8 +623,13 @@ def _setup(
     """The path, the simulated vehicles, one pipeline per method, the recorder, the stats."""
     path = build_path(scenario.route, scenario.source_dir)
     M, N = len(methods), len(seeds)
-    veh = _Vehicles(scenario, path, list(seeds), M, gyro=any(uses_gyro(m) for m in methods))
-    pipes = [(pipelines or make_pipeline)(scenario, m, path, N) for m in methods]
+    backend = select()  # the numeric steps of this run's world and pipelines
+    gyro = any(uses_gyro(m) for m in methods)
+    veh = _Vehicles(scenario, path, list(seeds), M, gyro=gyro, backend=backend)
+    if pipelines is None:
+        pipes = [make_pipeline(scenario, m, path, N, backend) for m in methods]
+    else:
+        pipes = [pipelines(scenario, m, path, N) for m in methods]
     n_steps = _n_steps(scenario, path)
     return _Run(
         scenario=scenario,
@@ -661,24 +640,14 @@ def _setup(
         veh=veh,
         pipes=pipes,
         slices=[slice(i * N, (i + 1) * N) for i in range(M)],
-        rec=_Recorder({i for i in (record or set()) if 0 <= i < N}, M, N, pipes, n_steps),
+        rec=_Recorder({i for i in (record or set()) if 0 <= i < N}, M, N, pipes, n_steps, backend),
         stats=_Stats(veh.B),
         active=np.ones(veh.B, dtype=bool),
         s_true=np.zeros(veh.B),
         legs=path.leg_bounds(),
         observers=tuple(observers),
-        score=_compiled_score(path),
+        score=backend.score(path),  # None: ``_score``, the reference
     )
-
-
-def _compiled_score(path: Path) -> Any:
-    """The compiled scoring of the periods (``kernels.score``) when the kernels are
-    selected, else None (``_score``, the reference)."""
-    if not use_numba():
-        return None
-    from orchardnav.kernels.score import CompiledScore
-
-    return CompiledScore(path)
 
 
 def _navigate(run: _Run, t: float, u_enc: Array, batch: gn.GnssBatch | None) -> list[CommandBatch]:

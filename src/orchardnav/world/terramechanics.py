@@ -128,15 +128,6 @@ def slip_from_physics(
         mass [kg], gauge B [m], contact_length L [m], track_width b [m], cg_height h [m].
         cos_slope: cos of the slope angle (normal load).
     """
-    from orchardnav.kernels import use_numba
-
-    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-        from orchardnav.kernels.world import slip_from_physics as compiled
-
-        return compiled(
-            v, w, a, slope_lat, slope_lon, soil, strength, mass, gauge, contact_length,
-            track_width, cg_height, cos_slope, _F, _X,
-        )  # fmt: skip
     c = soil[..., 0] * 1e3
     tan_phi = np.tan(np.radians(soil[..., 1]))
     K = soil[..., 2]

@@ -18,14 +18,13 @@ from typing import NamedTuple
 import numpy as np
 
 from orchardnav._types import Array
-from orchardnav.kernels import use_numba
 from orchardnav.vehicle import kinematics
 from orchardnav.vehicle.params import TrackedVehicleParams
 from orchardnav.world.actuator import actuator_response
 from orchardnav.world.noise import ou_step
 from orchardnav.world.params import CanopyParams, TerrainParams
 from orchardnav.world.soil import N_SOIL_PARAMS, draw_soil, soil_class
-from orchardnav.world.terramechanics import jh_table, slip_from_physics
+from orchardnav.world.terramechanics import slip_from_physics
 
 #: Normals one control period of the world consumes: OU common soil strength, strength
 #: of the left and right track, slip angle, yaw disturbance.
@@ -100,14 +99,6 @@ class Terrain:
         """Canopy density (B,) at positions."""
         if self._zone_box.shape[0] == 0:
             return np.full(x.shape, self.canopy.open_density)
-        if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-            from orchardnav.kernels.vehicle_nb import density
-
-            c = np.ascontiguousarray
-            return density(
-                c(x, float), c(y, float), self._zone_box, self._zone_density,
-                float(self.canopy.open_density),
-            )  # fmt: skip
         inside = self._inside(x, y, self._zone_box)
         # the largest of the open density and the zones containing the point
         return np.where(inside, self._zone_density, self.canopy.open_density).max(axis=-1)
@@ -130,11 +121,6 @@ def advance(
     """Integrate one control period with sprocket targets (B, 2); returns the world and
     the mean true slip [i_l, i_r, alpha] (B, 3) over the period (for plots)."""
     sigma, tau = terrain.ou_sigma, terrain.ou_tau
-    if use_numba():  # the compiled twin (orchardnav.kernels); the code below: reference
-        from orchardnav.kernels.world import advance as compiled
-
-        args = (world, target, dt_control, n_sub, normals, terrain, vehicle, sigma, tau)
-        return compiled(*args, *jh_table())
     ou = ou_step(world.ou, normals, sigma, tau, dt_control)
     pose = world.pose
     soil = terrain.soil_at(pose[:, 0], pose[:, 1], world.soil)  # (B, P)
