@@ -14,7 +14,9 @@ minutes); everywhere they agree to ~1e-15 per step (tests/test_kernels.py pins 1
 
 Selection: ``ORCHARDNAV_KERNELS=numba`` (the default when numba is installed, the
 ``fast`` extra) or ``ORCHARDNAV_KERNELS=numpy`` (the reference; used when numba is
-absent). Nothing here imports numba until a kernel is asked for, so ``orchardnav
+absent), read once when a pipeline and the world are built
+(``kernels.backends.select``: the backend object they are built with). Nothing here
+imports numba until a kernel is asked for, so ``orchardnav
 --help`` stays instant.
 """
 
