@@ -33,12 +33,12 @@ import numpy as np
 from orchardnav.evaluation.consistency import consistency
 from orchardnav.evaluation.stats import mean_ci, paired_reduction
 from orchardnav.evaluation.summary import build_summary
-from orchardnav.io.toml_text import toml_value
 from orchardnav.results import TrialResult
 from orchardnav.sim.loop import LoopResult
 from orchardnav.sim.methods import ABLATION_NAMES, get_methods
 from orchardnav.sim.parallel import run_trials
 from orchardnav.sim.scenario import Scenario, builtin_names, builtin_text, load_scenario
+from orchardnav.toml_text import toml_value
 
 #: The paper's numbers (all at 1.0 m/s), specification §7. For the vineyard, "sd 0.017" is
 #: the paper's within-trial sd of |e_y| (compare ``lateral.std_within_mean``).

@@ -224,8 +224,8 @@ def edge_hits(method: str, best: dict[str, float]) -> list[dict[str, Any]]:
 
 def best_toml(method: str, params: dict[str, float], header: str) -> str:
     """A methods file (``run --methods-file``, scenario ``[methods.NAME]``) of the best."""
-    from orchardnav.io.toml_text import toml_value
     from orchardnav.navigation.methods import params_to_config
+    from orchardnav.toml_text import toml_value
 
     cfg = params_to_config(params)
     lines = [f"# {ln}" for ln in header.splitlines()]

@@ -43,7 +43,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from orchardnav.errors import UserError
-from orchardnav.io.toml_text import toml_value
+from orchardnav.toml_text import toml_value
 from orchardnav.vehicle.params import TrackedVehicleParams
 
 _ANTENNA_KEYS = ("lever_forward", "lever_left", "heading_offset", "latency")
