@@ -37,8 +37,8 @@ from orchardnav.control.stanley import (
     paper_law,
     stanley,
 )
+from orchardnav.control.stanley import improved_stanley as reference_improved_stanley
 from orchardnav.control.tracks import CommandLimits, yaw_rate_from_steer
-from orchardnav.kernels.backends import REFERENCE, Backend
 from orchardnav.paths.path import Path, Projection
 from orchardnav.vehicle.params import TrackedVehicleParams
 
@@ -57,7 +57,9 @@ class ControlInput(NamedTuple):
     limits: CommandLimits
     memory: Any = None  # the controller's own memory (see the module docstring), or None
     slip: Array | None = None  # (N, 3) estimated [i_l, i_r, alpha], for controllers that use it
-    backend: Backend = REFERENCE  # the numeric steps (the pipeline's: kernels.backends)
+    #: the improved Stanley law's numeric step: control.stanley.improved_stanley, or the
+    #: pipeline backend's compiled twin of it (kernels.backends)
+    improved_stanley: Callable[..., Array] = reference_improved_stanley
 
 
 ControllerFn = Callable[[Any, ControlInput], Array]
@@ -111,7 +113,7 @@ def _stanley(gains: StanleyGains, inp: ControlInput) -> Array:
 @register("improved")
 def _improved(gains: ImprovedStanleyGains, inp: ControlInput) -> Array:
     ka = inp.path.curvature_ahead(inp.proj.s, gains.preview_time * np.abs(inp.v))
-    delta = inp.backend.improved_stanley(
+    delta = inp.improved_stanley(
         inp.proj.e_y, inp.proj.e_theta, inp.v, ka, gains, inp.vehicle.wheelbase_eq, inp.sigma_lat
     )
     return _steer_to_yaw_rate(delta, inp)
@@ -131,7 +133,7 @@ def _improved_offset_free(gains: OffsetFreeStanleyGains, inp: ControlInput) -> A
     ka = inp.path.curvature_ahead(inp.proj.s, gains.preview_time * np.abs(inp.v))
     alpha = None if inp.slip is None else inp.slip[:, 2]
     e_c = course_error(inp.proj.e_theta, alpha, gains)
-    delta = inp.backend.improved_stanley(
+    delta = inp.improved_stanley(
         inp.proj.e_y, e_c, inp.v, ka, gains, inp.vehicle.wheelbase_eq, inp.sigma_lat
     )
     mem = inp.memory

@@ -150,11 +150,10 @@ class CompiledCommand:
 def drive_expected(pipe: NavigationPipeline) -> Any:
     """``pipe._drive_expected`` by ``pipeline_nb.drive_expected`` (the same arguments)."""
     from orchardnav.kernels import pipeline_nb
-    from orchardnav.navigation.pipeline import drive_substeps
 
     def step(t0: np.ndarray, t1: np.ndarray, sel: np.ndarray) -> np.ndarray:
         idx = np.flatnonzero(sel)
-        n_sub = drive_substeps(t1[idx] - t0[idx])
+        n_sub = pipe.drive_model.substeps(t1[idx] - t0[idx])
         dm, lat = pipe.drive_model, float(pipe.params.drive_latency)
         mean, pipe.drive[idx] = pipeline_nb.drive_expected(
             t0[idx], t1[idx], pipe.cmd_t[idx], pipe.cmd_u[idx], pipe.drive[idx],

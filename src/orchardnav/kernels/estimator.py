@@ -166,13 +166,11 @@ CompiledPoseEstimator: type | None = None
 def fused_events(pipe: Any) -> FusedEvents | None:
     """The constants of ``pipe``'s whole compiled events, when its estimator is a compiled
     ``PoseEstimator`` twin, else None."""
-    from orchardnav.navigation.pipeline import DRIVE_STEP
-
     est = pipe.estimator
     if CompiledPoseEstimator is None or type(est) is not CompiledPoseEstimator:
         return None
     return FusedEvents(est._compiled, pipe.params, pipe.method.estimator, pipe.drive_model,
-                       DRIVE_STEP)  # fmt: skip
+                       pipe.drive_model.STEP)  # fmt: skip
 
 
 class FusedEvents:

@@ -14,9 +14,10 @@ world's (lag 0.10 s, 15 rad/s^2); the check's tolerance
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import ConfigDict, Field
 from pydantic.dataclasses import dataclass
 
@@ -32,6 +33,14 @@ class DriveModel:
 
     max_accel: Pos = 12.0
     max_speed: Pos = 20.0
+
+    #: the step [s] over which the check integrates the model
+    STEP: ClassVar[float] = 0.01
+
+    @classmethod
+    def substeps(cls, h: Array) -> NDArray[np.intp]:
+        """Steps of :attr:`STEP` (at least one) over intervals ``h`` [s]."""
+        return np.maximum(1, np.rint(h / cls.STEP).astype(int))
 
     def response(self, omega0: Array, target: Array, dt: float, n_sub: int) -> Array:
         """Sprocket speeds (B, n_sub, 2) [rad/s] at the end of each of n_sub steps over dt

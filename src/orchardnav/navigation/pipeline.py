@@ -92,7 +92,6 @@ COUNTER_NAMES = (
     "gated_gyro",
 )
 _CMD_HISTORY = 4  # commands remembered for the drive model of the encoder check
-DRIVE_STEP = 0.01  # [s] step of the drive model
 
 
 @dataclass(config=ConfigDict(extra="forbid", frozen=True))
@@ -354,7 +353,7 @@ class NavigationPipeline:
         idx = np.flatnonzero(sel)
         h = t1[idx] - t0[idx]
         eff = self.cmd_t[idx] + self.params.drive_latency  # when each command takes effect
-        n_sub = drive_substeps(h)
+        n_sub = self.drive_model.substeps(h)
 
         omega0 = self.drive[idx]
         start = self._targets(idx, t0[idx])
@@ -495,7 +494,7 @@ class NavigationPipeline:
             _kernel_array(t, float), _kernel_array(u, float), _kernel_array(m, np.bool_),
             self.t_enc, self.cmd_t, self.cmd_u, self.drive, self.t_filter, self.has_estimate,
             self.u, tol is not None, 0.0 if tol is None else float(tol),
-            float(p.drive_latency), float(dm.max_accel), float(dm.max_speed), DRIVE_STEP,
+            float(p.drive_latency), float(dm.max_accel), float(dm.max_speed), dm.STEP,
             float(p.max_gap), float(p.max_step),
         )  # fmt: skip
         self._compiled_event_done(counted, cnt, jump, hes, go, dt, uo, k_all)
@@ -891,7 +890,7 @@ class NavigationPipeline:
             self.v_prev = np.where(act, v, self.v_prev)
         inp = ControlInput(
             c_x, c_pr, c_path, v, sig, self.omega_prev, dt_cmd, self.vehicle, self.limits,
-            self.memory, slip_est, self.backend,
+            self.memory, slip_est, self.backend.improved_stanley,
         )  # fmt: skip
         w = yaw_rate_command(m.controller, m.gains, inp)
         if pivot_go.any():
@@ -1011,11 +1010,6 @@ class NavigationPipeline:
         """The controller memory's statistics (the MPC's solve counts), if it keeps any."""
         st = getattr(self.memory, "stats", None)
         return None if st is None else dict(st)
-
-
-def drive_substeps(h: Array) -> NDArray[np.intp]:
-    """Steps of ``DRIVE_STEP`` (at least one) over intervals h [s] of the drive model."""
-    return np.maximum(1, np.rint(h / DRIVE_STEP).astype(int))
 
 
 def _kernel_array(a: Any, dtype: Any) -> NDArray[Any]:
