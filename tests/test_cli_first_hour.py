@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from orchardnav import VERSION_KEY, __version__
-from orchardnav.cli_common import clear_earlier_outputs
+from orchardnav.cli.common import clear_earlier_outputs
 from orchardnav.navigation.methods import BRIEF_MAX, METHODS
 from orchardnav.sim.scenario import builtin_text, describe, load_scenario
 

@@ -17,7 +17,7 @@ from orchardnav.errors import UserError
 
 # (module, attribute to replace, argv): a command whose library call is made to raise
 CASES = [
-    ("orchardnav.cli_field", "inspect_log", ["inspect", "x.nmea"]),
+    ("orchardnav.cli.inspect", "inspect_log", ["inspect", "x.nmea"]),
     ("orchardnav.sim.scenario", "load_scenario", ["run", "straight", "--trials", "1"]),
     ("orchardnav.paths", "row_route", ["route", "generate", "--rows", "2", "--length",
                                                "20", "--spacing", "4", "--r-min", "2",

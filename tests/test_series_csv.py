@@ -143,11 +143,11 @@ def test_a_series_at_a_lower_rate_is_every_kth_recorded_row_from_the_first(short
 def test_series_written_early_are_not_written_again_and_are_the_same_bytes(
     tmp_path, short_run, every, fmt
 ):
-    """``cli_sim.SeriesFiles``: the files of a share written while waiting are skipped by
+    """``cli.sim.SeriesFiles``: the files of a share written while waiting are skipped by
     ``write_outputs``; every file has the bytes of a run that wrote them all at the end."""
     import dataclasses
 
-    from orchardnav.cli_sim import SeriesFiles, write_outputs
+    from orchardnav.cli.sim import SeriesFiles, write_outputs
 
     res = short_run
     early = dataclasses.replace(res, runs={"proposed": res.runs["proposed"]})

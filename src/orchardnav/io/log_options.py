@@ -7,11 +7,15 @@
   the log's format).
 * :func:`time_window` keeps the epochs in ``[from, until]``; either bound is seconds (in
   the log's own time base) or an ISO 8601 time (only for a log in UTC Unix time).
+* :class:`LogOptions` holds the log options of one command line (``inspect``,
+  ``evaluate``, ``replay``) and :func:`read_track` reads a log with them.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from orchardnav.errors import UserError
@@ -92,4 +96,38 @@ def time_window(log: GnssLog, start: str | None = None, until: str | None = None
                       "notes": (*out.notes, note)})  # fmt: skip
 
 
-__all__ = ["parse_columns", "reader_options", "time_window"]
+@dataclass(frozen=True)
+class LogOptions:
+    """The log-reading options of one command line (None = not given)."""
+
+    columns: str | None = None
+    fix_codes: str | None = None
+    heading_unit: str | None = None
+    time_base: str | None = None
+    start: str | None = None
+    until: str | None = None
+    crs: str | None = None
+
+    def reader(self, fmt: str | None) -> dict[str, Any]:
+        """Keyword options for read_log; CSV-only options refused for other formats."""
+        opts = reader_options(
+            self.columns, self.fix_codes, self.heading_unit, self.time_base, self.crs
+        )
+        if fmt is not None and fmt != "csv" and "crs" in opts:
+            opts.pop("crs")  # --crs then applies to the reference only
+        return opts
+
+
+def read_track(path: Path, fmt: str | None, opts: LogOptions) -> GnssLog:
+    """Read a log (``fmt``: its format, None = detected) with the command-line options and
+    the time window. The reader's notes (which CSV column went where, what was ignored:
+    ``log.notes``) are printed by the command with its result, so that an error stays
+    one line."""
+    from orchardnav.io.detect import detect_format, read_log
+
+    found = fmt.lower() if fmt else detect_format(path)
+    log = read_log(path, fmt=found, **opts.reader(found))
+    return time_window(log, opts.start, opts.until)
+
+
+__all__ = ["LogOptions", "parse_columns", "read_track", "reader_options", "time_window"]

@@ -1,5 +1,13 @@
 """Command-line interface: thin, parses arguments, calls the library, prints.
 
+The typer app, its global options (``--debug``, ``--version``) and :func:`main`, the
+console script. One module per command group (``sim``: run, scenarios, scenario, methods;
+``bench``; ``calibrate``; ``routes``: the route group; ``inspect``; ``evaluate``;
+``replay``; ``node``; ``sil``: sil and sim-vehicle; ``tune``), registered here; the options
+several commands take are declared once in ``_options``, what they share (the failure
+path, progress bar, clearing outputs) is in ``common``. A command module imports no other
+command module.
+
 Heavy imports (numpy, matplotlib, ...) happen inside the commands so that
 ``orchardnav --help`` is instant.
 """
@@ -9,13 +17,25 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-import traceback
 from typing import Annotated, Any
 
 import typer
 import typer.core
 
-from orchardnav.errors import DEBUG_ENV, UserError, bug_message, debug_enabled, one_line
+from orchardnav.cli import (
+    bench,
+    calibrate,
+    evaluate,
+    inspect,
+    node,
+    replay,
+    routes,
+    sil,
+    sim,
+    tune,
+)
+from orchardnav.cli.common import control_flow_types, report_failure, usage_error_types
+from orchardnav.errors import DEBUG_ENV
 
 
 class _Group(typer.core.TyperGroup):
@@ -24,7 +44,7 @@ class _Group(typer.core.TyperGroup):
     def invoke(self, ctx: Any) -> Any:
         try:
             return super().invoke(ctx)
-        except (*_usage_error_types(), *_control_flow_types(), KeyboardInterrupt):
+        except (*usage_error_types(), *control_flow_types(), KeyboardInterrupt):
             raise
         except Exception as exc:
             code = report_failure(exc)
@@ -76,86 +96,25 @@ def _global_options(
         os.environ[DEBUG_ENV] = "1"
 
 
-def report_failure(exc: BaseException) -> int:
-    """The one CLI failure path: print one line on stderr for ``exc``, return the exit code.
-
-    * :class:`~orchardnav.errors.UserError` (bad input) and :class:`OSError` (a file that cannot
-      be read or written): ``error: <msg>``, exit 2.
-    * A broken stdout pipe (``orchardnav ... | head``): nothing, exit 1.
-    * Anything else is a bug: ``error: internal error (a bug): <Type>: <msg> — please report
-      it ...``, exit 1.
-
-    With ``ORCHARDNAV_DEBUG=1`` or ``--debug`` the traceback is printed first.
-    """
-    if isinstance(exc, BrokenPipeError):  # stdout closed early (e.g. piped into head)
-        with contextlib.suppress(OSError, ValueError):
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 1
-    if debug_enabled():
-        traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
-    if isinstance(exc, UserError):
-        typer.echo(f"error: {one_line(exc)}", err=True)
-        return 2
-    if isinstance(exc, OSError):
-        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
-        typer.echo(f"error: {where}{one_line(exc.strerror or exc)}", err=True)
-        return 2
-    typer.echo(bug_message(exc), err=True)
-    return 1
-
-
 def _register() -> None:
-    from orchardnav import cli_sim
-
-    cli_sim.register(app)
-    __import__("orchardnav.cli_bench", fromlist=["register"]).register(app)
-    __import__("orchardnav.cli_calibrate", fromlist=["register"]).register(app)
-    __import__("orchardnav.cli_routes", fromlist=["register"]).register(app)
-    __import__("orchardnav.cli_node", fromlist=["register"]).register(app)
-    __import__("orchardnav.cli_sil", fromlist=["register"]).register(app)
-    __import__("orchardnav.cli_tune", fromlist=["register"]).register(app)
-    try:
-        from orchardnav import cli_field
-    except ImportError:  # field tools not built yet
-        return
-    cli_field.register(app)
+    """Every command and command group, in the order ``orchardnav --help`` lists them."""
+    app.command("run")(sim.run)
+    app.command("scenarios")(sim.scenarios)
+    app.command("methods")(sim.methods_list)
+    app.command("calibrate")(calibrate.calibrate_cmd)
+    app.command("node")(node.node)
+    app.command("sim-vehicle")(sil.sim_vehicle)
+    app.command("sil")(sil.sil)
+    app.command("tune")(tune.tune)
+    app.command("inspect")(inspect.inspect_cmd)
+    app.command("evaluate")(evaluate.evaluate_cmd)
+    app.command("replay")(replay.replay_cmd)
+    app.add_typer(sim.scenario_app, name="scenario")
+    app.add_typer(bench.bench_app, name="benchmark")
+    app.add_typer(routes.route_app, name="route")
 
 
 _register()
-
-
-def _click_modules() -> list[object]:
-    """The click the parser uses: typer's vendored copy (``typer._click``, typer >= 0.20)
-    and/or a standalone ``click`` (older typer). Neither is required to be importable."""
-    import importlib
-
-    mods = []
-    for name in ("typer._click", "click"):
-        try:
-            mods.append(importlib.import_module(name))
-        except ImportError:
-            pass
-    return mods
-
-
-def _usage_error_types() -> tuple[type[BaseException], ...]:
-    """Exception base classes of the CLI parser's usage errors."""
-    types: list[type[BaseException]] = (
-        [typer.TyperException] if hasattr(typer, "TyperException") else []
-    )
-    types += [m.ClickException for m in _click_modules() if hasattr(m, "ClickException")]
-    return tuple(types)
-
-
-def _control_flow_types() -> tuple[type[BaseException], ...]:
-    """Parser exceptions that end a command on purpose (``typer.Exit``, ``Abort``)."""
-    types: list[type[BaseException]] = [typer.Exit]
-    if hasattr(typer, "Abort"):
-        types.append(typer.Abort)
-    for m in _click_modules():
-        exc = getattr(m, "exceptions", None)
-        types += [getattr(exc, n) for n in ("Exit", "Abort") if hasattr(exc, n)]
-    return tuple(types)
 
 
 def main() -> None:
@@ -186,7 +145,7 @@ def _before_exit() -> None:
 
 
 def _main() -> None:
-    errors = _usage_error_types()
+    errors = usage_error_types()
     try:
         rv = app(standalone_mode=False)
     except errors as exc:
@@ -207,3 +166,6 @@ def _main() -> None:
     except Exception as exc:  # raised outside a command (e.g. while registering them)
         sys.exit(report_failure(exc))
     sys.exit(rv if isinstance(rv, int) else 0)
+
+
+__all__ = ["app", "main", "report_failure"]

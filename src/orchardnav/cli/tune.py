@@ -9,6 +9,8 @@ from typing import Annotated, Any
 
 import typer
 
+from orchardnav.cli import _options as opt
+from orchardnav.cli.common import require_directory
 from orchardnav.errors import UserError
 
 
@@ -104,7 +106,7 @@ def tune(
         int, typer.Option("--family", min=1, max=64, help="tuning-family members")
     ] = 2,
     sampler_seed: Annotated[int, typer.Option("--sampler-seed", help="TPE seed")] = 0,
-    json_out: Annotated[bool, typer.Option("--json", help="print the summary JSON")] = False,
+    json_out: opt.SummaryJson = False,
 ) -> None:
     """Tune a method's declared parameters with Optuna (TPE) on tuning seeds; write the
     best as a methods file (OUT/best.toml) for `run --methods-file` or a scenario."""
@@ -132,8 +134,7 @@ def tune(
     )
     build_scenarios(spec)  # bad scenario input fails here, before any worker starts
     out_dir = out or FsPath("orchardnav-tune") / method
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UserError(f"--out {out_dir}: exists and is not a directory")
+    require_directory(out_dir)
     bar = _Bar(f"tune {method}", enabled=sys.stderr.isatty())
     t0 = time.perf_counter()
     try:
@@ -165,6 +166,4 @@ def tune(
     echo_wrapped(f"wrote {out_dir}/best.toml, trials.csv, summary.json, convergence.png")
 
 
-def register(app: typer.Typer) -> None:
-    """Add ``tune`` to ``app``."""
-    app.command("tune")(tune)
+__all__ = ["parse_seeds", "tune"]

@@ -1,4 +1,8 @@
-"""Benchmark commands: ``orchardnav benchmark paper|stress|ablation``."""
+"""Benchmark commands: ``orchardnav benchmark paper|stress|ablation`` (docs/benchmark.md).
+
+Heavy imports (numpy, the simulator, matplotlib) happen inside the commands so that
+``orchardnav --help`` stays instant.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +14,8 @@ from typing import Annotated, Any
 import typer
 
 from orchardnav import VERSION_KEY, __version__
-from orchardnav.cli_common import JOBS_HELP, check_jobs, clear_earlier_outputs
+from orchardnav.cli import _options as opt
+from orchardnav.cli.common import Progress, clear_earlier_outputs, use_methods_file
 from orchardnav.errors import UserError
 
 bench_app = typer.Typer(
@@ -18,41 +23,6 @@ bench_app = typer.Typer(
     no_args_is_help=True,
     rich_markup_mode=None,  # plain help: "[m]" and "[deg]" stay, flags show as flags
 )
-
-Scale = Annotated[
-    float,
-    typer.Option(
-        "--trials-scale",
-        min=0.001,
-        max=1000.0,
-        help="multiply every experiment's number of trials (at least 1 each)",
-    ),
-]
-Json = Annotated[
-    bool, typer.Option("--json", help="print the benchmark JSON to stdout instead of tables")
-]
-Jobs = Annotated[int, typer.Option("--jobs", "-j", help=JOBS_HELP, callback=check_jobs)]
-MethodsFile = Annotated[
-    FsPath | None,
-    typer.Option(
-        "--methods-file",
-        help="[methods.NAME] tables (orchardnav tune's best.toml) over the defaults",
-        show_default=False,
-    ),
-]
-
-
-def _use_methods_file(path: FsPath | None) -> None:
-    if path is not None:
-        from orchardnav.navigation.methods import use_methods_file
-
-        use_methods_file(str(path))
-
-
-Seed = Annotated[int, typer.Option("--seed", "-s", min=0, help="first seed of every experiment")]
-Report = Annotated[
-    bool, typer.Option("--report/--no-report", help="write benchmark.html and benchmark.md")
-]
 
 
 def _out_option(kind: str) -> Any:
@@ -72,15 +42,13 @@ def _methods(text: str | None) -> list[str] | None:
 
 
 def _progress_factory(kind: str):
-    from orchardnav.cli_sim import _Progress
-
     bars: list[Any] = []
 
     def make(name: str):
         for b in bars:
             b.close()
         bars.clear()
-        p = _Progress(f"{kind}: {name}", enabled=sys.stderr.isatty())
+        p = Progress(f"{kind}: {name}", enabled=sys.stderr.isatty())
         bars.append(p)
         return p
 
@@ -149,9 +117,9 @@ def _finish(bench: dict, exps: list, out: FsPath, json_out: bool, report: bool) 
 
 @bench_app.command("paper")
 def paper(
-    json_out: Json = False,
+    json_out: opt.BenchJson = False,
     out: Annotated[FsPath | None, _out_option("paper")] = None,
-    trials_scale: Scale = 1.0,
+    trials_scale: opt.TrialsScale = 1.0,
     methods: Annotated[
         str | None,
         typer.Option(
@@ -160,15 +128,15 @@ def paper(
             help="methods (default paper,proposed,baseline,ekf-robust)",
         ),
     ] = None,
-    seed: Seed = 0,
-    jobs: Jobs = -1,
-    report: Report = True,
-    methods_file: MethodsFile = None,
+    seed: opt.BenchSeed = 0,
+    jobs: opt.Jobs = -1,
+    report: opt.BenchReport = True,
+    methods_file: opt.MethodsFile = None,
 ) -> None:
     """straight (20 trials), circle (20), vineyard (6): the paper's table beside orchardnav's."""
     from orchardnav.evaluation.benchmark import PAPER_METHODS, paper_benchmark
 
-    _use_methods_file(methods_file)
+    use_methods_file(methods_file)
 
     names = _methods(methods) or list(PAPER_METHODS)
     make, close = _progress_factory("paper")
@@ -183,9 +151,9 @@ def paper(
 
 @bench_app.command("stress")
 def stress(
-    json_out: Json = False,
+    json_out: opt.BenchJson = False,
     out: Annotated[FsPath | None, _out_option("stress")] = None,
-    trials_scale: Scale = 1.0,
+    trials_scale: opt.TrialsScale = 1.0,
     methods: Annotated[
         str | None, typer.Option("--methods", "-m", help="methods (default: every main method)")
     ] = None,
@@ -196,15 +164,15 @@ def stress(
             help="scenarios (default vineyard-2ms,severe-slip,side-slope,outage,dense-canopy)",
         ),
     ] = None,
-    seed: Seed = 0,
-    jobs: Jobs = -1,
-    report: Report = True,
-    methods_file: MethodsFile = None,
+    seed: opt.BenchSeed = 0,
+    jobs: opt.Jobs = -1,
+    report: opt.BenchReport = True,
+    methods_file: opt.MethodsFile = None,
 ) -> None:
     """Every method on the five stress scenarios (10 trials each): RMSE, maxima, clearance."""
     from orchardnav.evaluation.benchmark import STRESS_METHODS, STRESS_SCENARIOS, stress_benchmark
 
-    _use_methods_file(methods_file)
+    use_methods_file(methods_file)
     from orchardnav.sim.scenario import load_scenario
 
     names = _methods(methods) or list(STRESS_METHODS)
@@ -225,21 +193,21 @@ def stress(
 
 @bench_app.command("ablation")
 def ablation(
-    json_out: Json = False,
+    json_out: opt.BenchJson = False,
     out: Annotated[FsPath | None, _out_option("ablation")] = None,
-    trials_scale: Scale = 1.0,
+    trials_scale: opt.TrialsScale = 1.0,
     scenario: Annotated[
         str, typer.Option("--scenario", help="scenario (built-in or TOML file)")
     ] = "vineyard",
-    seed: Seed = 0,
-    jobs: Jobs = -1,
-    report: Report = True,
-    methods_file: MethodsFile = None,
+    seed: opt.BenchSeed = 0,
+    jobs: opt.Jobs = -1,
+    report: opt.BenchReport = True,
+    methods_file: opt.MethodsFile = None,
 ) -> None:
     """The proposed method with each part switched off alone (10 trials), paired differences."""
     from orchardnav.evaluation.benchmark import ablation_benchmark
 
-    _use_methods_file(methods_file)
+    use_methods_file(methods_file)
     from orchardnav.sim.scenario import load_scenario
 
     load_scenario(scenario)
@@ -253,6 +221,4 @@ def ablation(
     _finish(bench, exps, out or FsPath("orchardnav-bench/ablation"), json_out, report)
 
 
-def register(app: typer.Typer) -> None:
-    """Add ``benchmark`` to ``app``."""
-    app.add_typer(bench_app, name="benchmark")
+__all__ = ["BENCH_OUTPUTS", "ablation", "bench_app", "paper", "stress"]

@@ -1,4 +1,8 @@
-"""Simulation commands: ``run``, ``scenarios``, ``scenario show``."""
+"""Simulation commands: ``run``, ``scenarios``, ``scenario show``, ``methods``.
+
+Heavy imports (numpy, the simulator, matplotlib, rich) happen inside the commands so that
+``orchardnav --help`` stays instant.
+"""
 
 from __future__ import annotations
 
@@ -13,47 +17,18 @@ from typing import Annotated, Any
 import typer
 
 from orchardnav import VERSION_KEY, __version__
-from orchardnav.cli_common import JOBS_HELP, check_jobs, clear_earlier_outputs
+from orchardnav.cli import _options as opt
+from orchardnav.cli.common import (
+    Progress,
+    clear_earlier_outputs,
+    require_directory,
+    use_methods_file,
+)
 from orchardnav.errors import UserError
 
 scenario_app = typer.Typer(
     help="Inspect built-in scenarios.", no_args_is_help=True, rich_markup_mode=None
 )
-
-
-class _Progress:
-    """A rich progress bar on stderr that appears only once a run has taken over a second."""
-
-    def __init__(self, label: str, enabled: bool = True):
-        self.label, self.enabled = label, enabled
-        self.t0 = time.perf_counter()
-        self.bar: Any = None
-        self.task: Any = None
-
-    def __call__(self, frac: float) -> None:
-        if not self.enabled:
-            return
-        if self.bar is None:
-            if time.perf_counter() - self.t0 < 1.0:
-                return
-            from rich.console import Console
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-            self.bar = Progress(
-                TextColumn(self.label),
-                BarColumn(),
-                TextColumn("{task.percentage:>3.0f}%"),
-                TimeRemainingColumn(),
-                console=Console(stderr=True),
-                transient=True,
-            )
-            self.bar.start()
-            self.task = self.bar.add_task(self.label, total=1.0)
-        self.bar.update(self.task, completed=frac)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()
 
 
 def _mm(v: float | None, nd: int = 1) -> str:
@@ -181,7 +156,7 @@ class SeriesFiles:
 
 
 #: every file ``run`` writes into its --out directory, as globs relative to it: a rerun
-#: into the same directory removes these first (``cli_common.clear_earlier_outputs``)
+#: into the same directory removes these first (``cli.common.clear_earlier_outputs``)
 RUN_OUTPUTS = (
     "summary.json",  # write_outputs
     "series/*_trial*.csv",  # SeriesFiles.path
@@ -305,23 +280,16 @@ def run(
         typer.Option(
             "--jobs",
             "-j",
-            help=f"{JOBS_HELP} (default: all cores where they pay; below 50 "
+            help=f"{opt.JOBS_HELP} (default: all cores where they pay; below 50 "
             "trials only for a long run of several methods)",
-            callback=check_jobs,
+            callback=opt.check_jobs,
         ),
     ] = None,
     scheduler: Annotated[
         str | None,
         typer.Option("--scheduler", help="address of a Dask scheduler to run the trials on"),
     ] = None,
-    methods_file: Annotated[
-        FsPath | None,
-        typer.Option(
-            "--methods-file",
-            help="[methods.NAME] tables (orchardnav tune's best.toml) over the defaults",
-            show_default=False,
-        ),
-    ] = None,
+    methods_file: opt.MethodsFile = None,
     vehicle: Annotated[
         FsPath | None,
         typer.Option(
@@ -346,13 +314,9 @@ def run(
     names = [m.strip() for m in methods.split(",") if m.strip()]
     if not names:
         raise UserError("--methods: give at least one method")
-    if methods_file is not None:
-        from orchardnav.navigation.methods import use_methods_file
-
-        use_methods_file(str(methods_file))
+    use_methods_file(methods_file)
     meths = get_methods(names, sc.methods)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
+    require_directory(out)
     seeds = list(range(seed, seed + trials))
     k = min(trials, 20) if series is None else min(series, trials)
     from orchardnav.limits import check_run_size
@@ -364,7 +328,7 @@ def run(
     text = src.read_text() if plots and src.is_file() else None  # before clearing --out
     inputs = [p for p in (src, methods_file, vehicle) if p is not None]
     clear_earlier_outputs(out, RUN_OUTPUTS, keep=inputs)
-    prog = _Progress(
+    prog = Progress(
         f"{sc.name}: {trials} trials x {len(meths)} methods", enabled=sys.stderr.isatty()
     )
     files = _series_files(sc, out, series_rate, series_format)
@@ -460,9 +424,14 @@ def scenario_show(name: Annotated[str, typer.Argument(help="built-in scenario na
     typer.echo(builtin_text(name), nl=False)
 
 
-def register(app: typer.Typer) -> None:
-    """Add the simulation commands to ``app``."""
-    app.command("run")(run)
-    app.command("scenarios")(scenarios)
-    app.command("methods")(methods_list)
-    app.add_typer(scenario_app, name="scenario")
+__all__ = [
+    "RUN_OUTPUTS",
+    "SeriesFiles",
+    "methods_list",
+    "print_tables",
+    "run",
+    "scenario_app",
+    "scenario_show",
+    "scenarios",
+    "write_outputs",
+]
