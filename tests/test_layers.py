@@ -182,3 +182,112 @@ def test_node_modules_import_sim_only_for_a_scenario_and_never_evaluation():
         "orchardnav.sim.scenario",
         "orchardnav.sim.scenario.load_scenario",
     ]
+
+
+# ------------------------------------------------------------- the whole graph, pinned
+DOC = SRC.parents[1] / "docs" / "architecture.md"
+#: modules that form a unit of their own inside a package (docs/architecture.md)
+SPLIT = {"orchardnav.node.sil": "sil", "orchardnav.node.sim_vehicle": "sil"}
+MODULES = {_module_name(f) for f in SRC.rglob("*.py")}
+
+
+def _unit(mod: str) -> str:
+    """The unit of a module: its package, a top-level module's own name, ``orchardnav``
+    for the package's ``__init__``, or a :data:`SPLIT` unit."""
+    if mod in SPLIT:
+        return SPLIT[mod]
+    parts = mod.split(".")
+    return parts[1] if len(parts) > 1 else "orchardnav"
+
+
+def _resolved(node: ast.AST) -> list[str]:
+    """The orchardnav modules an import statement loads: ``from a import b`` is ``a.b``
+    where that is a module, else ``a``."""
+    if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+        if not node.module.startswith("orchardnav"):
+            return []
+        subs = (f"{node.module}.{a.name}" for a in node.names)
+        return [s if s in MODULES else node.module for s in subs]
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names if a.name.split(".")[0] == "orchardnav"]
+    return []
+
+
+def unit_graph(src: Path = SRC) -> dict[str, set[str]]:
+    """Unit -> the other units its modules import (every unit of ``src`` is a key)."""
+    g: dict[str, set[str]] = {}
+    for f in src.rglob("*.py"):
+        a = _unit(_module_name(f))
+        edges = g.setdefault(a, set())
+        for node in _runtime_nodes(ast.parse(f.read_text(encoding="utf-8"))):
+            edges.update(b for b in map(_unit, _resolved(node)) if b != a)
+    return g
+
+
+def import_rules(text: str) -> dict[str, set[str]]:
+    """The table between the ``import-rules`` markers: unit -> the units it may import."""
+    body = text.split("<!-- import-rules: begin -->")[1].split("<!-- import-rules: end -->")[0]
+    rules: dict[str, set[str]] = {}
+    for line in body.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != 2 or not cells[0].startswith("`"):
+            continue
+        rules[cells[0].strip("`")] = {c.strip().strip("`") for c in cells[1].split(",")} - {
+            "–",
+            "",
+        }
+    return rules
+
+
+def violations(graph: dict[str, set[str]], rules: dict[str, set[str]]) -> list[str]:
+    """Every import the rules do not allow, and every unit they do not list."""
+    out = [f"{a}: not in the table" for a in sorted(set(graph) - set(rules))]
+    for a in sorted(graph):
+        out += [f"{a} -> {b}" for b in sorted(graph[a] - rules.get(a, set()))]
+    return out
+
+
+def cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One cycle of ``graph`` as a list of units (first == last), or [] when acyclic."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(a: str) -> list[str]:
+        state[a] = 1
+        path.append(a)
+        for b in sorted(graph.get(a, ())):
+            if state.get(b) == 1:
+                return [*path[path.index(b) :], b]
+            if b not in state and (found := visit(b)):
+                return found
+        state[a] = 2
+        path.pop()
+        return []
+
+    for a in sorted(graph):
+        if a not in state and (found := visit(a)):
+            return found
+    return []
+
+
+RULES = import_rules(DOC.read_text(encoding="utf-8"))
+
+
+def test_every_import_between_units_is_in_the_table():
+    assert len(RULES) >= 25 and "runtime" in RULES  # the table was read
+    assert violations(unit_graph(), RULES) == []
+
+
+def test_the_table_and_so_the_import_graph_has_no_cycle():
+    assert cycle(RULES) == []
+    assert cycle(unit_graph()) == []
+
+
+def test_a_back_edge_or_a_cycle_is_caught():
+    g = {k: set(v) for k, v in unit_graph().items()}
+    g["geometry"].add("sim")  # a leaf importing the simulator
+    assert "geometry -> sim" in violations(g, RULES)
+    c = cycle(g)
+    assert c[0] == c[-1] and "geometry" in c and "sim" in c
+    assert cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert violations({"new": set()}, RULES) == ["new: not in the table"]

@@ -7,7 +7,12 @@ that keeps comments next to the values is worth more than a dependency.
 from __future__ import annotations
 
 import math
+import textwrap
 from typing import Any
+
+#: the width [columns] of the commented files orchardnav writes and of every command's
+#: printed output (``report.console`` uses it)
+WIDTH = 80
 
 
 def toml_value(v: Any) -> str:
@@ -30,4 +35,13 @@ def toml_value(v: Any) -> str:
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
-__all__ = ["toml_value"]
+def commented(line: str, doc: str, width: int = WIDTH) -> list[str]:
+    """``line # doc`` when it fits ``width`` columns, else ``doc`` wrapped as comment
+    lines above ``line``."""
+    if not doc or len(f"{line} # {doc}") <= width:
+        return [f"{line} # {doc}" if doc else line]
+    wrapped = textwrap.wrap(doc, width - 2, break_long_words=False, break_on_hyphens=False)
+    return [f"# {w}" for w in wrapped] + [line]
+
+
+__all__ = ["WIDTH", "commented", "toml_value"]

@@ -17,6 +17,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from orchardnav.errors import UserError
+from orchardnav.toml_text import commented
 
 
 class _M(BaseModel):
@@ -264,19 +265,6 @@ def defaults_toml() -> str:
     for table, sec in cfg:
         lines.append(f"[{table}]")
         for k, f in type(sec).model_fields.items():
-            lines += _commented(f"{k} = {_toml(getattr(sec, k))}", f.description or "")
+            lines += commented(f"{k} = {_toml(getattr(sec, k))}", f.description or "")
         lines.append("")
     return "\n".join(lines)
-
-
-def _commented(line: str, doc: str) -> list[str]:
-    """``line # doc`` when it fits :data:`~orchardnav.report.console.WIDTH` columns, else
-    ``doc`` wrapped as comment lines above ``line``."""
-    import textwrap
-
-    from orchardnav.report.console import WIDTH
-
-    if not doc or len(f"{line} # {doc}") <= WIDTH:
-        return [f"{line} # {doc}" if doc else line]
-    wrapped = textwrap.wrap(doc, WIDTH - 2, break_long_words=False, break_on_hyphens=False)
-    return [f"# {w}" for w in wrapped] + [line]

@@ -21,9 +21,7 @@ from typing import Any
 
 from orchardnav.report.intervals import interval
 from orchardnav.report.markdown import paper_comparison, success_cell
-
-#: Columns every command's output fits in [characters].
-WIDTH = 80
+from orchardnav.toml_text import WIDTH  # columns every command's output fits in
 
 
 def width(stderr: bool = False) -> int:
