@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import sys
 import time
+from functools import partial
 from pathlib import Path as FsPath
 from typing import Annotated, Any
 
@@ -57,6 +58,20 @@ def _progress_factory(kind: str):
             b.close()
 
     return make, close
+
+
+def _run(kind: str, bench_fn: Any, out: FsPath | None, json_out: bool, report: bool) -> None:
+    """Run ``bench_fn(progress=...)`` (a benchmark function, its other arguments bound)
+    with a progress bar per experiment, time it and write its outputs (``out``, default
+    ``orchardnav-bench/KIND``)."""
+    make, close = _progress_factory(kind)
+    t0 = time.perf_counter()
+    try:
+        bench, exps = bench_fn(progress=make)
+    finally:
+        close()
+    bench["wall_time_s"] = time.perf_counter() - t0
+    _finish(bench, exps, out or FsPath(f"orchardnav-bench/{kind}"), json_out, report)
 
 
 #: the files a benchmark writes into its --out directory (globs relative to it; report.html's
@@ -139,14 +154,7 @@ def paper(
     use_methods_file(methods_file)
 
     names = _methods(methods) or list(PAPER_METHODS)
-    make, close = _progress_factory("paper")
-    t0 = time.perf_counter()
-    try:
-        bench, exps = paper_benchmark(trials_scale, names, seed, jobs, progress=make)
-    finally:
-        close()
-    bench["wall_time_s"] = time.perf_counter() - t0
-    _finish(bench, exps, out or FsPath("orchardnav-bench/paper"), json_out, report)
+    _run("paper", partial(paper_benchmark, trials_scale, names, seed, jobs), out, json_out, report)
 
 
 @bench_app.command("stress")
@@ -181,14 +189,13 @@ def stress(
         scs = [s.strip() for s in scenarios.split(",") if s.strip()]
         for s in scs:
             load_scenario(s)  # one-line error for an unknown scenario
-    make, close = _progress_factory("stress")
-    t0 = time.perf_counter()
-    try:
-        bench, exps = stress_benchmark(trials_scale, names, scs, seed, jobs, progress=make)
-    finally:
-        close()
-    bench["wall_time_s"] = time.perf_counter() - t0
-    _finish(bench, exps, out or FsPath("orchardnav-bench/stress"), json_out, report)
+    _run(
+        "stress",
+        partial(stress_benchmark, trials_scale, names, scs, seed, jobs),
+        out,
+        json_out,
+        report,
+    )
 
 
 @bench_app.command("ablation")
@@ -211,14 +218,13 @@ def ablation(
     from orchardnav.sim.scenario import load_scenario
 
     load_scenario(scenario)
-    make, close = _progress_factory("ablation")
-    t0 = time.perf_counter()
-    try:
-        bench, exps = ablation_benchmark(trials_scale, scenario, seed, jobs, progress=make)
-    finally:
-        close()
-    bench["wall_time_s"] = time.perf_counter() - t0
-    _finish(bench, exps, out or FsPath("orchardnav-bench/ablation"), json_out, report)
+    _run(
+        "ablation",
+        partial(ablation_benchmark, trials_scale, scenario, seed, jobs),
+        out,
+        json_out,
+        report,
+    )
 
 
 __all__ = ["BENCH_OUTPUTS", "ablation", "bench_app", "paper", "stress"]
