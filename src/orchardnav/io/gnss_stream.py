@@ -5,14 +5,14 @@ stream, in chunks of any size.
 sentence runs from ``$`` to CR/LF, a UBX frame from ``0xB5 0x62`` over its length field
 and Fletcher checksum; bytes that are neither are counted (``garbage_bytes``), as are
 sentences with bad checksums or fields (``checksum``, ``malformed``, ``bad_field``). The
-per-sentence parsing is :mod:`orchardnav.io.nmea`'s, the NAV-PVT fix and the
-NAV-RELPOSNED heading test are :mod:`orchardnav.io.ubx`'s, and an epoch's position and
-heading are picked by :func:`orchardnav.io.nmea.epoch_solution` — the same rules as the
-file readers. Never raises on data.
+per-sentence parsing is :func:`orchardnav.io.nmea.decode_sentence`, the NAV-PVT fix and
+the NAV-RELPOSNED heading test are :mod:`orchardnav.io.ubx`'s, and the epochs are
+:mod:`orchardnav.io.epochs`' — the same code as the file readers. Never raises on data.
 
-Epochs: sentences are grouped by their UTC time of day like the file reader does;
-untimed sentences (HDT, THS, VTG) join the current epoch. An epoch is complete when a
-sentence of another time arrives or when the stream has been idle for ``idle`` [s] (the
+Epochs: sentences are grouped by their UTC time of day like the file reader does
+(:class:`~orchardnav.io.epochs.EpochGrouper` with ``merge_apart=False``); untimed
+sentences (HDT, THS, VTG) join the current epoch. An epoch is complete when a sentence
+of another time arrives or when the stream has been idle for ``idle`` [s] (the
 receiver's burst is over); it is stamped with the time its first sentence arrived.
 UBX: NAV-PVT (position, fix, hAcc) and NAV-RELPOSNED (heading) by iTOW.
 """
@@ -21,8 +21,11 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
+
+from orchardnav.io.epochs import EpochGrouper, EpochParts, epoch_solution
+from orchardnav.io.nmea import HEADING_SOURCES, POS_SOURCES, add_obs, decode_sentence
 
 
 @dataclass
@@ -55,16 +58,9 @@ class BadInput:
 SYNC = b"\xb5\x62"
 MAX_SENTENCE = 256  # NMEA says 82; proprietary sentences run longer
 MAX_UBX = 8192
-
-
-@dataclass
-class _Pending:
-    key: tuple[str, float]
-    t: float
-    pos: dict[str, tuple[float, float, float, int, int, float]] = field(default_factory=dict)
-    h_acc: float = math.nan
-    headings: dict[str, float] = field(default_factory=dict)
-    heading_acc: float = math.nan
+#: An epoch's position and heading sources, most preferred first (UBX, then NMEA).
+POS_ORDER = ("PVT", *POS_SOURCES)
+HEADING_ORDER = ("RELPOSNED", *HEADING_SOURCES)
 
 
 class GnssDecoder:
@@ -75,7 +71,7 @@ class GnssDecoder:
         self.idle = float(idle)
         self.buf = bytearray()
         self.counts: Counter[str] = Counter()
-        self.pending: _Pending | None = None
+        self.epochs = EpochGrouper(merge_apart=False)
         self.t_last = math.nan
 
     # --- framing --------------------------------------------------------------------
@@ -143,14 +139,14 @@ class GnssDecoder:
 
     def poll(self, t: float) -> list[Any]:
         """Flush the pending epoch when the stream has been idle for ``idle`` [s]."""
-        if self.pending is not None and t - self.t_last >= self.idle:
+        if self.epochs.current is not None and t - self.t_last >= self.idle:
             return self._flush()
         return []
 
     def close(self) -> list[Any]:
         """Flush what is pending (end of stream / disconnect)."""
         self.buf.clear()
-        return self._flush() if self.pending is not None else []
+        return self._flush()
 
     def _bad(self, out: list[Any], t: float, reason: str, n: int) -> None:
         if n > 0:
@@ -159,42 +155,22 @@ class GnssDecoder:
 
     # --- NMEA -----------------------------------------------------------------------
     def _sentence(self, line: bytes, t: float, out: list[Any]) -> None:
-        from orchardnav.io import nmea as N
-
-        line = line.strip()
-        if not N._PRINTABLE.match(line):
-            self._bad(out, t, "non_ascii", 1)
-            return
-        how, stype, fields_ = N._decode(line.decode("ascii"))
-        if how is None or fields_ is None:
-            if not stype.startswith("unused"):
-                self._bad(out, t, stype, 1)
-            else:
+        obs, stype = decode_sentence(line.strip())
+        if obs is None:
+            if stype.startswith("unused"):
                 self.counts[stype] += 1
-            return
-        parser = N._TALKER[stype] if how == "talker" else N._PROPRIETARY[(stype[:3], stype[3:])]
-        try:
-            obs = parser(fields_)
-        except (ValueError, TypeError, IndexError, OverflowError):
-            self._bad(out, t, "bad_field", 1)
+            else:
+                self._bad(out, t, stype, 1)
             return
         self.counts["sentences"] += 1
-        if obs.tod is not None:
-            key = ("nmea", round(obs.tod, 3))
-            if self.pending is not None and self.pending.key != key:
-                out.extend(self._flush())
-            if self.pending is None:
-                self.pending = _Pending(key, t)
-        elif self.pending is None:
+        if obs.tod is None:
+            ep = self.epochs.current
+        else:
+            ep = self._epoch(("nmea", round(obs.tod, 3)), t, out)
+        if ep is None:
             self.counts["no_epoch"] += 1
             return
-        ep = self.pending
-        if obs.pos is not None:
-            ep.pos.setdefault(obs.kind, obs.pos)
-        if math.isfinite(obs.h_acc) and not math.isfinite(ep.h_acc):
-            ep.h_acc = obs.h_acc
-        if obs.heading_deg is not None:
-            ep.headings.setdefault(obs.kind, obs.heading_deg)
+        add_obs(ep, obs)
 
     # --- UBX ------------------------------------------------------------------------
     def _ubx(self, frame: bytes, t: float, out: list[Any]) -> None:
@@ -212,31 +188,33 @@ class GnssDecoder:
             self.counts[f"unused:{ident}"] += 1
             return
         self.counts["ubx"] += 1
-        key = ("ubx", float(getattr(msg, "iTOW", -1)))
-        if self.pending is not None and self.pending.key != key:
-            out.extend(self._flush())
-        if self.pending is None:
-            self.pending = _Pending(key, t)
-        ep = self.pending
+        ep = self._epoch(("ubx", float(getattr(msg, "iTOW", -1))), t, out)
         if ident == "NAV-PVT":
             lat, lon, height, fix, h_acc = pvt_solution(msg)
-            ep.pos.setdefault("PVT", (lat, lon, height, fix, -1, math.nan))
-            ep.h_acc = h_acc
+            ep.add("PVT", pos=(lat, lon, height, fix, -1, math.nan))
+            ep.h_acc = h_acc  # the latest NAV-PVT's, as the receiver sent it
         elif relpos_heading_valid(msg):
-            ep.headings.setdefault("RELPOSNED", float(msg.relPosHeading))
+            ep.add("RELPOSNED", heading_deg=float(msg.relPosHeading))
             ep.heading_acc = math.radians(float(msg.accHeading))
 
     # --- epochs ---------------------------------------------------------------------
-    def _flush(self) -> list[Any]:
-        from orchardnav.geometry.frames import azimuth_deg_to_yaw
-        from orchardnav.io.nmea import _POS_PRIORITY, HEADING_SOURCES, epoch_solution
+    def _epoch(self, key: tuple[str, float], t: float, out: list[Any]) -> EpochParts:
+        """The epoch of a message of receiver time ``key`` that arrived at ``t`` [s]; the
+        epoch it closes goes to ``out``."""
+        closed, ep = self.epochs.timed(key, t)
+        for c in closed:
+            out.extend(self._epoch_out(c))
+        return ep
 
-        ep, self.pending = self.pending, None
-        if ep is None or not (ep.pos or ep.headings):
+    def _flush(self) -> list[Any]:
+        return [e for c in self.epochs.close() for e in self._epoch_out(c)]
+
+    def _epoch_out(self, ep: EpochParts) -> list[Any]:
+        from orchardnav.geometry.frames import azimuth_deg_to_yaw
+
+        if not ep.emitted:
             return []
-        sol = epoch_solution(
-            ep.pos, ep.h_acc, ep.headings, ("PVT", *_POS_PRIORITY), ("RELPOSNED", *HEADING_SOURCES)
-        )
+        sol = epoch_solution(ep, POS_ORDER, HEADING_ORDER)
         h_acc = sol.h_acc if ep.pos else math.nan  # a heading-only epoch has no accuracy
         e = StreamEpoch(ep.t, sol.lat, sol.lon, sol.height, sol.fix, h_acc, rx_time=ep.key[1])
         if math.isfinite(sol.heading_deg):

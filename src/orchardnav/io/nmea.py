@@ -36,7 +36,9 @@ checksum; otherwise it counts as one ``not_nmea`` chunk. Lines starting with ``#
 comments (``skipped["comment"]``, not bad). Valid sentences that are not used are
 counted as ``skipped["unused:<TYPE>"]``. Nothing in the data makes the reader raise.
 
-Epochs: sentences are grouped by their UTC time of day (rounded to the millisecond).
+Epochs (:mod:`orchardnav.io.epochs`, shared with the stream decoder; sentences of one
+time that arrive apart join one epoch): sentences are grouped by their UTC time of day
+(rounded to the millisecond).
 Sentences without a time (VTG, HDT, THS, GSA, ...) belong to the epoch of the latest
 timed sentence before them (``skipped["no_epoch"]`` if there is none yet). A time of day
 that goes backwards by more than 12 h starts the next day (midnight crossing); one that
@@ -61,22 +63,20 @@ import math
 import os
 import re
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
 
+from orchardnav.io.epochs import (
+    HDOP_SIGMA_M,
+    EpochGrouper,
+    EpochParts,
+    EpochSolution,
+    Rollover,
+    epoch_solution,
+)
 from orchardnav.io.record import GnssLog
 from orchardnav.io.text import read_bytes
 from orchardnav.sensors.fix import GGA_QUALITY_TO_FIX, FixType
-
-#: Radial 1-sigma horizontal error [m] at HDOP = 1 per fix type, for ``h_acc`` when the
-#: receiver sends no GST. Orders of magnitude of typical receivers, not a calibration.
-HDOP_SIGMA_M: dict[FixType, float] = {
-    FixType.SINGLE: 2.5,
-    FixType.DGPS: 0.7,
-    FixType.RTK_FLOAT: 0.3,
-    FixType.RTK_FIXED: 0.02,
-}
 
 #: NMEA 2.3+ mode indicator -> FixType (RMC, GLL, GNS, VTG).
 MODE_TO_FIX: dict[str, FixType] = {
@@ -300,76 +300,41 @@ _TALKER = {
     "HPR": _hpr,
 }
 _PROPRIETARY = {("STI", "036"): _psti036, ("TNL", "AVR"): _ptnlavr}
-_POS_PRIORITY = ("GGA", "GNS", "RMC", "GLL")
+#: Position sources, most preferred first.
+POS_SOURCES: tuple[str, ...] = ("GGA", "GNS", "RMC", "GLL")
 
 
 # ---------------------------------------------------------------------- epochs
-@dataclass
-class _Epoch:
-    day: int
-    tod: float
-    pos: dict[str, tuple[float, float, float, int, int, float]] = field(default_factory=dict)
-    speed: dict[str, tuple[float, float]] = field(default_factory=dict)
-    h_acc: float = math.nan
-    headings: dict[str, float] = field(default_factory=dict)
-    date: _dt.date | None = None
-
-    def add(self, obs: _Obs, skipped: Counter[str]) -> None:
-        if obs.date is not None and self.date is None:
-            self.date = obs.date
-        if obs.pos is not None:
-            if obs.kind in self.pos:
-                skipped[f"duplicate:{obs.kind}"] += 1
-            else:
-                self.pos[obs.kind] = obs.pos
-        if math.isfinite(obs.speed) or math.isfinite(obs.course_deg):
-            self.speed.setdefault(obs.kind, (obs.speed, obs.course_deg))
-        if math.isfinite(obs.h_acc) and not math.isfinite(self.h_acc):
-            self.h_acc = obs.h_acc
-        if obs.heading_deg is not None:
-            self.headings.setdefault(obs.kind, obs.heading_deg)
-
-    @property
-    def emitted(self) -> bool:
-        return bool(self.pos or self.headings)
+#: Sentences that must carry a time (one without is ``skipped["no_time"]`` in a file).
+_TIMED = ("GGA", "GNS", "RMC", "GLL", "GST", "ZDA", "HPR", "PSTI036")
 
 
-class EpochSolution(NamedTuple):
-    """An epoch's position [deg, deg, m], FixType code, satellites (-1 unknown), HDOP,
-    radial 1-sigma ``h_acc`` [m] and heading (true azimuth [deg]; NaN: none)."""
+def add_obs(parts: EpochParts, obs: _Obs, duplicates: Counter[str] | None = None) -> None:
+    """Add what one sentence said to its epoch (:meth:`EpochParts.add`)."""
+    parts.add(
+        obs.kind,
+        pos=obs.pos,
+        h_acc=obs.h_acc,
+        heading_deg=obs.heading_deg,
+        speed=obs.speed,
+        course_deg=obs.course_deg,
+        date=obs.date,
+        duplicates=duplicates,
+    )
 
-    lat: float
-    lon: float
-    height: float
-    fix: int
-    n_sats: int
-    hdop: float
-    h_acc: float
-    heading_deg: float
 
-
-def epoch_solution(
-    pos: dict[str, tuple[float, float, float, int, int, float]],
-    h_acc: float,
-    headings: dict[str, float],
-    pos_order: tuple[str, ...] = _POS_PRIORITY,
-    heading_order: tuple[str, ...] = HEADING_SOURCES,
-) -> EpochSolution:
-    """One epoch's solution from what its sentences said, for the file reader and the
-    stream decoder alike: the position of the first of ``pos_order`` present (fix NONE
-    without latitude/longitude), ``h_acc`` as given (GST, UBX) or else
-    ``HDOP * HDOP_SIGMA_M[fix]``, the heading of the first of ``heading_order`` present."""
-    lat = lon = height = hdop = math.nan
-    fix, n_sats = int(FixType.NONE), -1
-    for k in pos_order:
-        if k in pos:
-            lat, lon, height, f, n_sats, hdop = pos[k]
-            fix = int(f) if math.isfinite(lat) and math.isfinite(lon) else int(FixType.NONE)
-            break
-    if not math.isfinite(h_acc) and fix > FixType.NONE and math.isfinite(hdop):
-        h_acc = hdop * HDOP_SIGMA_M[FixType(fix)]
-    heading = next((headings[k] for k in heading_order if k in headings), math.nan)
-    return EpochSolution(lat, lon, height, fix, n_sats, hdop, h_acc, heading)
+def decode_sentence(payload: bytes) -> tuple[_Obs | None, str]:
+    """``(observation, type)`` of one ``$``-started sentence candidate, or ``(None,
+    reason)``: ``unused:<TYPE>`` for an intact sentence that is not used, else the bad-input
+    reason (``non_ascii``, ``checksum``, ``no_checksum``, ``malformed``, ``bad_field``)."""
+    how, stype, fields_ = _read_sentence(payload)
+    if how is None or fields_ is None:
+        return None, stype
+    parser = _TALKER[stype] if how == "talker" else _PROPRIETARY[(stype[:3], stype[3:])]
+    try:
+        return parser(fields_), stype
+    except (ValueError, TypeError, IndexError, OverflowError):
+        return None, "bad_field"
 
 
 def _candidates(data: bytes):
@@ -403,21 +368,15 @@ def _read_sentence(payload: bytes) -> tuple[str, str, list[str]] | tuple[None, s
     return _decode(payload.decode("ascii"))
 
 
-def _intact(how: str | None, reason: str) -> bool:
+def _intact(obs: _Obs | None, reason: str) -> bool:
     """True when a decoded sentence passed its checksum (used or not)."""
-    return how is not None or reason.startswith("unused:")
+    return obs is not None or reason == "bad_field" or reason.startswith("unused:")
 
 
 def _prefix_note(count: int, example: bytes) -> str:
     """The note of a log whose lines carried a logger prefix."""
     shown = example.decode("ascii").strip()
     return f"{count} line(s) carried a logger prefix before '$' (e.g. {shown!r}), stripped"
-
-
-def _epoch_label(e: _Epoch) -> str:
-    """The position and heading sentences of an epoch, ``"GGA+RMC"``."""
-    kinds = [k for k in _POS_PRIORITY if k in e.pos]
-    return "+".join(kinds + [k for k in HEADING_SOURCES if k in e.headings])
 
 
 def _decode(sentence: str) -> tuple[str, str, list[str]] | tuple[None, str, None]:
@@ -467,11 +426,8 @@ def parse_nmea_bytes(
     from orchardnav.geometry.frames import azimuth_deg_to_yaw
 
     skipped: Counter[str] = Counter()
-    epochs: dict[tuple[int, int], _Epoch] = {}
-    current: _Epoch | None = None
-    day = 0
-    last_tod: float | None = None
-
+    grouper = EpochGrouper(merge_apart=True)
+    days = Rollover(86400.0)
     prefix: bytes | None = None
     example: bytes | None = None
     for kind, payload in _candidates(bytes(data)):
@@ -484,49 +440,30 @@ def parse_nmea_bytes(
         if kind == "prefix":
             prefix = payload
             continue
-        how, stype, fields_ = _read_sentence(payload)
+        obs, stype = decode_sentence(payload)
         if prefix is not None:
-            ok = _intact(how, stype)
+            ok = _intact(obs, stype)
             skipped["logger_prefix" if ok else "not_nmea"] += 1
             example = example or (prefix if ok else None)
             prefix = None
-        if how is None or fields_ is None:
+        if obs is None:
             skipped[stype] += 1
             continue
-        parser = _TALKER[stype] if how == "talker" else _PROPRIETARY[(stype[:3], stype[3:])]
-        try:
-            obs = parser(fields_)
-        except (ValueError, TypeError, IndexError, OverflowError):
-            skipped["bad_field"] += 1
+        if obs.tod is None and obs.kind in _TIMED:
+            skipped["no_time"] += 1  # a sentence that should carry a time but has none
             continue
         if obs.tod is None:
-            if obs.kind in ("GGA", "GNS", "RMC", "GLL", "GST", "ZDA", "HPR", "PSTI036"):
-                skipped["no_time"] += 1  # a sentence that should carry a time but has none
-                continue
-            if current is None:
-                skipped["no_epoch"] += 1
-                continue
-            current.add(obs, skipped)
-            continue
-        tod = obs.tod
-        s_day = day
-        if last_tod is not None and tod < last_tod - 43200.0:
-            day += 1  # midnight crossing
-            s_day = day
-            last_tod = tod
-        elif last_tod is not None and tod > last_tod + 43200.0:
-            s_day = day - 1  # a late sentence from before midnight
+            ep = grouper.current
         else:
-            last_tod = tod
-        key = (s_day, round(tod * 1000.0))
-        ep = epochs.get(key)
+            _, ep = grouper.timed((days.index(obs.tod), round(obs.tod * 1000.0)), obs.tod)
         if ep is None:
-            ep = epochs[key] = _Epoch(s_day, tod)
-        ep.add(obs, skipped)
-        current = ep
+            skipped["no_epoch"] += 1
+            continue
+        add_obs(ep, obs, skipped)
 
-    rows = sorted((e for e in epochs.values() if e.emitted), key=lambda e: (e.day, e.tod))
-    skipped["epoch_without_position"] += sum(1 for e in epochs.values() if not e.emitted)
+    epochs = grouper.close()
+    rows = sorted((e for e in epochs if e.emitted), key=lambda e: (e.key[0], e.t))
+    skipped["epoch_without_position"] += sum(1 for e in epochs if not e.emitted)
     n = len(rows)
     lat = np.full(n, np.nan)
     lon = np.full(n, np.nan)
@@ -539,7 +476,7 @@ def parse_nmea_bytes(
     speed = np.full(n, np.nan)
     course_deg = np.full(n, np.nan)
     for i, e in enumerate(rows):
-        sol = epoch_solution(e.pos, e.h_acc, e.headings)
+        sol = epoch_solution(e, POS_SOURCES, HEADING_SOURCES)
         lat[i], lon[i], height[i], fix[i], n_sats[i], hdop[i], h_acc[i], heading_deg[i] = sol
         for k in ("VTG", "RMC"):
             if k in e.speed:
@@ -550,20 +487,20 @@ def parse_nmea_bytes(
     day_dates: dict[int, _dt.date] = {}
     for e in rows:
         if e.date is not None:
-            day_dates.setdefault(e.day, e.date)
-    tod = np.array([e.tod for e in rows], dtype=float)
-    days = np.array([e.day for e in rows], dtype=np.int64)
+            day_dates.setdefault(e.key[0], e.date)
+    tod = np.array([e.t for e in rows], dtype=float)
+    day = np.array([e.key[0] for e in rows], dtype=np.int64)
     if day_dates:
         a_day, a_date = next(iter(sorted(day_dates.items())))
         epoch0 = _dt.date(1970, 1, 1)
         base = {}
-        for d in set(days.tolist()):
+        for d in set(day.tolist()):
             date = day_dates.get(d, a_date + _dt.timedelta(days=d - a_day))
             base[d] = (date - epoch0).days * 86400.0
-        t = np.array([base[d] for d in days.tolist()], dtype=float) + tod
+        t = np.array([base[d] for d in day.tolist()], dtype=float) + tod
         time_base = "unix"
     else:
-        t = days * 86400.0 + tod
+        t = day * 86400.0 + tod
         time_base = "time_of_day"
 
     heading = azimuth_deg_to_yaw(heading_deg, heading_offset)
@@ -588,7 +525,7 @@ def parse_nmea_bytes(
         speed=speed if has_speed else None,
         course=course if has_speed else None,
         notes=() if example is None else (_prefix_note(skipped["logger_prefix"], example),),
-        sentences=tuple(_epoch_label(e) for e in rows),
+        sentences=tuple(e.label(POS_SOURCES, HEADING_SOURCES) for e in rows),
     )
 
 
@@ -613,8 +550,11 @@ __all__ = [
     "HDOP_SIGMA_M",
     "HEADING_SOURCES",
     "MODE_TO_FIX",
+    "POS_SOURCES",
     "PREFIX_MAX",
     "EpochSolution",
+    "add_obs",
+    "decode_sentence",
     "epoch_solution",
     "parse_nmea_bytes",
     "read_nmea",

@@ -61,10 +61,10 @@ import math
 import os
 import re
 from collections import Counter
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
+from orchardnav.io.epochs import EpochGrouper, Rollover
 from orchardnav.io.record import GnssLog
 from orchardnav.io.text import read_bytes
 from orchardnav.sensors.fix import FixType
@@ -112,9 +112,9 @@ def relpos_heading_valid(rp: Any, fixed_only: bool = False) -> bool:
     )
 
 
-@dataclass
-class _UEpoch:
-    gps_ms: int
+class _Slots(NamedTuple):
+    """The messages of one UBX epoch (None: not sent)."""
+
     pvt: Any = None
     hp: Any = None
     dop: Any = None
@@ -186,9 +186,8 @@ def parse_ubx_bytes(
     from orchardnav.geometry.frames import azimuth_deg_to_yaw
 
     skipped: Counter[str] = Counter()
-    epochs: dict[int, _UEpoch] = {}
-    week = 0
-    last_itow: int | None = None
+    grouper = EpochGrouper(merge_apart=True)
+    weeks = Rollover(_WEEK_MS)
     nmea: list[bytes] = []
     for frame in _frames(bytes(data), skipped, nmea):
         try:
@@ -210,26 +209,17 @@ def parse_ubx_bytes(
         if not 0 <= itow < _WEEK_MS:
             skipped["bad_itow"] += 1
             continue
-        s_week = week
-        if last_itow is not None and itow < last_itow - _WEEK_MS // 2:
-            week += 1
-            s_week = week
-            last_itow = itow
-        elif last_itow is not None and itow > last_itow + _WEEK_MS // 2:
-            s_week = week - 1
-        else:
-            last_itow = itow
-        key = s_week * _WEEK_MS + itow
-        ep = epochs.setdefault(key, _UEpoch(key))
-        if getattr(ep, slot) is not None:
+        key = weeks.index(itow) * _WEEK_MS + itow
+        _, ep = grouper.timed(key, key / 1000.0)
+        if slot in ep.msgs:
             skipped[f"duplicate:{ident}"] += 1
             continue
-        setattr(ep, slot, msg)
+        ep.msgs[slot] = msg
 
     rows: list[dict[str, float]] = []
     utc_offset: float | None = None
-    for key in sorted(epochs):
-        ep = epochs[key]
+    for parts in sorted(grouper.close(), key=lambda e: e.key):
+        key, ep = parts.key, _Slots(**parts.msgs)
         r = {
             "gps": key / 1000.0,
             "lat": math.nan,
