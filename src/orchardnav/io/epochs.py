@@ -45,6 +45,27 @@ HDOP_SIGMA_M: dict[FixType, float] = {
 
 
 @dataclass
+class GnssFix:
+    """One receiver epoch as the stream decoder hands it out (and the node's
+    :class:`~orchardnav.node.events.GnssEpoch` builds on): time ``t`` [s], the ``source``
+    that delivered it, geodetic position [deg, deg, m], FixType code, radial 1-sigma
+    ``h_acc`` [m] (NaN unknown), ENU ``heading`` [rad] (NaN none; mounting offset not yet
+    applied) with 1-sigma ``heading_acc`` [rad], receiver time ``rx_time`` [s] (NMEA time
+    of day, UBX iTOW in ms, gpsd Unix seconds; NaN unknown)."""
+
+    t: float
+    source: str = ""
+    lat: float = math.nan
+    lon: float = math.nan
+    height: float = math.nan
+    fix: int = 0
+    h_acc: float = math.nan
+    heading: float = math.nan
+    heading_acc: float = math.nan
+    rx_time: float = math.nan
+
+
+@dataclass
 class EpochParts:
     """What the messages of one epoch said: ``key`` (its receiver time, as the reader
     groups by), ``t`` [s] (the reader's time of the epoch: its first message's time of day
@@ -199,6 +220,7 @@ __all__ = [
     "EpochGrouper",
     "EpochParts",
     "EpochSolution",
+    "GnssFix",
     "Position",
     "Rollover",
     "epoch_solution",

@@ -24,26 +24,11 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
-from orchardnav.io.epochs import EpochGrouper, EpochParts, epoch_solution
+from orchardnav.io.epochs import EpochGrouper, EpochParts, GnssFix, epoch_solution
 from orchardnav.io.nmea import HEADING_SOURCES, POS_SOURCES, add_obs, decode_sentence
 
-
-@dataclass
-class StreamEpoch:
-    """One decoded epoch: arrival time ``t`` [s], geodetic position [deg, deg, m], FixType
-    code, radial 1-sigma ``h_acc`` [m] (NaN unknown), ENU ``heading`` [rad] (NaN none)
-    with 1-sigma ``heading_acc`` [rad], receiver time ``rx_time`` [s] (NMEA time of day,
-    UBX iTOW in ms)."""
-
-    t: float
-    lat: float = math.nan
-    lon: float = math.nan
-    height: float = math.nan
-    fix: int = 0
-    h_acc: float = math.nan
-    heading: float = math.nan
-    heading_acc: float = math.nan
-    rx_time: float = math.nan
+#: What the decoder hands out per epoch (the name it had here).
+StreamEpoch = GnssFix
 
 
 @dataclass
@@ -64,11 +49,17 @@ HEADING_ORDER = ("RELPOSNED", *HEADING_SOURCES)
 
 
 class GnssDecoder:
-    """Bytes in (any chunking), :class:`StreamEpoch` / :class:`BadInput` out (see the
-    module docstring); :attr:`counts` holds every count by reason."""
+    """Bytes in (any chunking), :class:`~orchardnav.io.epochs.GnssFix` / :class:`BadInput`
+    out (see the module docstring); :attr:`counts` holds every count by reason. The epochs
+    carry ``source`` and are made as ``epoch_type`` (a :class:`GnssFix` or a subclass, as
+    the node's :class:`~orchardnav.node.events.GnssEpoch`)."""
 
-    def __init__(self, idle: float = 0.05) -> None:
+    def __init__(
+        self, idle: float = 0.05, source: str = "", epoch_type: type[GnssFix] = GnssFix
+    ) -> None:
         self.idle = float(idle)
+        self.source = source
+        self.epoch_type = epoch_type
         self.buf = bytearray()
         self.counts: Counter[str] = Counter()
         self.epochs = EpochGrouper(merge_apart=False)
@@ -216,7 +207,9 @@ class GnssDecoder:
             return []
         sol = epoch_solution(ep, POS_ORDER, HEADING_ORDER)
         h_acc = sol.h_acc if ep.pos else math.nan  # a heading-only epoch has no accuracy
-        e = StreamEpoch(ep.t, sol.lat, sol.lon, sol.height, sol.fix, h_acc, rx_time=ep.key[1])
+        e = self.epoch_type(
+            ep.t, self.source, sol.lat, sol.lon, sol.height, sol.fix, h_acc, rx_time=ep.key[1]
+        )
         if math.isfinite(sol.heading_deg):
             e.heading = float(azimuth_deg_to_yaw(sol.heading_deg))
             e.heading_acc = ep.heading_acc
@@ -224,4 +217,4 @@ class GnssDecoder:
         return [e]
 
 
-__all__ = ["BadInput", "GnssDecoder", "StreamEpoch"]
+__all__ = ["BadInput", "GnssDecoder", "GnssFix", "StreamEpoch"]

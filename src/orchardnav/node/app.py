@@ -30,9 +30,10 @@ from typing import Any, TextIO
 from orchardnav.errors import UserError
 from orchardnav.node import events as E
 from orchardnav.node.config import NodeConfig
+from orchardnav.node.fixes import REJECTED, Datum, FixFrame
 from orchardnav.node.links import LinkContext, VehicleLink, has_encoders, open_links
-from orchardnav.node.messages import HEADING_TYPES
-from orchardnav.node.watchdog import ARMED, Inputs, Watchdog, WatchdogParams
+from orchardnav.node.messages import HEADING_TYPES, diagnostics_values
+from orchardnav.node.watchdog import Inputs, Watchdog, WatchdogParams
 
 SQRT2 = math.sqrt(2.0)
 
@@ -95,6 +96,24 @@ class Node:
         self.cmd_latency = math.nan  # last tick's input-to-command latency [s]
         self.t_ticked = -math.inf  # tick_on_clock: time of the last tick
 
+    @property
+    def datum(self) -> Datum | None:
+        """The ENU datum of the fixes (lat [deg], lon [deg], h [m]; None until known)."""
+        return self.fixes.datum
+
+    @datum.setter
+    def datum(self, value: Datum | None) -> None:
+        self.fixes.datum = value
+
+    @property
+    def lever(self) -> tuple[float, float]:
+        """The antenna's lever arm (forward, left) [m] from the reference point."""
+        return self.fixes.lever
+
+    @lever.setter
+    def lever(self, value: tuple[float, float]) -> None:
+        self.fixes.lever = value
+
     # ------------------------------------------------------------------------- setup
     def _setup_navigation(self) -> None:
         from orchardnav.io.route_io import read_route
@@ -106,9 +125,9 @@ class Node:
             raise UserError(
                 f"[node] method = {c.method!r}: unknown (one of {', '.join(sorted(METHODS))})"
             )
+        self.fixes = FixFrame()
         self.vfile = None
         vehicle = None
-        self.lever = (0.0, 0.0)
         self.heading_offset = self.cfg.gnss.heading_offset
         self.latency = 0.0
         if c.vehicle:
@@ -119,7 +138,6 @@ class Node:
             self.lever = (float(self.vfile.lever_forward), float(self.vfile.lever_left))
             self.heading_offset = float(self.vfile.heading_offset)
             self.latency = float(self.vfile.latency)
-        self.datum: tuple[float, float, float] | None = None
         if c.datum:
             d = list(c.datum) + [0.0] * (3 - len(c.datum))
             self.datum = (float(d[0]), float(d[1]), float(d[2]))
@@ -271,10 +289,14 @@ class Node:
         self.nav.add_imu(t, ev.rate)
         self.t_nav = max(self.t_nav, t)
 
-    def _gnss(self, ev: E.GnssEpoch) -> None:
-        from orchardnav.geometry.datum import to_enu
-        from orchardnav.geometry.lever_arm import antenna_to_reference
+    def _yaw(self, heading: float) -> float:
+        """The fix's heading [rad], else the estimate's yaw (NaN: neither)."""
+        if math.isfinite(heading):
+            return heading
+        est = self.nav.estimate()
+        return float(est.pose[2]) if est is not None else math.nan
 
+    def _gnss(self, ev: E.GnssEpoch) -> None:
         if self.rec is not None:
             if ev.raw is not None:
                 self._record_raw("/gnss/fix", "sensor_msgs/msg/NavSatFix", ev)
@@ -308,32 +330,17 @@ class Node:
             _, heading, hacc = self.heading
         if math.isfinite(heading):
             heading = heading + self.heading_offset
-        if fix > 0 and not (math.isfinite(ev.lat) and math.isfinite(ev.lon)):
-            self.bad[f"{ev.source}.gnss_non_finite"] += 1
-            return
         if fix <= 0 and not math.isfinite(heading):
             return  # no position and no heading: nothing to use
-        x = y = math.nan
-        if fix > 0:
-            if not (-90.0 <= ev.lat <= 90.0 and -180.0 <= ev.lon <= 180.0):
-                self.bad[f"{ev.source}.gnss_out_of_range"] += 1
-                return
-            if self.datum is None:
-                h0 = ev.height if math.isfinite(ev.height) else 0.0
-                self.datum = (ev.lat, ev.lon, h0)
-                self._write_meta(ev.t)
-            ex, ey = to_enu(ev.lat, ev.lon, self.datum)
-            x, y = float(ex), float(ey)
-            if self.lever != (0.0, 0.0):
-                yaw = heading
-                if not math.isfinite(yaw):
-                    est = self.nav.estimate()
-                    yaw = float(est.pose[2]) if est is not None else math.nan
-                if math.isfinite(yaw):
-                    rx, ry = antenna_to_reference(x, y, yaw, *self.lever)
-                    x, y = float(rx), float(ry)
-                else:
-                    self.bad["gnss.lever_arm_no_heading"] += 1
+        p = self.fixes.place(ev.lat, ev.lon, ev.height, fix, lambda: self._yaw(heading))
+        if p.reason in REJECTED:
+            self.bad[f"{ev.source}.{p.reason}"] += 1
+            return
+        if p.new_datum:
+            self._write_meta(ev.t)
+        if p.reason:
+            self.bad[f"gnss.{p.reason}"] += 1
+        x, y = p.x, p.y
         t = ev.t - self.latency if self.cfg.node.stamps == "receive" else ev.t
         if self.nav.add_gnss(t, x, y, heading, fix, ev.h_acc / SQRT2, hacc):
             self.t_fix = ev.t
@@ -460,44 +467,9 @@ class Node:
             link.odometry(self._rt(t), x, y, th, est.covariance)
 
     def diagnostics_values(self, t: float, c: Any, est: Any) -> tuple[int, str, dict[str, str]]:
-        from orchardnav.sensors.fix import FixType
-
-        nc = self.nav.counters
-        vals = {
-            "fix_type": FixType(min(max(self.fix_type, 0), 4)).key,
-            "fix_age_s": f"{t - self.t_fix:.3f}" if math.isfinite(self.t_fix) else "inf",
-            "encoder_age_s": f"{t - self.t_enc:.3f}" if math.isfinite(self.t_enc) else "inf",
-            "e_y_m": f"{c.e_y:.4f}" if math.isfinite(c.e_y) else "nan",
-            "integrity": c.status,
-            "reason": c.reason,
-            "watchdog": self.wd.state,
-            "watchdog_reason": self.wd.reason,
-            "watchdog_trips": str(self.wd.trips),
-            "enable_refused": str(self.wd.refused),
-            "fixes": str(self.n_fix),
-            "leg": str(int(self.nav.pipeline.leg[0])),
-            "input_to_command_ms": f"{self.cmd_latency * 1e3:.4f}",
-            "rejected_out_of_order": str(nc.out_of_order),
-            "rejected_duplicate": str(nc.duplicate),
-            "rejected_non_finite": str(nc.non_finite),
-            "gated_position": str(nc.gated_position),
-            "gated_heading": str(nc.gated_heading),
-        }
-        for k, v in nc.extra.items():
-            vals[f"rejected_{k}"] = str(v)
-        for k, v in sorted(self.bad.items()):
-            vals[f"bad.{k}"] = str(v)
-        for k, up in sorted(self.links.items()):
-            vals[f"link.{k}"] = "up" if up else "down"
-        if est is not None:
-            for n, p in zip(est.mode_names, est.mode_probabilities, strict=False):
-                vals[f"mu_{n}"] = f"{float(p):.4f}"
-        level = (
-            0 if (self.wd.state == ARMED or self.cfg.node.estimate_only) and c.status == "go" else 1
-        )
-        if c.status == "stop" and self.wd.state == ARMED:
-            level = 2
-        return level, f"{c.status}; watchdog {self.wd.state}", vals
+        """(level, message, values) of the node's diagnostics at ``t`` [s]
+        (:func:`orchardnav.node.messages.diagnostics_values`)."""
+        return diagnostics_values(self, t, c, est)
 
     def _diagnostics(self, t: float, c: Any, est: Any) -> None:
         level, message, vals = self.diagnostics_values(t, c, est)

@@ -10,24 +10,14 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from orchardnav.io.epochs import GnssFix
+
 
 @dataclass
-class GnssEpoch:
-    """One receiver epoch: geodetic position [deg, deg, m], FixType code, radial 1-sigma
-    ``h_acc`` [m] (NaN unknown), ENU ``heading`` [rad] (NaN none; mounting offset not yet
-    applied) with 1-sigma ``heading_acc`` [rad], receiver time ``rx_time`` [s] (time of day
-    or Unix seconds; NaN unknown)."""
+class GnssEpoch(GnssFix):
+    """One receiver epoch (the fields of :class:`orchardnav.io.epochs.GnssFix`: ``t``,
+    ``source``, position, fix, ``h_acc``, heading, ``rx_time``) as a node event."""
 
-    t: float
-    source: str
-    lat: float = math.nan
-    lon: float = math.nan
-    height: float = math.nan
-    fix: int = 0
-    h_acc: float = math.nan
-    heading: float = math.nan
-    heading_acc: float = math.nan
-    rx_time: float = math.nan
     raw: bytes | None = None  # DDS: the CDR bytes as received (recorded as they are)
     rx: float = math.nan  # time.monotonic() at arrival [s] (the node stamps it)
 

@@ -27,7 +27,7 @@ class StreamDecoder:
         from orchardnav.io.gnss_stream import GnssDecoder
 
         self.source = source
-        self.decoder = GnssDecoder(idle)
+        self.decoder = GnssDecoder(idle, source, GnssEpoch)
         self.counts = self.decoder.counts
 
     def feed(self, data: bytes, t: float) -> list[Any]:
@@ -46,26 +46,10 @@ class StreamDecoder:
     def _events(self, items: list[Any]) -> list[Any]:
         from orchardnav.io.gnss_stream import BadInput
 
-        out: list[Any] = []
-        for it in items:
-            if isinstance(it, BadInput):
-                out.append(Bad(it.t, self.source, it.reason, it.n))
-            else:
-                out.append(
-                    GnssEpoch(
-                        it.t,
-                        self.source,
-                        it.lat,
-                        it.lon,
-                        it.height,
-                        it.fix,
-                        it.h_acc,
-                        it.heading,
-                        it.heading_acc,
-                        it.rx_time,
-                    )
-                )
-        return out
+        return [
+            Bad(it.t, self.source, it.reason, it.n) if isinstance(it, BadInput) else it
+            for it in items
+        ]
 
 
 def parse_url(url: str) -> tuple[str, str, int, dict[str, str]]:
