@@ -87,7 +87,6 @@ class EpochParts:
     def add(
         self,
         kind: str,
-        *,
         pos: Position | None = None,
         h_acc: float = math.nan,
         heading_deg: float | None = None,

@@ -311,16 +311,8 @@ _TIMED = ("GGA", "GNS", "RMC", "GLL", "GST", "ZDA", "HPR", "PSTI036")
 
 def add_obs(parts: EpochParts, obs: _Obs, duplicates: Counter[str] | None = None) -> None:
     """Add what one sentence said to its epoch (:meth:`EpochParts.add`)."""
-    parts.add(
-        obs.kind,
-        pos=obs.pos,
-        h_acc=obs.h_acc,
-        heading_deg=obs.heading_deg,
-        speed=obs.speed,
-        course_deg=obs.course_deg,
-        date=obs.date,
-        duplicates=duplicates,
-    )
+    o = obs
+    parts.add(o.kind, o.pos, o.h_acc, o.heading_deg, o.speed, o.course_deg, o.date, duplicates)
 
 
 def decode_sentence(payload: bytes) -> tuple[_Obs | None, str]:

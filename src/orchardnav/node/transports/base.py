@@ -7,6 +7,8 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+from orchardnav.node.events import Bad, Link
+
 Emit = Callable[[Any], None]
 Clock = Callable[[], float]
 
@@ -66,3 +68,57 @@ class ReaderThread(OutputsNone, threading.Thread):
     def wait_retry(self) -> None:
         """Sleep the next back-off delay (returns early when stopping)."""
         self.stopping.wait(self.backoff.next())
+
+
+class StreamReader(ReaderThread):
+    """A reader thread of a byte stream that reconnects with back-off: a subclass gives
+    :meth:`_open` (the connection and a detail for the ``Link`` event), :meth:`_recv`
+    and a ``decoder`` (``feed(data, t)``, ``poll(t)``, ``close()`` -> events). Emits
+    ``Link`` up/down, ``Bad`` ``connect_failed`` and ``disconnects``; flushes the decoder on
+    every disconnect."""
+
+    #: Errors of :meth:`_open` that mean "not reachable now, retry".
+    open_errors: tuple[type[BaseException], ...] = (OSError,)
+    decoder: Any
+
+    def _open(self) -> tuple[Any, str]:
+        raise NotImplementedError
+
+    def _recv(self, conn: Any) -> bytes | None:
+        """The next bytes (``b""``: none within the timeout; None: the connection is over)."""
+        raise NotImplementedError
+
+    def run(self) -> None:
+        while not self.stopping.is_set():
+            try:
+                conn, detail = self._open()
+            except self.open_errors as exc:
+                self.emit(Bad(self.clock(), self.source, "connect_failed"))
+                self.emit(Link(self.clock(), self.source, False, str(exc)))
+                self.wait_retry()
+                continue
+            self.backoff.reset()
+            self.emit(Link(self.clock(), self.source, True, detail))
+            try:
+                self._pump(conn)
+            finally:
+                try:
+                    conn.close()
+                except OSError:
+                    pass
+            for ev in self.decoder.close():
+                self.emit(ev)
+            if not self.stopping.is_set():
+                self.emit(Bad(self.clock(), self.source, "disconnects"))
+                self.emit(Link(self.clock(), self.source, False, "disconnected"))
+                self.wait_retry()
+
+    def _pump(self, conn: Any) -> None:
+        while not self.stopping.is_set():
+            data = self._recv(conn)
+            if data is None:
+                return
+            t = self.clock()
+            events = self.decoder.feed(data, t) if data else []
+            for ev in events + self.decoder.poll(t):
+                self.emit(ev)

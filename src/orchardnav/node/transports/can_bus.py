@@ -53,13 +53,18 @@ def load_dbc(path: str) -> Any:
         raise UserError(f"{path}: not a readable DBC file ({type(exc).__name__})") from exc
 
 
-def _message(db: Any, name: str, what: str, signals: list[str]) -> Any:
+def _message(db: Any, cfg: Any, what: str, signals: list[str]) -> Any:
+    """The DBC message ``cfg.<what>`` with its ``signals`` (names of fields of ``cfg``);
+    None when ``cfg.<what>`` is empty; UserError naming the field when the DBC lacks it."""
+    name = getattr(cfg, what)
+    if not name:
+        return None
     try:
         m = db.get_message_by_name(name)
     except KeyError as exc:
         raise UserError(f"[can] {what} = {name!r}: no such message in the DBC") from exc
     have = {s.name for s in m.signals}
-    for s in signals:
+    for s in (getattr(cfg, f) for f in signals):
         if s not in have:
             raise UserError(f"[can] signal {s!r}: not in message {name} of the DBC")
     return m
@@ -71,31 +76,13 @@ class CanLink(ReaderThread):
     def __init__(self, bus: Any, db: Any, cfg: Any, emit: Emit, clock: Clock) -> None:
         super().__init__("can", emit, clock)
         self.bus, self.db, self.cfg = bus, db, cfg
-        self.enc = (
-            _message(
-                db,
-                cfg.encoder_message,
-                "encoder_message",
-                [cfg.encoder_left_signal, cfg.encoder_right_signal],
-            )
-            if cfg.encoder_message
-            else None
+        self.enc = _message(
+            db, cfg, "encoder_message", ["encoder_left_signal", "encoder_right_signal"]
         )
-        self.cmd = (
-            _message(
-                db,
-                cfg.command_message,
-                "command_message",
-                [cfg.command_left_signal, cfg.command_right_signal],
-            )
-            if cfg.command_message
-            else None
+        self.cmd = _message(
+            db, cfg, "command_message", ["command_left_signal", "command_right_signal"]
         )
-        self.en = (
-            _message(db, cfg.enable_message, "enable_message", [cfg.enable_signal])
-            if cfg.enable_message
-            else None
-        )
+        self.en = _message(db, cfg, "enable_message", ["enable_signal"])
 
     def run(self) -> None:
         import can

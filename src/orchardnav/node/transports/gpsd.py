@@ -21,8 +21,8 @@ import math
 import socket
 from typing import Any
 
-from orchardnav.node.events import Bad, GnssEpoch, Heading, Link
-from orchardnav.node.transports.base import Clock, Emit, ReaderThread
+from orchardnav.node.events import Bad, GnssEpoch, Heading
+from orchardnav.node.transports.base import Clock, Emit, StreamReader
 
 WATCH = b'?WATCH={"enable":true,"json":true};\n'
 #: gpsd TPV status -> FixType code
@@ -137,7 +137,7 @@ class GpsdDecoder:
         self.pending_time = stamp or None
 
 
-class GpsdSource(ReaderThread):
+class GpsdSource(StreamReader):
     """Connects to gpsd, sends ``?WATCH``, reads reports; reconnects with back-off."""
 
     def __init__(self, host: str, port: int, emit: Emit, clock: Clock, idle: float = 0.05) -> None:
@@ -146,41 +146,24 @@ class GpsdSource(ReaderThread):
         self.decoder = GpsdDecoder("gpsd", idle)
         self.idle = idle
 
-    def run(self) -> None:
-        while not self.stopping.is_set():
-            try:
-                s = socket.create_connection((self.host, self.port), timeout=2.0)
-                s.sendall(WATCH)
-                s.settimeout(self.idle / 2.0)
-            except OSError as exc:
-                self.emit(Bad(self.clock(), self.source, "connect_failed"))
-                self.emit(Link(self.clock(), self.source, False, str(exc)))
-                self.wait_retry()
-                continue
-            self.backoff.reset()
-            self.emit(Link(self.clock(), self.source, True, f"{self.host}:{self.port}"))
-            try:
-                while not self.stopping.is_set():
-                    try:
-                        data = s.recv(65536)
-                        if not data:
-                            break
-                    except TimeoutError:
-                        data = b""
-                    except OSError:
-                        break
-                    t = self.clock()
-                    evs = self.decoder.feed(data, t) if data else []
-                    for ev in evs + self.decoder.poll(t):
-                        self.emit(ev)
-            finally:
-                s.close()
-            for ev in self.decoder.close():
-                self.emit(ev)
-            if not self.stopping.is_set():
-                self.emit(Bad(self.clock(), self.source, "disconnects"))
-                self.emit(Link(self.clock(), self.source, False, "disconnected"))
-                self.wait_retry()
+    def _open(self) -> tuple[Any, str]:
+        s = socket.create_connection((self.host, self.port), timeout=2.0)
+        try:
+            s.sendall(WATCH)
+            s.settimeout(self.idle / 2.0)
+        except OSError:
+            s.close()
+            raise
+        return s, f"{self.host}:{self.port}"
+
+    def _recv(self, conn: Any) -> bytes | None:
+        try:
+            data = conn.recv(65536)
+        except TimeoutError:
+            return b""
+        except OSError:
+            return None
+        return data or None
 
 
 def make(ctx: Any) -> GpsdSource:

@@ -15,8 +15,8 @@ import urllib.parse
 from typing import Any
 
 from orchardnav.errors import UserError
-from orchardnav.node.events import Bad, GnssEpoch, Link
-from orchardnav.node.transports.base import Clock, Emit, ReaderThread
+from orchardnav.node.events import Bad, GnssEpoch
+from orchardnav.node.transports.base import Clock, Emit, StreamReader
 
 
 class StreamDecoder:
@@ -63,9 +63,11 @@ def parse_url(url: str) -> tuple[str, str, int, dict[str, str]]:
     return u.scheme, u.hostname or "", port, q
 
 
-class StreamSource(ReaderThread):
+class StreamSource(StreamReader):
     """Reads a receiver stream (``tcp://HOST:PORT`` or a pyserial URL) into events;
     reconnects with back-off; counts disconnects (``disconnects``)."""
+
+    open_errors = (OSError, ValueError, ImportError)
 
     def __init__(
         self, url: str, emit: Emit, clock: Clock, idle: float = 0.05, name: str = "gnss"
@@ -75,63 +77,33 @@ class StreamSource(ReaderThread):
         self.decoder = StreamDecoder(name, idle)
         self.idle = idle
 
-    def _open(self) -> Any:
+    def _open(self) -> tuple[Any, str]:
         scheme, host, port, q = parse_url(self.url)
         if scheme == "tcp":
             s = socket.create_connection((host, port), timeout=2.0)
             s.settimeout(self.idle / 2.0)
-            return s
+            return s, self.url
         import serial
 
         if scheme == "serial":
             dev = self.url.split("://", 1)[1].split("?", 1)[0]
             baud = int(q.get("baud", q.get("baudrate", "115200")))
-            return serial.Serial(dev, baudrate=baud, timeout=self.idle / 2.0)
-        return serial.serial_for_url(self.url, timeout=self.idle / 2.0)
+            return serial.Serial(dev, baudrate=baud, timeout=self.idle / 2.0), self.url
+        return serial.serial_for_url(self.url, timeout=self.idle / 2.0), self.url
 
-    def run(self) -> None:
-        while not self.stopping.is_set():
-            try:
-                conn = self._open()
-            except (OSError, ValueError, ImportError) as exc:
-                self.emit(Bad(self.clock(), self.source, "connect_failed"))
-                self.emit(Link(self.clock(), self.source, False, str(exc)))
-                self.wait_retry()
-                continue
-            self.backoff.reset()
-            self.emit(Link(self.clock(), self.source, True, self.url))
-            try:
-                self._read(conn)
-            finally:
-                try:
-                    conn.close()
-                except OSError:
-                    pass
-            for ev in self.decoder.close():
-                self.emit(ev)
-            if not self.stopping.is_set():
-                self.emit(Bad(self.clock(), self.source, "disconnects"))
-                self.emit(Link(self.clock(), self.source, False, "disconnected"))
-                self.wait_retry()
-
-    def _read(self, conn: Any) -> None:
+    def _recv(self, conn: Any) -> bytes | None:
         is_sock = isinstance(conn, socket.socket)
-        while not self.stopping.is_set():
-            try:
-                data = conn.recv(4096) if is_sock else conn.read(4096)
-                if is_sock and not data:
-                    return  # peer closed
-            except TimeoutError:
-                data = b""
-            except OSError:
-                return
-            except Exception:  # pyserial's SerialException on unplug
-                return
-            t = self.clock()
-            events = self.decoder.feed(data, t) if data else []
-            events += self.decoder.poll(t)
-            for ev in events:
-                self.emit(ev)
+        try:
+            data = conn.recv(4096) if is_sock else conn.read(4096)
+        except TimeoutError:
+            return b""
+        except OSError:
+            return None
+        except Exception:  # pyserial's SerialException on unplug
+            return None
+        if is_sock and not data:
+            return None  # peer closed
+        return bytes(data)
 
 
 def make(ctx: Any) -> StreamSource:
