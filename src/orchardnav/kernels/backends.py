@@ -12,7 +12,7 @@ compiled copies. Two kinds of step:
   ``track_command``): :class:`Backend` gives the reference itself, :class:`CompiledBackend`
   the kernel behind the same signature;
 - views and prepared calls (``path``, ``estimator``, ``vehicles``, ``recorder``,
-  ``score``, ``command``, ``fused_events``): the reference's object itself, or None where
+  ``score``, ``command``, ``events``): the reference's object itself, or None where
   the caller's own reference code runs (decided once, at construction).
 
 tests/test_kernels.py, tests/test_sim_kernels.py and tests/test_bit_identity.py compare
@@ -97,8 +97,9 @@ class Backend:
         """The compiled command of a pipeline (None: the reference)."""
         return None
 
-    def fused_events(self, pipe: Any) -> Any:
-        """The compiled encoder and GNSS events of a pipeline (None: the reference)."""
+    def events(self, pipe: Any) -> Any:
+        """The event steps of a pipeline (``navigation.events.ReferenceEvents``' calls;
+        None: that reference)."""
         return None
 
     # --- functions with the reference's signature --------------------------------------
@@ -209,10 +210,10 @@ class CompiledBackend(Backend):
 
         return kc.CompiledCommand(pipe) if kc.eligible(pipe) else None
 
-    def fused_events(self, pipe: Any) -> Any:
-        from orchardnav.kernels.estimator import fused_events
+    def events(self, pipe: Any) -> Any:
+        from orchardnav.kernels.events import CompiledEvents
 
-        return fused_events(pipe)
+        return CompiledEvents(pipe)
 
     @property
     def advance(self) -> Any:
@@ -365,6 +366,15 @@ def _speed_factor(status: np.ndarray, p: Any) -> np.ndarray:
     return pipeline_nb.speed_factor(np.asarray(status, np.int64), float(p.slow_speed_factor))
 
 
+def kernel_array(a: Any, dtype: Any) -> np.ndarray:
+    """``a`` as a writable C-contiguous array of ``dtype`` (what the kernels are compiled
+    for: one signature), copied only when it is not one already."""
+    a = np.asarray(a, dtype=dtype)
+    if a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=dtype, order="C")
+
+
 #: the numpy reference (a backend holds no state: one instance serves every pipeline)
 REFERENCE = Backend()
 #: the compiled kernels
@@ -379,4 +389,4 @@ def select() -> Backend:
     return COMPILED if backend() == "numba" else REFERENCE
 
 
-__all__ = ["COMPILED", "REFERENCE", "Backend", "CompiledBackend", "select"]
+__all__ = ["COMPILED", "REFERENCE", "Backend", "CompiledBackend", "kernel_array", "select"]

@@ -68,12 +68,12 @@ from orchardnav.estimation.registry import make_estimator
 from orchardnav.estimation.tracked import lateral_std
 from orchardnav.geometry.angles import wrap_angle
 from orchardnav.geometry.polygon import check_polygon, signed_margin
-from orchardnav.kernels.backends import Backend, select
+from orchardnav.kernels.backends import Backend, kernel_array, select
 from orchardnav.navigation.drive import DriveModel
+from orchardnav.navigation.events import ReferenceEvents, advance_checks, stale
 from orchardnav.navigation.methods import Method
 from orchardnav.paths.path import Path, Projection
 from orchardnav.safety import integrity as ig
-from orchardnav.sensors.encoders import check_speeds
 from orchardnav.sensors.measurements import GnssBatch
 from orchardnav.vehicle.params import TrackedVehicleParams
 
@@ -265,9 +265,8 @@ class NavigationPipeline:
         self.pivoting = np.zeros(n, dtype=bool)  # turning in place at the end of the leg
         self.s_last = np.full(n, np.nan)  # last progress [m], kept across a lost estimate
         self._ctrl: tuple[Path, Array] | None = None  # the controller's view of the legs
-        self._compiled_command: Any = None  # kernels.command.CompiledCommand, False: none
-        self._compiled_events: bool | None = None  # events by kernels (None: not decided)
-        self._fused: Any = None  # the constants of the whole compiled events (_decide_events)
+        self._command: Any = None  # the backend's whole command (False: none; None: not made)
+        self._steps: Any = None  # the backend's event steps (made at the first event)
         self._all = np.ones(n, dtype=bool)  # every vehicle (compiled paths; never written)
         self._drive_expected = self.backend.drive_expected(self)
         self._track_command = self.backend.track_command(self)
@@ -288,36 +287,34 @@ class NavigationPipeline:
         if mask.any():  # most events count nothing: skip the in-place add
             self.counters[name] += mask
 
-    def _stale(self, t: Array, last: Array, mask: BoolArray) -> BoolArray:
-        """Count and return the elements of ``mask`` whose t is not after ``last``."""
-        stale = mask & (t <= last)
-        self._count("duplicate", stale & (t == last))
-        self._count("out_of_order", stale & (t < last))
-        return stale
-
     def _advance(self, t: Array, mask: BoolArray, u: Array) -> BoolArray:
         """Predict the estimate of the vehicles in ``mask`` to t with input u; returns the
         vehicles whose time moved to t (the others were out of order and are counted)."""
-        tf = self.t_filter
-        back = mask & np.isfinite(tf) & (t < tf)
-        self._count("out_of_order", back)
-        ok = mask & ~back
-        dt = np.where(ok & np.isfinite(tf), t - np.where(np.isfinite(tf), tf, t), 0.0)
-        jump = ok & self.has_estimate & (dt > self.params.max_gap)
-        if jump.any():  # do not dead-reckon across a long jump: drop the estimate
-            self.has_estimate = self.has_estimate & ~jump
-            self.s_hint = np.where(jump, np.nan, self.s_hint)
-            self._count("time_jump", jump)
-            dt = np.where(jump, 0.0, dt)
-        go = ok & self.has_estimate & (dt > 0)
-        if go.any():
+        p = self.params
+        a = advance_checks(t, mask, self.t_filter, self.has_estimate, p.max_gap, p.max_step)
+        self._count("out_of_order", a.back)
+        if a.jump.any():  # do not dead-reckon across a long jump: drop the estimate
+            self.has_estimate = a.has_estimate
+            self.s_hint = np.where(a.jump, np.nan, self.s_hint)
+            self._count("time_jump", a.jump)
+        self._predict(a.go, a.dt, u, a.k_all)
+        self.t_filter = np.where(a.ok, t, self.t_filter)
+        return a.ok
+
+    def _predict(self, go: BoolArray, dt: Array, u: Array, k_all: int) -> None:
+        """Predict the estimate of the vehicles ``go`` over dt (N,) [s] with input u, in
+        steps of at most ``max_step``: ``k_all`` > 0 steps when every vehicle predicts
+        over one interval (one call per step), else by groups of one interval."""
+        if k_all > 0:
+            h = float(dt[0]) / k_all
+            for _ in range(k_all):
+                self.state = self.estimator.predict(self.state, u, h)
+        elif go.any():
             self._predict_rows(go, dt, u)
-        self.t_filter = np.where(ok, t, self.t_filter)
-        return ok
 
     def _predict_rows(self, go: BoolArray, dt: Array, u: Array) -> None:
-        """Predict the estimate of the vehicles ``go`` over dt (N,) [s] with input u (in
-        steps of at most ``max_step``; vehicles with one interval together)."""
+        """:meth:`_predict` of vehicles with different intervals (those with one interval
+        together)."""
         assert self.state is not None
         steps = np.ceil(dt / self.params.max_step - 1e-9).astype(int)
         dts = dt[go]  # one interval for all (the common case): no sort
@@ -335,16 +332,6 @@ class NavigationPipeline:
                 for _ in range(k):
                     part = self.estimator.predict(part, u[idx], h)
                 self.state = self.estimator.put(self.state, idx, part)
-
-    def _predict_compiled(self, go: BoolArray, dt: Array, u: Array, k_all: int) -> None:
-        """:meth:`_predict_rows` after an event kernel: ``k_all`` > 0 steps when every
-        vehicle predicts over one interval (the same calls, without the masks)."""
-        if k_all > 0:
-            h = float(dt[0]) / k_all
-            for _ in range(k_all):
-                self.state = self.estimator.predict(self.state, u, h)
-        elif go.any():
-            self._predict_rows(go, dt, u)
 
     def _drive_expected_reference(self, t0: Array, t1: Array, sel: BoolArray) -> Array:
         """Drive model's mean sprocket speeds over [t0, t1] for the vehicles in ``sel``,
@@ -391,36 +378,41 @@ class NavigationPipeline:
         return np.where((j >= 0)[:, None], got, 0.0)
 
     # ------------------------------------------------------------------ events
+    def _event_steps(self) -> Any:
+        """The backend's event steps of this pipeline (``navigation.events``; made at the
+        first event, from ``params``, the method and the drive model)."""
+        if self._steps is None:
+            self._steps = self.backend.events(self) or ReferenceEvents(self)
+        return self._steps
+
+    def _event_done(
+        self, counted: bool, cnt: Array, jump: BoolArray, hes: BoolArray, go: BoolArray,
+        dt: Array, u: Array, k_all: int,
+    ) -> None:  # fmt: skip
+        """What both events do after their checks: count, drop the estimates of a time
+        jump, predict the vehicles that go."""
+        if counted:
+            # the steps count the events' counters: every name but the gyro's (last)
+            for name, c in zip(COUNTER_NAMES, cnt, strict=False):
+                self._count(name, c)
+        if jump.any():
+            self.has_estimate = hes
+            self.s_hint = np.where(jump, np.nan, self.s_hint)
+        self._predict(go, dt, u, k_all)
+
     def encoders(self, t: float | Array, u: Array, arrived: BoolArray | None = None) -> BoolArray:
         """Sprocket speeds u (N, 2) [rad/s] measured at t [s] (scalar or (N,)) for the
         vehicles in ``arrived`` (default all). Returns the readings accepted."""
         n = self.n
-        t = _times(t, n)
-        u = np.asarray(u, dtype=float).reshape(n, 2)
-        if self._compiled_events is None:
-            self._decide_events()
-        if self._compiled_events:  # the compiled twin (kernels.pipeline_nb); below: reference
-            m = self._all if arrived is None else _kernel_array(arrived, np.bool_)
-            return self._encoders_compiled(t, u, m)
-        m = np.ones(n, dtype=bool) if arrived is None else np.asarray(arrived, dtype=bool)
-        bad_t = m & ~np.isfinite(t)
-        bad_u = m & np.isfinite(t) & ~np.all(np.isfinite(u), axis=1)
-        self._count("non_finite", bad_t | bad_u)
-        m = m & ~bad_t & ~bad_u
-        m = m & ~self._stale(t, self.t_enc, m)
-        tol = self.method.estimator.encoder_tolerance
-        if tol is not None:
-            chk = m & np.isfinite(self.t_enc) & np.isfinite(self.cmd_t[:, -1])
-            if chk.any():
-                exp = np.zeros((n, 2))
-                exp[chk] = self._drive_expected(self.t_enc, t, chk)
-                checked, bad = check_speeds(u, exp, tol)
-                one = chk & (np.sum(bad, axis=1) == 1)
-                u = np.where(one[:, None], checked, u)
-                self._count("implausible_encoder", one)
-        ok = self._advance(t, m, u)
-        self.u = np.where(ok[:, None], u, self.u)
-        self.t_enc = np.where(ok, t, self.t_enc)
+        t = kernel_array(_times(t, n), float)
+        u = kernel_array(np.asarray(u, dtype=float).reshape(n, 2), float)
+        m = self._all if arrived is None else kernel_array(arrived, np.bool_)
+        ev = self._event_steps()
+        if ev.encoder_step is not None and self.state is not None:  # the whole event
+            return ev.encoder_step(t, u, m)
+        uo, ok, go, dt, k_all, cnt, counted, hes, jump, tf, uh, te = ev.encoder_event(t, u, m)
+        self._event_done(counted, cnt, jump, hes, go, dt, uo, k_all)
+        self.t_filter, self.u, self.t_enc = tf, uh, te
         return ok
 
     def imu(
@@ -440,7 +432,7 @@ class NavigationPipeline:
         bad = m & ~(np.isfinite(t) & np.isfinite(rate))
         self._count("non_finite", bad)
         m = m & ~bad
-        m = m & ~self._stale(t, self.t_imu, m)
+        m = m & ~stale(t, self.t_imu, m, self._counts)
         ok = self._advance(t, m, self.u)
         # the interval the reading averages over: since the previous one (the control
         # period for the first), bounded
@@ -459,164 +451,48 @@ class NavigationPipeline:
         self._count("gated_gyro", rej)
         return use & ~rej
 
-    def _compiled_event_done(
-        self, counted: bool, cnt: Array, jump: BoolArray, hes: BoolArray, go: BoolArray,
-        dt: Array, u: Array, k_all: Any,
-    ) -> None:  # fmt: skip
-        """What both compiled events do after their checks: count, drop the estimates of a
-        time jump, predict the vehicles that go."""
-        if counted:
-            # the kernels count the events' counters: every name but the gyro's (last)
-            for name, c in zip(COUNTER_NAMES, cnt, strict=False):
-                self._count(name, c)
-        if jump.any():
-            self.has_estimate = hes
-            self.s_hint = np.where(jump, np.nan, self.s_hint)
-        self._predict_compiled(go, dt, u, k_all)
-
-    def _encoders_compiled(self, t: Array, u: Array, m: BoolArray) -> BoolArray:
-        """:meth:`encoders` by one kernel (``pipeline_nb.encoder_step``) for the tracked
-        IMM with an estimate, else the checks by one kernel (``encoder_event``) and the
-        prediction by the estimator's."""
-        f = self._fused
-        if f is not None and self.state is not None:  # the whole event, one call
-            imm = self.state.imm
-            return f.nb.encoder_step(
-                _kernel_array(t, float), _kernel_array(u, float), m, self.t_enc, self.cmd_t,
-                self.cmd_u, self.drive, self.t_filter, self.has_estimate, self.u, self.s_hint,
-                self._counts, imm.x, imm.P, imm.mu, f.enc, f.pred,
-            )  # fmt: skip
-        from orchardnav.kernels import pipeline_nb
-
-        tol = self.method.estimator.encoder_tolerance
-        dm, p = self.drive_model, self.params
-        uo, ok, go, dt, k_all, cnt, counted, hes, jump, tf, uh, te = pipeline_nb.encoder_event(
-            _kernel_array(t, float), _kernel_array(u, float), _kernel_array(m, np.bool_),
-            self.t_enc, self.cmd_t, self.cmd_u, self.drive, self.t_filter, self.has_estimate,
-            self.u, tol is not None, 0.0 if tol is None else float(tol),
-            float(p.drive_latency), float(dm.max_accel), float(dm.max_speed), dm.STEP,
-            float(p.max_gap), float(p.max_step),
-        )  # fmt: skip
-        self._compiled_event_done(counted, cnt, jump, hes, go, dt, uo, k_all)
-        self.t_filter, self.u, self.t_enc = tf, uh, te
-        return ok
-
     def gnss(self, t: float | Array, batch: GnssBatch) -> BoolArray:
         """A GNSS epoch at t [s] for the vehicles where ``batch.arrived``. Returns the
         vehicles whose position was used (not gated, valid)."""
-        n = self.n
-        if self._compiled_events is None:
-            self._decide_events()
-        if self._compiled_events:  # the compiled twin (kernels.pipeline_nb); below: reference
-            return self._gnss_compiled(_times(t, n), batch)
-        t = _times(t, n).copy()
-        m = np.asarray(batch.arrived, dtype=bool).copy()
-        bad_t = m & ~np.isfinite(t)
-        self._count("non_finite", bad_t)
-        m = m & ~bad_t
-        m = m & ~self._stale(t, self.t_gnss, m)
-        tf = self.t_filter
-        late = m & np.isfinite(tf) & (tf - self.params.late_tolerance <= t) & (t < tf)
-        t = np.where(late, tf, t)  # slightly late epoch: applied now
-        ok = self._advance(t, m, self.u)
-        batch = self._to_reference_point(batch)
-        self.t_gnss = np.where(ok, t, self.t_gnss)
-        self.last_nis = np.full(n, np.nan)
-        self.last_dof = np.zeros(n)
-        used = np.zeros(n, dtype=bool)
-        pos_ok = batch.position_present()
-        invalid = ok & (batch.fix > 0) & ~np.all(np.isfinite(batch.z[:, :2]), axis=1)
-        self._count("non_finite", invalid)
-        start = ok & ~self.has_estimate & pos_ok
-        if start.any():
-            self._start(start, batch)
-            used |= start
-        upd = ok & self.has_estimate & ~start
-        if upd.any():
-            assert self.state is not None
-            sub = batch._replace(arrived=batch.arrived & upd)
-            self.state, cnt = self.estimator.update(self.state, sub)
-            self._count("gated_position", upd & cnt.rejected_position)
-            self._count("gated_heading", upd & cnt.rejected_heading)
-            good = upd & sub.position_present() & ~cnt.rejected_position & ~cnt.invalid
-            used |= good
-            self.last_nis = np.where(upd, cnt.nis, np.nan)
-            self.last_dof = np.where(upd, cnt.dof, 0.0)
-        self.fix_used = self.fix_used | used  # a new array: results handed out stay
-        return used
-
-    def _gnss_compiled(self, t: Array, batch: GnssBatch) -> BoolArray:
-        """:meth:`gnss` by one kernel for the tracked IMM with an estimate
-        (:meth:`_gnss_fused`), else with the checks and masks by kernels
-        (``pipeline_nb.gnss_event``, ``gnss_masks``), the prediction and update by the
-        estimator's."""
-        if self._fused is not None and self.state is not None:  # one call but for starts
-            return self._gnss_fused(t, batch)
-        from orchardnav.kernels import pipeline_nb
-
-        p = self.params
-        _, ok, go, dt, k_all, cnt, counted, hes, jump, tf, tg = pipeline_nb.gnss_event(
-            _kernel_array(t, float), _kernel_array(batch.arrived, np.bool_), self.t_gnss,
-            self.t_filter, self.has_estimate, float(p.late_tolerance), float(p.max_gap),
-            float(p.max_step),
-        )  # fmt: skip
-        self._compiled_event_done(counted, cnt, jump, hes, go, dt, self.u, k_all)
+        t = kernel_array(_times(t, self.n), float)
+        ev = self._event_steps()
+        if ev.gnss_step is not None and self.state is not None:  # one call but for starts
+            used, start, a_start, z_ref = ev.gnss_step(t, batch)
+            used = self._gnss_start(used, start, a_start, batch._replace(z=z_ref))
+            self.fix_used = self.fix_used | used  # a new array: results handed out stay
+            return used
+        _, ok, go, dt, k_all, cnt, counted, hes, jump, tf, tg = ev.gnss_event(t, batch.arrived)
+        self._event_done(counted, cnt, jump, hes, go, dt, self.u, k_all)
         self.t_filter = tf
         batch = self._to_reference_point(batch)
         self.t_gnss = tg
         n = self.n
         self.last_nis = np.full(n, np.nan)
         self.last_dof = np.zeros(n)
-        pos_ok, invalid, start, upd, a_inv, a_start, a_upd = pipeline_nb.gnss_masks(
-            ok, self.has_estimate, _kernel_array(batch.z, float),
-            _kernel_array(batch.fix, np.int64), _kernel_array(batch.arrived, np.bool_),
-        )  # fmt: skip
+        pos_ok, invalid, start, upd, a_inv, a_start, a_upd = ev.gnss_masks(ok, batch)
         if a_inv:
             self._count("non_finite", invalid)
-        used = np.zeros(n, dtype=bool)
-        if a_start:
-            self._start(start, batch)
-            used |= start
+        used = self._gnss_start(np.zeros(n, dtype=bool), start, a_start, batch)
         if a_upd:
             assert self.state is not None
             sub = batch._replace(arrived=batch.arrived & upd)
             self.state, cnt_u = self.estimator.update(self.state, sub)
             self._count("gated_position", upd & cnt_u.rejected_position)
             self._count("gated_heading", upd & cnt_u.rejected_heading)
-            good = upd & pos_ok & ~cnt_u.rejected_position & ~cnt_u.invalid
-            used |= good
+            used = used | (upd & pos_ok & ~cnt_u.rejected_position & ~cnt_u.invalid)
             self.last_nis = np.where(upd, cnt_u.nis, np.nan)
             self.last_dof = np.where(upd, cnt_u.dof, 0.0)
         self.fix_used = self.fix_used | used  # a new array: results handed out stay
         return used
 
-    def _decide_events(self) -> None:
-        """Whether the events run compiled (an estimator run by kernels: the backend's
-        twin), and the constants of the whole compiled events (the backend's, for the
-        tracked IMM), taken from ``params``, the method and the drive model at the first
-        event."""
-        self._compiled_events = getattr(self.estimator, "_compiled", None) is not None
-        if self._compiled_events:
-            self._fused = self.backend.fused_events(self)
-
-    def _gnss_fused(self, t: Array, batch: GnssBatch) -> BoolArray:
-        """:meth:`gnss` by one kernel (``pipeline_nb.gnss_step``) but for the filters it
-        starts (:meth:`_start`, afterwards: other vehicles)."""
-        st = self.state
-        imm = st.imm
-        f = self._fused
-        ka = _kernel_array
-        used, start, a_start, zr = f.nb.gnss_step(
-            ka(t, float), ka(batch.z, float), ka(batch.fix, np.int64), ka(batch.h_acc, float),
-            ka(batch.heading_acc, float), ka(batch.arrived, np.bool_), self.t_gnss,
-            self.t_filter, self.has_estimate, self.u, self.s_hint, self._counts, imm.x, imm.P,
-            imm.mu, st.reject_run, st.last_fix, self.last_nis, self.last_dof, f.gnss, f.pred,
-            f.upd, f.tab,
-        )  # fmt: skip
+    def _gnss_start(
+        self, used: BoolArray, start: BoolArray, a_start: bool, batch: GnssBatch
+    ) -> BoolArray:
+        """Start the filters of ``start`` (``a_start``: any) at the fixes of ``batch`` (at
+        the reference point); returns ``used`` with the started vehicles."""
         if a_start:
-            self._start(start, batch._replace(z=zr))
+            self._start(start, batch)
             used = used | start
-        self.fix_used = self.fix_used | used  # a new array: results handed out stay
         return used
 
     def set_path(self, path: Path | None) -> None:
@@ -634,7 +510,7 @@ class NavigationPipeline:
         self.leg = np.zeros(n, dtype=np.intp)
         self.pivoting = np.zeros(n, dtype=bool)
         self._ctrl = None
-        self._compiled_command = None
+        self._command = None
 
     def _to_reference_point(self, batch: GnssBatch) -> GnssBatch:
         """Receiver heading + mounting offset; antenna position -> reference point (along
@@ -749,11 +625,12 @@ class NavigationPipeline:
         zero, keep their state and are not projected: NaN, index -1)."""
         n = self.n
         t = _times(t, n)
-        if self.state is not None and self._command_kernel() is not None:
-            # the compiled twin (orchardnav.kernels.command); the code below: reference.
-            # None: some vehicles are to be predicted to t first (below)
-            act = self._all if active is None else _kernel_array(active, np.bool_)
-            out = self._compiled_command(self, _kernel_array(t, float), act)
+        # the whole command in one call where the backend offers it for this pipeline
+        # (kernels.command: None when an estimate is to be predicted to t first)
+        whole = self._whole_command() if self.state is not None else None
+        if whole is not None:
+            act = self._all if active is None else kernel_array(active, np.bool_)
+            out = whole(self, kernel_array(t, float), act)
             if out is not None:
                 return CommandBatch(*out)
         act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
@@ -761,10 +638,8 @@ class NavigationPipeline:
         ahead = act & self.has_estimate & (t > self.t_filter)
         if ahead.any():
             self._advance(t, ahead, self.u)
-        if self.state is not None and self._command_kernel() is not None:
-            out = self._compiled_command(
-                self, _kernel_array(t, float), _kernel_array(act, np.bool_)
-            )
+        if whole is not None:
+            out = whole(self, kernel_array(t, float), kernel_array(act, np.bool_))
             assert out is not None  # every vehicle's estimate is at t now
             return CommandBatch(*out)
         est = act & self.has_estimate
@@ -927,15 +802,12 @@ class NavigationPipeline:
             at_end=at_end,
         )
 
-    def _command_kernel(self) -> Any:
-        """The compiled command of this pipeline (``kernels.command``) when its method
-        and path allow one, else None (built on first use and after ``set_path``)."""
-        if self._compiled_command is False:
-            return None
-        if self._compiled_command is None:
-            self._compiled_command = self.backend.command(self) or False
-            return self._command_kernel()
-        return self._compiled_command
+    def _whole_command(self) -> Any:
+        """The backend's whole command of this pipeline (``Backend.command``: when its
+        method and path allow one), else None (made on first use and after ``set_path``)."""
+        if self._command is None:
+            self._command = self.backend.command(self) or False
+        return self._command or None
 
     def _track_command_reference(
         self, w: Array, v: Array, pivot_go: BoolArray, dirn: Array, slip: Array | None,
@@ -1010,15 +882,6 @@ class NavigationPipeline:
         """The controller memory's statistics (the MPC's solve counts), if it keeps any."""
         st = getattr(self.memory, "stats", None)
         return None if st is None else dict(st)
-
-
-def _kernel_array(a: Any, dtype: Any) -> NDArray[Any]:
-    """``a`` as a writable C-contiguous array of ``dtype`` (what the kernels are compiled
-    for: one signature), copied only when it is not one already."""
-    a = np.asarray(a, dtype=dtype)
-    if a.flags.c_contiguous and a.flags.writeable:
-        return a
-    return np.array(a, dtype=dtype, order="C")
 
 
 def _times(t: float | Array, n: int) -> Array:
