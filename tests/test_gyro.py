@@ -254,9 +254,10 @@ def test_a_gyro_method_in_the_run_moves_no_other_method() -> None:
     both = run_closed_loop(sc, [METHODS["proposed+slip"], METHODS["proposed+imu"]],
                            [100000, 100001])  # fmt: skip
     assert alone.runs["proposed+slip"].trials == both.runs["proposed+slip"].trials
+    from orchardnav.kernels.backends import REFERENCE
     from orchardnav.sim.build import build_path
 
-    veh = _Vehicles(sc, build_path(sc.route, sc.source_dir), [1], 1)
+    veh = _Vehicles(sc, build_path(sc.route, sc.source_dir), [1], 1, REFERENCE)
     assert veh.gyro is None and "gyro" not in veh.noise.step().names()
 
 

@@ -815,3 +815,81 @@ def test_kernels_start_numba_without_scipy_linalg_and_np_dot_still_compiles():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "ok"
+
+
+def _event_pipes(method: str, rng: np.random.Generator, n: int) -> dict:
+    """Two pipelines (reference and compiled backends) of ``method`` in one random event
+    state: stale, duplicate, late and jumping time stamps, commands issued or not."""
+    from orchardnav.navigation.pipeline import NavigationPipeline
+
+    state = {
+        "t_enc": rng.choice([-np.inf, 0.95, 1.0, 1.02], n),
+        "t_gnss": rng.choice([-np.inf, 0.9, 1.0, 1.03], n),
+        "t_filter": rng.choice([np.nan, 0.95, 1.0, 1.04, -2.0], n),
+        "has_estimate": rng.random(n) < 0.7,
+        "cmd_t": 0.9 + 0.025 * np.arange(4)[None, :] + rng.normal(0, 0.01, (n, 4)),
+        "cmd_u": rng.normal(6.0, 3.0, (n, 4, 2)),
+        "drive": rng.normal(6.0, 1.0, (n, 2)),
+        "u": rng.normal(6.0, 1.0, (n, 2)),
+    }
+    state["cmd_t"][rng.random(n) < 0.2, :] = np.nan  # no command issued yet
+    pipes = {}
+    for kind, be in (("numpy", REFERENCE), ("numba", COMPILED)):
+        pipe = NavigationPipeline(get_methods([method])[0], None, n, backend=be)
+        for k, v in state.items():
+            setattr(pipe, k, v.copy())
+        pipes[kind] = pipe
+    return pipes
+
+
+def _assert_same_outputs(a: tuple, b: tuple) -> None:
+    assert len(a) == len(b)
+    for i, (x, y) in enumerate(zip(a, b, strict=True)):
+        x, y = np.asarray(x), np.asarray(y)
+        assert x.shape == y.shape, i
+        if x.dtype.kind == "f":
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=str(i))
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=str(i))
+
+
+@pytest.mark.parametrize("method", ["proposed", "baseline"])
+def test_event_steps_of_both_backends_are_equal(method):
+    """``navigation.events.ReferenceEvents`` (numpy) and ``kernels.events.CompiledEvents``
+    give the same checks of an encoder reading and a GNSS epoch, step by step: readings
+    taken, counts by reason, the dropped estimates, the intervals to predict, the masks."""
+    from orchardnav.kernels.events import CompiledEvents
+    from orchardnav.navigation import events as ev
+
+    rng = np.random.default_rng(36)
+    n = 64
+    counted = np.zeros(7, dtype=np.int64)
+    for _ in range(5):
+        pipes = _event_pipes(method, rng, n)
+        steps = {
+            "numpy": ev.ReferenceEvents(pipes["numpy"]),
+            "numba": CompiledEvents(pipes["numba"]),
+        }
+        t = 1.0 + rng.choice([0.05, 0.05, 0.0, -0.03, 3.5, np.nan], n)
+        u = rng.normal(6.0, 1.0, (n, 2))
+        u[rng.random(n) < 0.1, 0] = 40.0  # one side far from the drive model
+        u[rng.random(n) < 0.05, 1] = np.nan
+        m = rng.random(n) < 0.9
+        enc = {k: s.encoder_event(t.copy(), u.copy(), m.copy()) for k, s in steps.items()}
+        _assert_same_outputs(enc["numpy"], enc["numba"])
+        np.testing.assert_allclose(pipes["numpy"].drive, pipes["numba"].drive, atol=1e-12)
+        counted += enc["numpy"][5].sum(axis=1)
+        arrived = rng.random(n) < 0.9
+        gev = {k: s.gnss_event(t.copy(), arrived.copy()) for k, s in steps.items()}
+        _assert_same_outputs(gev["numpy"], gev["numba"])
+        z = rng.normal(0.0, 1.0, (n, 3))
+        z[rng.random(n) < 0.1, 1] = np.nan
+        batch = GnssBatch(z, rng.choice([0, 1, 4], n), np.full(n, 0.01), np.full(n, 0.004),
+                          arrived)  # fmt: skip
+        ok = gev["numpy"][1]
+        masks = {k: s.gnss_masks(ok.copy(), batch) for k, s in steps.items()}
+        _assert_same_outputs(masks["numpy"], masks["numba"])
+        assert steps["numpy"].encoder_step is None and steps["numpy"].gnss_step is None
+    for row in (ev.OUT_OF_ORDER, ev.DUPLICATE, ev.NON_FINITE, ev.TIME_JUMP):
+        assert counted[row] > 0, row  # every check taken
+    assert (counted[ev.IMPLAUSIBLE] > 0) == (method == "proposed")  # the EKF has no check

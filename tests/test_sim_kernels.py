@@ -213,3 +213,21 @@ def test_pipeline_outputs_equal_fused_slip_and_mode_probabilities(method):
     for a, b in zip(got, want, strict=True):
         assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
     assert np.all(np.isnan(got[0][1])) and np.all(np.isfinite(got[0][[0, 2]]))
+
+
+def test_the_world_runs_on_the_backend_of_its_pipelines(monkeypatch):
+    """``sim.loop.world_backend``: the run's pipelines' backend, whatever the environment
+    says; beside stand-ins of remote navigators (no backend) the one a pipeline built here
+    would take (``NavigationPipeline.default_backend``: ``ORCHARDNAV_KERNELS``)."""
+    from orchardnav.kernels import ENV
+    from orchardnav.kernels.backends import COMPILED, REFERENCE
+    from orchardnav.navigation.methods import get_methods
+    from orchardnav.navigation.pipeline import NavigationPipeline
+
+    method = get_methods(["proposed"])[0]
+    for kind, other in (("numba", REFERENCE), ("numpy", COMPILED)):
+        monkeypatch.setenv(ENV, kind)
+        mine = NavigationPipeline(method, None, 1)
+        assert loop.world_backend([mine]).name == kind
+        assert loop.world_backend([NavigationPipeline(method, None, 1, backend=other)]) is other
+        assert loop.world_backend([SimpleNamespace()]).name == kind  # a remote stand-in

@@ -2,9 +2,10 @@
 world, by name, from the numpy reference or from the compiled kernels.
 
 A backend is chosen once, when a pipeline (and the world it drives) is built
-(:func:`select`, the one reader of ``ORCHARDNAV_KERNELS``), and handed to it; the modules
-that hold the reference code never ask which backend is active and never import their
-compiled copies. Two kinds of step:
+(:func:`select`, the one reader of ``ORCHARDNAV_KERNELS``, called only by
+``NavigationPipeline.default_backend``; the simulated world takes its pipelines'), and
+handed to it; the modules that hold the reference code never ask which backend is active
+and never import their compiled copies. Two kinds of step:
 
 - functions with the reference's signature (``advance``, ``gnss_epoch``,
   ``slip_from_physics``, ``encoder_speeds``, ``density``, ``integrity_step``,

@@ -209,8 +209,8 @@ class NavigationPipeline:
         resume: bool = False,
         backend: Backend | None = None,
     ) -> None:
-        # the numeric steps (kernels.backends): chosen here, once (None: ORCHARDNAV_KERNELS)
-        self.backend = backend if backend is not None else select()
+        # the numeric steps (kernels.backends): chosen here, once (None: the user's choice)
+        self.backend = backend if backend is not None else self.default_backend()
         self.method = method
         self.path = None if path is None else self.backend.path(path)
         self.n = int(n)
@@ -267,7 +267,7 @@ class NavigationPipeline:
         self._ctrl: tuple[Path, Array] | None = None  # the controller's view of the legs
         self._command: Any = None  # the backend's whole command (False: none; None: not made)
         self._steps: Any = None  # the backend's event steps (made at the first event)
-        self._all = np.ones(n, dtype=bool)  # every vehicle (compiled paths; never written)
+        self._all = np.ones(n, dtype=bool)  # every vehicle (the events' default; never written)
         self._drive_expected = self.backend.drive_expected(self)
         self._track_command = self.backend.track_command(self)
         self._integrity_step = self.backend.integrity_step
@@ -277,6 +277,13 @@ class NavigationPipeline:
             method.controller, method.gains, n, self.params.control_period, self.vehicle,
             self.limits,
         )  # fmt: skip
+
+    @staticmethod
+    def default_backend() -> Backend:
+        """The backend of a pipeline built without one: the user's choice
+        (``kernels.backends.select``: ``ORCHARDNAV_KERNELS``). The one place a backend is
+        chosen; the simulated world runs on its pipelines' (``sim.loop``)."""
+        return select()
 
     # ------------------------------------------------------------------ helpers
     @property

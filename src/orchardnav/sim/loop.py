@@ -23,7 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from orchardnav._types import Array
-from orchardnav.kernels.backends import Backend, select
+from orchardnav.kernels.backends import Backend
 from orchardnav.metrics import AbsErrorAccumulator
 from orchardnav.navigation.methods import Method, uses_gyro
 from orchardnav.navigation.pipeline import CommandBatch, NavigationPipeline, PipelineParams
@@ -179,7 +179,8 @@ def make_pipeline(
     scenario: Scenario, method: Method, path: Path, n: int, backend: Backend | None = None
 ) -> NavigationPipeline:
     """The pipeline of ``method`` for n vehicles, configured as the scenario's navigator
-    (``backend``: its numeric steps; None: the one the user selected)."""
+    (``backend``: its numeric steps; None: the user's choice,
+    ``NavigationPipeline.default_backend``)."""
     return NavigationPipeline(
         method,
         path,
@@ -196,8 +197,8 @@ class _Vehicles:
     """The simulated vehicles of a run: world, terrain and sensors for B = M x N trials."""
 
     def __init__(
-        self, scenario: Scenario, path: Path, seeds: list[int], n_methods: int, gyro: bool = False,
-        backend: Backend | None = None,
+        self, scenario: Scenario, path: Path, seeds: list[int], n_methods: int, backend: Backend,
+        gyro: bool = False,
     ):  # fmt: skip
         sim = scenario.sim
         self.sc = scenario
@@ -236,7 +237,7 @@ class _Vehicles:
             g0 = self.tile(self.noise.initial_of(gy.BLOCK_NAME, gy.N_INITIAL))
             self.gyro = gy.GyroState(self.world.pose[:, 2], g0, scenario.gyro)
         sc = scenario
-        self._steps = (backend or select()).vehicles(
+        self._steps = backend.vehicles(
             self.terrain, self.true_vehicle, sc.encoders, sc.gnss, self.dt, self.n_sub
         )  # the sensors' and the world's numeric steps
 
@@ -371,7 +372,7 @@ class _Recorder:
 
     def __init__(
         self, record: set[int], M: int, N: int, pipes: list[NavigationPipeline], capacity: int,
-        backend: Backend | None = None,
+        backend: Backend,
     ) -> None:  # fmt: skip
         self.idx = sorted(record)
         self.b = np.array([m * N + i for m in range(M) for i in self.idx], dtype=int)
@@ -385,7 +386,7 @@ class _Recorder:
         cap = max(int(capacity), 1) if self.b.size else 0
         self.buf = np.empty((cap, len(SERIES_CHANNELS), self.b.size))
         self.mu = [np.empty((cap, r, len(p.model_names))) for p in pipes]
-        self._nb = (backend or select()).recorder()  # the compiled copies (None: reference)
+        self._nb = backend.recorder()  # the compiled copies (None: reference)
 
     def __bool__(self) -> bool:
         return bool(self.b.size)
@@ -623,13 +624,13 @@ def _setup(
     """The path, the simulated vehicles, one pipeline per method, the recorder, the stats."""
     path = build_path(scenario.route, scenario.source_dir)
     M, N = len(methods), len(seeds)
-    backend = select()  # the numeric steps of this run's world and pipelines
-    gyro = any(uses_gyro(m) for m in methods)
-    veh = _Vehicles(scenario, path, list(seeds), M, gyro=gyro, backend=backend)
     if pipelines is None:
-        pipes = [make_pipeline(scenario, m, path, N, backend) for m in methods]
+        pipes = [make_pipeline(scenario, m, path, N) for m in methods]
     else:
         pipes = [pipelines(scenario, m, path, N) for m in methods]
+    backend = world_backend(pipes)
+    gyro = any(uses_gyro(m) for m in methods)
+    veh = _Vehicles(scenario, path, list(seeds), M, backend, gyro=gyro)
     n_steps = _n_steps(scenario, path)
     return _Run(
         scenario=scenario,
@@ -648,6 +649,14 @@ def _setup(
         observers=tuple(observers),
         score=backend.score(path),  # None: ``_score``, the reference
     )
+
+
+def world_backend(pipes: Sequence[Any]) -> Backend:
+    """The numeric steps of the simulated world: its pipelines' backend (the first's; all
+    are built alike), or, beside stand-ins of navigators that run elsewhere (``sim-vehicle``:
+    no backend here), the one a pipeline built here would take."""
+    got = getattr(pipes[0], "backend", None) if pipes else None
+    return got if isinstance(got, Backend) else NavigationPipeline.default_backend()
 
 
 def _navigate(run: _Run, t: float, u_enc: Array, batch: gn.GnssBatch | None) -> list[CommandBatch]:
