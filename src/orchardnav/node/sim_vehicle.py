@@ -105,6 +105,12 @@ def nmea_epoch(t: float, lat: float, lon: float, fix: int, sigma: float, yaw: fl
     return out
 
 
+#: how long [s] the first lockstep period waits for the node's answer: its start-up
+#: (imports, and on a first run the kernels' compile, 25 s on an idle 2-core machine and
+#: several times that under load); every later period waits ``timeout``
+FIRST_ANSWER_S = 300.0
+
+
 class NmeaServer:
     """GNSS as NMEA on a TCP server at 127.0.0.1:port: every client gets every epoch."""
 
@@ -319,7 +325,9 @@ class VehicleLink:
             return self.latest
         ns = round(t * 1e9)
         self.publish.append(time.monotonic() - self.t_start)
-        end = time.monotonic() + self.timeout
+        # the first answer includes the node's start-up (a first run compiles its kernels)
+        limit = self.timeout if self.exchange else max(self.timeout, FIRST_ANSWER_S)
+        end = time.monotonic() + limit
         resend = time.monotonic() + 0.5
         while ns not in self.replies:
             if self.stop.is_set():
@@ -327,7 +335,7 @@ class VehicleLink:
             now = time.monotonic()
             if now > end:
                 raise UserError(f"the node did not answer the clock at t = {t:.2f} s "
-                                f"within {self.timeout:.0f} s")  # fmt: skip
+                                f"within {limit:.0f} s")  # fmt: skip
             if now > resend:  # a lost best-effort clock: the node ignores a repeat
                 self._clock(t)
                 resend = now + 0.5
