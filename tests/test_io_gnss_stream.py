@@ -6,21 +6,19 @@ from pathlib import Path
 
 import pytest
 
-from orchardnav.io.gnss_stream import BadInput, GnssDecoder, StreamEpoch
+from orchardnav.io.gnss_stream import BadInput, GnssDecoder, GnssFix
 from orchardnav.io.nmea import read_nmea
 
 DATA = Path(__file__).parent / "data" / "gnss"
 
 
-def _decode(data: bytes, chunk: int) -> tuple[list[StreamEpoch], list[BadInput]]:
+def _decode(data: bytes, chunk: int) -> tuple[list[GnssFix], list[BadInput]]:
     d = GnssDecoder()
     out: list = []
     for i in range(0, len(data), chunk):
         out += d.feed(data[i : i + chunk], 0.0)
     out += d.close()
-    return [e for e in out if isinstance(e, StreamEpoch)], [
-        b for b in out if isinstance(b, BadInput)
-    ]
+    return [e for e in out if isinstance(e, GnssFix)], [b for b in out if isinstance(b, BadInput)]
 
 
 @pytest.mark.parametrize("chunk", [1, 7, 64, 1 << 20])

@@ -27,9 +27,6 @@ from typing import Any
 from orchardnav.io.epochs import EpochGrouper, EpochParts, GnssFix, epoch_solution
 from orchardnav.io.nmea import HEADING_SOURCES, POS_SOURCES, add_obs, decode_sentence
 
-#: What the decoder hands out per epoch (the name it had here).
-StreamEpoch = GnssFix
-
 
 @dataclass
 class BadInput:
@@ -217,4 +214,4 @@ class GnssDecoder:
         return [e]
 
 
-__all__ = ["BadInput", "GnssDecoder", "GnssFix", "StreamEpoch"]
+__all__ = ["BadInput", "GnssDecoder", "GnssFix"]

@@ -273,6 +273,7 @@ class NavigationPipeline:
         self._integrity_step = self.backend.integrity_step
         self._speed_factor = self.backend.speed_factor
         self._speed_limit = self.backend.curvature_speed_limit
+        self._improved_stanley = self.backend.improved_stanley  # the controllers' step
         self.memory = make_memory(
             method.controller, method.gains, n, self.params.control_period, self.vehicle,
             self.limits,
@@ -772,7 +773,7 @@ class NavigationPipeline:
             self.v_prev = np.where(act, v, self.v_prev)
         inp = ControlInput(
             c_x, c_pr, c_path, v, sig, self.omega_prev, dt_cmd, self.vehicle, self.limits,
-            self.memory, slip_est, self.backend.improved_stanley,
+            self.memory, slip_est, self._improved_stanley,
         )  # fmt: skip
         w = yaw_rate_command(m.controller, m.gains, inp)
         if pivot_go.any():
