@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -205,6 +206,19 @@ class DdsBus:
         ret = ddspy_write(w._ref, raw.ljust((len(raw) + 3) & ~3, b"\0"))
         if ret < 0:
             raise OSError(f"DDS write on {name} failed ({ret})")
+
+    def flush(self, timeout: float = 1.0) -> bool:
+        """Wait until every matched reliable reader acknowledged what the writers wrote, for
+        at most ``timeout`` [s] in all (best-effort readers need no acknowledgement);
+        True when all did."""
+        from cyclonedds.util import duration
+
+        end = time.monotonic() + timeout
+        ok = True
+        for w, _ in self._writers.values():
+            left = max(0.0, end - time.monotonic())
+            ok = bool(w.wait_for_acks(duration(seconds=left))) and ok
+        return ok
 
     def add_reader(self, name: str, msgtype: str, qos: str = "best_effort") -> None:
         from cyclonedds.sub import DataReader

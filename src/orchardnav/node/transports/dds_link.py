@@ -14,7 +14,6 @@ whole control periods, a stamp of 0 included). Outputs: ``odometry/filtered``,
 from __future__ import annotations
 
 import math
-import time
 from typing import Any
 
 from orchardnav.errors import UserError
@@ -88,7 +87,7 @@ class DdsLink:
         return None  # the bus's thread ends in close(), after the final command left
 
     def close(self) -> None:
-        time.sleep(0.05)  # let the final command leave (reliable writer)
+        self.bus.flush(1.0)  # the final command acknowledged by reliable readers (<= 1 s)
         self.bus.close()
 
     # ---------------------------------------------------------------------- inputs
